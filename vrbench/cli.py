@@ -1,0 +1,91 @@
+"""The ``vrbench`` command line. Argument parsing only; handlers live in :mod:`vrbench.commands`."""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+
+from vrbench import __version__
+
+# command -> "module:function" (imported lazily)
+HANDLERS = {
+    "plugins": "vrbench.commands.plugins:main",
+    "datasets": "vrbench.commands.datasets:main",
+    "scenarios": "vrbench.commands.scenarios:list_main",
+    "schema": "vrbench.commands.scenarios:schema_main",
+    "validate": "vrbench.commands.scenarios:validate_main",
+    "render": "vrbench.commands.render:main",
+    "run": "vrbench.commands.run:main",
+    "report": "vrbench.commands.report:main",
+}
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The full argument parser (no handler is imported to build it)."""
+    p = argparse.ArgumentParser(
+        prog="vrbench",
+        description="Benchmark direct volume rendering algorithms: sweep scenarios x renderers x "
+        "views x magnifications x image sizes, and measure speed and error against a reference.")
+    p.add_argument("--version", action="version", version=f"vrbench {__version__}")
+    p.add_argument("--data-dir", help="folder holding dataset files (default: $VRBENCH_DATA)")
+    sub = p.add_subparsers(dest="command", metavar="COMMAND")
+
+    s = sub.add_parser("plugins", help="list renderer plugins, their traits and parameters")
+    s.add_argument("--json", action="store_true", help="machine-readable output")
+
+    s = sub.add_parser("datasets", help="list datasets, or fetch one")
+    s.add_argument("--json", action="store_true", help="machine-readable output")
+    dsub = s.add_subparsers(dest="datasets_command", metavar="ACTION")
+    f = dsub.add_parser("fetch", help="download a dataset into the data directory, verified")
+    f.add_argument("name", help="dataset id, e.g. fuel")
+    f.add_argument("--url", help="download from this URL instead of the registered one")
+    f.add_argument("--base-url", help="mirror: fetch BASE_URL/<file name> instead")
+
+    s = sub.add_parser("scenarios", help="list the scenario files shipped in scenarios/")
+    s.add_argument("--json", action="store_true", help="machine-readable output")
+    s.add_argument("--root", default="scenarios", help="folder to search (default: scenarios)")
+
+    sub.add_parser("schema", help="print the JSON Schema of scenario files")
+
+    s = sub.add_parser("validate", help="validate scenario and sweep files")
+    s.add_argument("files", nargs="+", metavar="FILE")
+
+    s = sub.add_parser("render", help="render one image of a scenario")
+    s.add_argument("scenario", help="scenario TOML file")
+    s.add_argument("--renderer", "-r", required=True, help="renderer name (see vrbench plugins)")
+    s.add_argument("--param", "-p", action="append", default=[], metavar="KEY=VALUE",
+                   help="renderer parameter, repeatable")
+    s.add_argument("--view", default="0",
+                   help="index into the 24 stored random views, a named view, or x,y,z")
+    s.add_argument("--size", type=int, default=256, help="image width and height (default 256)")
+    s.add_argument("--magnification", "-m", type=float, default=1.0)
+    s.add_argument("--output", "-o", required=True, help="output .exr or .png")
+
+    s = sub.add_parser("run", help="run a sweep and write results.parquet")
+    s.add_argument("sweep", help="sweep TOML file")
+    s.add_argument("--out", required=True, help="run directory")
+    s.add_argument("--quick", action="store_true",
+                   help="a smoke run: first view, first magnification, smallest size")
+    s.add_argument("--resume", action="store_true", help="finish an interrupted run")
+    s.add_argument("--renderers", help="comma-separated subset of the sweep's renderers")
+
+    s = sub.add_parser("report", help="tables (CSV, Markdown) and plots of a run directory")
+    s.add_argument("run_dir", help="run directory written by vrbench run")
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point of the ``vrbench`` console script."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if args.command is None:
+        parser.print_help()
+        return 0
+    module_name, func_name = HANDLERS[args.command].split(":")
+    handler = getattr(importlib.import_module(module_name), func_name)
+    return int(handler(args) or 0)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,1 @@
+"""Datasets: procedural test volumes, the paper's real volumes and user files."""
