@@ -33,6 +33,8 @@ def build_parser() -> argparse.ArgumentParser:
 
     s = sub.add_parser("plugins", help="list renderer plugins, their traits and parameters")
     s.add_argument("--json", action="store_true", help="machine-readable output")
+    s.add_argument("--strict", action="store_true",
+                   help="exit with status 1 if any plugin is broken or colliding")
 
     s = sub.add_parser("datasets", help="list datasets, or fetch one")
     s.add_argument("--json", action="store_true", help="machine-readable output")
