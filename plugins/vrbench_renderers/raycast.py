@@ -1,0 +1,180 @@
+"""``raycast``: a post-classified CPU raycaster (numba), the paper's raycasting column.
+
+One ray per pixel centre (``camera.pixel_rays``), in float32 per-sample state:
+
+- **Sample lattice.** Samples lie at ``t = (k + j) * ds`` along the ray, ``t`` measured in world
+  units from the ray's origin (the eye for perspective; for orthographic the origin plane ``R``
+  in front of the volume centre, so samples form view-aligned planes). ``ds = step * voxel``
+  and ``j`` is the per-ray jitter in ``[0, 1)`` (0 unless ``jitter`` is on). The first sample is
+  the first lattice point at or after the ray's entry into the voxel-centre box, the last one
+  the last lattice point before its exit: samples outside the box contribute nothing. Skipping
+  an empty brick jumps to the first lattice point past the brick, so the lattice, and hence the
+  image, is the same with and without ``skip_empty``.
+- **Reconstruction.** Trilinear value; when the scene is shaded, the central-difference
+  gradient at grid points (world units, one-sided at the borders), computed once in
+  :meth:`RaycastRenderer.prepare` and interpolated trilinearly. Unshaded scenes compute no
+  gradients.
+- **Classification.** The 4096-entry table of :func:`vrbench.classification.build_lookup_table`,
+  linearly interpolated; opacity correction ``a' = 1 - (1 - a)^(ds / unit_distance)``.
+- **Shading.** Phong, eq. 9 of the paper, two-sided, summed over the lights; a zero gradient
+  (``|g| <= 1e-12 * value span / voxel``) gives ambient only.
+- **Compositing.** Front to back, premultiplied; the ray stops once its opacity reaches
+  ``termination`` (early ray termination).
+- **Empty-space skipping.** Min-max bricks of 8 cells (with the one-voxel overlap trilinear
+  reads); a brick is empty when the interpolated table's opacity is 0 over its whole range.
+
+Counters: ``rays`` (pixels), ``rays_hit`` (rays entering the box), ``samples`` (samples
+reconstructed, classified and composited), ``samples_visible`` (those with opacity > 0),
+``rays_terminated_early`` and ``bricks_skipped``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from pydantic import Field
+
+from vrbench.renderer import Renderer, RendererParams, RendererTraits, RenderOutput
+
+BRICK = 8  # cells per min-max brick along each axis
+
+
+class RaycastParams(RendererParams):
+    """Parameters of the ``raycast`` renderer."""
+
+    step: float = Field(1.0, gt=0, description="Sample distance along the ray in voxels "
+                        "(multiples of the smallest spacing).")
+    termination: float = Field(0.98, gt=0, le=1, description="Early ray termination: stop a ray "
+                               "once its accumulated opacity reaches this value (1 = never "
+                               "before full opacity).")
+    jitter: bool = Field(False, description="Offset each ray's sample lattice by a random "
+                         "fraction of a step (trades wood-grain artefacts for noise).")
+    seed: int = Field(0, description="Seed of the jitter offsets (the image is deterministic).")
+    skip_empty: bool = Field(True, description="Skip min-max bricks whose values the transfer "
+                             "function maps to zero opacity (does not change the image).")
+
+
+@dataclass
+class RaycastPrepared:
+    """View-independent state of the raycaster.
+
+    Attributes
+    ----------
+    data : ndarray
+        float32 ``(nz, ny, nx)`` values (the volume's own array).
+    gradient : ndarray or None
+        float32 ``(nz, ny, nx, 4)``: value and world-unit gradient packed for memory locality;
+        ``None`` for unshaded scenes (no gradients are computed).
+    empty : ndarray
+        uint8 empty-brick flags ``(nbz, nby, nbx)`` (a dummy when skipping is off).
+    """
+
+    volume: Any
+    scenario: Any
+    params: RaycastParams
+    data: np.ndarray
+    gradient: np.ndarray | None
+    lut: Any
+    empty: np.ndarray
+    gradient_tolerance: float
+
+
+class RaycastRenderer(Renderer):
+    """Post-classified raycaster with trilinear interpolation, Phong shading, early ray
+    termination and min-max-brick empty-space skipping (numba, float32)."""
+
+    name = "raycast"
+    summary = "Post-classified CPU raycaster (numba, float32, early termination, min-max bricks)"
+    traits = RendererTraits(algorithm="raycasting", classification="post", opacity_weighted=True,
+                            kernel="trilinear",
+                            acceleration="early ray termination + min-max bricks",
+                            precision="float32")
+    Params = RaycastParams
+
+    def prepare(self, volume, scenario, params) -> RaycastPrepared:
+        """Build the lookup table, the gradient volume (shaded scenes only) and the bricks."""
+        from vrbench.classification import build_lookup_table
+        from vrbench_renderers import _common_kernels as ck
+        from vrbench_renderers import _raycast_kernels as rk
+
+        if min(volume.shape) < 2:
+            raise ValueError(f"raycast needs at least 2 voxels along every axis, got "
+                             f"{volume.shape} (z, y, x)")
+        data = volume.data
+        lut = build_lookup_table(scenario.classification, volume)
+        gradient = None
+        if scenario.shaded:
+            sx, sy, sz = volume.spacing
+            gradient = ck.value_gradient_volume(data, sx, sy, sz)
+        if params.skip_empty:
+            minmax = ck.brick_min_max(data, BRICK)
+            empty = rk.empty_bricks_from_lut(minmax, np.ascontiguousarray(lut.rgba[:, 3]),
+                                             lut.lo, lut.scale)
+        else:
+            empty = np.zeros((1, 1, 1), dtype=np.uint8)
+        span = max(abs(volume.value_range[1] - volume.value_range[0]),
+                   float(np.abs(data).max()), 1e-30)
+        gtol = 1e-12 * span / volume.voxel
+        return RaycastPrepared(volume, scenario, params, data, gradient, lut, empty, gtol)
+
+    def render(self, prepared: RaycastPrepared, camera, width, height) -> RenderOutput:
+        """Render one view; returns the image and the work counters."""
+        from vrbench.camera import world_to_index_transform
+        from vrbench.classification import shading_arrays
+        from vrbench_renderers import _raycast_kernels as rk
+
+        vol, sc, prm = prepared.volume, prepared.scenario, prepared.params
+        nz, ny, nx = vol.shape
+        origins, dirs = camera.pixel_rays(width, height)
+        n = width * height
+        origins = origins.reshape(n, 3)
+        dirs = dirs.reshape(n, 3)
+        scale, offset = world_to_index_transform(vol.shape, vol.spacing)
+        po = np.ascontiguousarray(origins * scale + offset)
+        pd = np.ascontiguousarray(dirs * scale)
+        view = np.ascontiguousarray(-dirs, dtype=np.float32)
+        ds = prm.step * vol.voxel
+        sh = shading_arrays(sc, camera)
+        if sh.shaded:
+            ldirs = sh.light_dirs.astype(np.float32)
+            lcols = sh.light_colors.astype(np.float32)
+            h = sh.light_dirs[None, :, :] - dirs[:, None, :]
+            h /= np.maximum(np.linalg.norm(h, axis=-1, keepdims=True), 1e-300)
+            halfvec = np.ascontiguousarray(h, dtype=np.float32)
+            vol4 = prepared.gradient
+            dens = np.zeros((1, 1, 1), dtype=np.float32)
+        else:
+            ldirs = lcols = np.zeros((0, 3), dtype=np.float32)
+            halfvec = np.zeros((1, 0, 3), dtype=np.float32)
+            vol4 = np.zeros((1, 1, 1, 4), dtype=np.float32)
+            dens = prepared.data
+        if prm.jitter:
+            jitter = np.random.default_rng(prm.seed).random(n)
+        else:
+            jitter = np.zeros(n)
+        image = np.empty((height, width, 4), dtype=np.float32)
+        counters = np.zeros((height, rk.N_COUNTERS), dtype=np.int64)
+        rk.render_rays(dens, vol4, int(sh.shaded), nx, ny, nz, po, pd, view, jitter, float(ds),
+                       prepared.lut.rgba, float(prepared.lut.lo), float(prepared.lut.scale),
+                       float(ds / prepared.lut.unit_distance), float(prm.termination),
+                       prepared.empty, BRICK, int(prm.skip_empty),
+                       float(sh.ka), float(sh.kd), float(sh.ks), float(sh.ns), float(sh.ambient),
+                       ldirs, lcols, halfvec, float(prepared.gradient_tolerance ** 2),
+                       _row_order(height), width, image, counters)
+        total = counters.sum(axis=0)
+        return RenderOutput(image=image, counters={
+            "rays": float(n),
+            "rays_hit": float(total[rk.C_RAYS_HIT]),
+            "samples": float(total[rk.C_SAMPLES]),
+            "samples_visible": float(total[rk.C_VISIBLE]),
+            "rays_terminated_early": float(total[rk.C_TERMINATED]),
+            "bricks_skipped": float(total[rk.C_BRICKS_SKIPPED]),
+        })
+
+
+def _row_order(height: int, stride: int = 16) -> np.ndarray:
+    """Rows in an interleaved order, so that the contiguous chunks of ``prange`` each cover the
+    whole image height (balances the threads when the object fills only part of the image)."""
+    return np.concatenate([np.arange(s, height, stride) for s in range(min(stride, height))])
