@@ -71,6 +71,10 @@ def build_parser() -> argparse.ArgumentParser:
                    help="a smoke run: first view, first magnification, smallest size")
     s.add_argument("--resume", action="store_true", help="finish an interrupted run")
     s.add_argument("--renderers", help="comma-separated subset of the sweep's renderers")
+    s.add_argument("--overwrite", action="store_true",
+                   help="start again in a run directory that already holds results")
+    s.add_argument("--reference-cache", metavar="DIR",
+                   help="reference image cache (default: $VRBENCH_CACHE/references)")
 
     s = sub.add_parser("report", help="tables (CSV, Markdown) and plots of a run directory")
     s.add_argument("run_dir", help="run directory written by vrbench run")

@@ -1,0 +1,282 @@
+"""Tables and plots of a run directory: the paper's Table 3, errors, peer ratios, speed vs error.
+
+:func:`build_report` turns a results table into
+
+``table3``
+    Mean frame time (``time_median_s`` averaged over the views) per scenario x renderer, one
+    block per image size and magnification: the layout of Meissner et al.'s Table 3.
+``errors``
+    Mean RMSE, PSNR, SSIM and FLIP against the reference per scenario x renderer.
+``ratios``
+    Frame-time ratio ``raycast / peer`` per scenario, image size and magnification, for each
+    peer present (``vtk-fixedpoint``, ``volpack``): below 1 means raycast is faster.
+``failures``
+    Number of failed cases per renderer (only when some failed).
+
+:func:`write_report` saves each table as CSV and Markdown in the run directory, plus the
+speed-versus-error scatter plot ``report_speed_error.png`` (log time axis).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+
+from vrbench.results import read_manifest, read_results
+
+#: Renderers the ratio table compares ``raycast`` with, when present.
+PEERS = ("vtk-fixedpoint", "volpack")
+BASELINE = "raycast"
+PLOT_FILE = "report_speed_error.png"
+ERROR_METRICS = ("rmse", "psnr", "ssim", "flip")
+
+
+@dataclass
+class Report:
+    """The tables of one run (each a tidy :class:`pandas.DataFrame`)."""
+
+    table3: pd.DataFrame
+    errors: pd.DataFrame
+    ratios: pd.DataFrame
+    failures: pd.DataFrame
+    manifest: dict = field(default_factory=dict)
+
+    def tables(self) -> dict[str, pd.DataFrame]:
+        """``{file stem: table}`` of the non-empty tables, in report order."""
+        out = {"report_table3_frame_times": self.table3, "report_errors": self.errors,
+               "report_ratios": self.ratios, "report_failures": self.failures}
+        return {k: v for k, v in out.items() if len(v)}
+
+
+def renderer_labels(df: pd.DataFrame) -> pd.Series:
+    """One label per row: the renderer name, plus its parameters when it ran several points.
+
+    ``raycast`` with a single parameter point stays ``raycast``; with steps 1 and 2 it becomes
+    ``raycast step=1`` and ``raycast step=2`` (only the parameters that vary are shown).
+    """
+    labels = df["renderer"].astype(str).copy()
+    for name, sub in df.groupby("renderer", sort=False):
+        points = sub["params"].unique()
+        if len(points) < 2:
+            continue
+        decoded = {p: json.loads(p) for p in points}
+        keys = sorted({k for d in decoded.values() for k in d})
+        varying = [k for k in keys if len({json.dumps(d.get(k)) for d in decoded.values()}) > 1]
+        for p, d in decoded.items():
+            text = " ".join(f"{k}={d.get(k)}" for k in varying)
+            labels[(df["renderer"] == name) & (df["params"] == p)] = f"{name} {text}"
+    return labels
+
+
+def _ok(df: pd.DataFrame) -> pd.DataFrame:
+    ok = df[df["error"].isna() & df["time_median_s"].notna()].copy()
+    ok["label"] = renderer_labels(ok) if len(ok) else pd.Series(dtype=object)
+    return ok
+
+
+def frame_time_table(df: pd.DataFrame) -> pd.DataFrame:
+    """Table 3: mean over views of the median frame time, seconds.
+
+    Rows are (image size, magnification, renderer); columns are scenarios.
+    """
+    ok = _ok(df)
+    if not len(ok):
+        return pd.DataFrame()
+    ok["size"] = ok["width"].astype(str) + "x" + ok["height"].astype(str)
+    ok["pixels"] = ok["width"].astype(int) * ok["height"].astype(int)
+    t = ok.pivot_table(index=["pixels", "size", "magnification", "label"], columns="scenario",
+                       values="time_median_s", aggfunc="mean")
+    t = t.droplevel("pixels").rename_axis(index=["size", "magnification", "renderer"],
+                                          columns=None)
+    return t.reset_index()
+
+
+def error_table(df: pd.DataFrame) -> pd.DataFrame:
+    """Mean error metrics against the reference per (scenario, renderer), over every case."""
+    ok = _ok(df)
+    metrics = [m for m in ERROR_METRICS if m in ok.columns]
+    if not len(ok):
+        return pd.DataFrame()
+    g = ok.groupby(["scenario", "label"], sort=True)
+    t = g[metrics].mean()
+    t["cases"] = g.size()
+    t["with_reference"] = g["rmse"].count()
+    return t.rename_axis(index=["scenario", "renderer"]).reset_index()
+
+
+def ratio_table(df: pd.DataFrame, baseline: str = BASELINE,
+                peers: tuple[str, ...] = PEERS) -> pd.DataFrame:
+    """Frame-time ratios ``baseline / peer`` per scenario, image size and magnification.
+
+    Each side is the mean over views of the median frame time; a renderer with several
+    parameter points gives one column per point.
+    """
+    ok = _ok(df)
+    if not len(ok) or baseline not in set(ok["renderer"]):
+        return pd.DataFrame()
+    keys = ["scenario", "width", "height", "magnification"]
+    mean = ok.groupby(keys + ["renderer", "label"])["time_median_s"].mean().reset_index()
+    base = mean[mean["renderer"] == baseline]
+    out = None
+    for peer in peers:
+        other = mean[mean["renderer"] == peer]
+        if not len(other):
+            continue
+        for blabel, b in base.groupby("label"):
+            for plabel, p in other.groupby("label"):
+                m = b.merge(p, on=keys, suffixes=("_b", "_p"))
+                col = f"{blabel} / {plabel}"
+                m[col] = m["time_median_s_b"] / m["time_median_s_p"]
+                m = m[keys + [col]]
+                out = m if out is None else out.merge(m, on=keys, how="outer")
+    if out is None:
+        return pd.DataFrame()
+    out["size"] = out["width"].astype(str) + "x" + out["height"].astype(str)
+    out = out.sort_values(["scenario", "width", "magnification"])
+    cols = ["scenario", "size", "magnification"] + [c for c in out.columns if " / " in c]
+    return out[cols].reset_index(drop=True)
+
+
+def failure_table(df: pd.DataFrame) -> pd.DataFrame:
+    """Failed cases per (renderer, scenario) with the first error message."""
+    bad = df[df["error"].notna()]
+    if not len(bad):
+        return pd.DataFrame()
+    g = bad.groupby(["renderer", "scenario"])
+    t = pd.DataFrame({"failed": g.size(), "error": g["error"].first()})
+    return t.reset_index()
+
+
+def build_report(run_dir) -> Report:
+    """Read a run directory and build every table."""
+    df = read_results(run_dir)
+    return Report(frame_time_table(df), error_table(df), ratio_table(df), failure_table(df),
+                  read_manifest(run_dir))
+
+
+# -- output -------------------------------------------------------------------------------------
+def _fmt(value) -> str:
+    if value is None:
+        return ""
+    if isinstance(value, float | np.floating):
+        if math.isnan(value):
+            return ""
+        if math.isinf(value):
+            return "inf" if value > 0 else "-inf"
+        a = abs(value)
+        if a != 0 and (a < 1e-3 or a >= 1e5):
+            return f"{value:.3e}"
+        return f"{value:.4g}"
+    return str(value).replace("|", "\\|")
+
+
+def to_markdown(df: pd.DataFrame) -> str:
+    """A GitHub Markdown table of a DataFrame (numbers to 4 significant digits)."""
+    cols = [str(c) for c in df.columns]
+    lines = ["| " + " | ".join(cols) + " |", "|" + "|".join("---" for _ in cols) + "|"]
+    for row in df.itertuples(index=False):
+        lines.append("| " + " | ".join(_fmt(v) for v in row) + " |")
+    return "\n".join(lines) + "\n"
+
+
+TITLES = {
+    "report_table3_frame_times": "Table 3: mean frame time over the views (seconds)",
+    "report_errors": "Error against the reference (mean over views, sizes, magnifications)",
+    "report_ratios": "Frame-time ratio raycast / peer (below 1: raycast is faster)",
+    "report_failures": "Failed cases",
+}
+
+
+def speed_error_plot(df: pd.DataFrame, path) -> Path | None:
+    """Scatter of median frame time (log axis) against RMSE, one colour per renderer."""
+    ok = _ok(df)
+    ok = ok[ok["rmse"].notna() & (ok["time_median_s"] > 0)]
+    if not len(ok):
+        return None
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(7, 4.5), dpi=110)
+    markers = "osD^v<>pP*Xh"
+    scen = sorted(ok["scenario"].unique())
+    for label, sub in ok.groupby("label"):
+        color = None
+        for i, s in enumerate(scen):
+            pts = sub[sub["scenario"] == s]
+            if not len(pts):
+                continue
+            h = ax.scatter(pts["time_median_s"], pts["rmse"], marker=markers[i % len(markers)],
+                           color=color, alpha=0.75, s=28,
+                           label=label if color is None else None)
+            color = h.get_facecolor()[0]
+    ax.set_xscale("log")
+    ax.set_xlabel("median frame time (s, log scale)")
+    ax.set_ylabel("RMSE against the reference (linear RGB)")
+    ax.grid(True, which="both", alpha=0.3)
+    leg = ax.legend(title="renderer", fontsize=8, loc="upper right")
+    ax.add_artist(leg)
+    handles = [plt.Line2D([], [], marker=markers[i % len(markers)], linestyle="", color="gray",
+                          label=s) for i, s in enumerate(scen)]
+    ax.legend(handles=handles, title="scenario", fontsize=7, loc="lower left")
+    ax.set_title("Speed vs error")
+    fig.tight_layout()
+    path = Path(path)
+    fig.savefig(path)
+    plt.close(fig)
+    return path
+
+
+def write_report(run_dir, report: Report | None = None) -> list[Path]:
+    """Write every table as CSV and Markdown, ``report.md`` with all of them, and the plot."""
+    run_dir = Path(run_dir)
+    report = report or build_report(run_dir)
+    written = []
+    parts = [f"# Report of {run_dir.name}\n"]
+    m = report.manifest
+    if m:
+        mach = m.get("machine", {})
+        parts.append(f"Sweep `{m.get('sweep_name')}` (hash `{str(m.get('sweep_hash'))[:12]}`), "
+                     f"{'quick, ' if m.get('quick') else ''}commit "
+                     f"`{str((m.get('git') or {}).get('commit'))[:10]}`, "
+                     f"{mach.get('cpu_model')} ({mach.get('cpu_count')} CPUs), numba threads "
+                     f"{(m.get('numba') or {}).get('num_threads')}.\n")
+    for stem, table in report.tables().items():
+        csv = run_dir / f"{stem}.csv"
+        table.to_csv(csv, index=False)
+        md = run_dir / f"{stem}.md"
+        md.write_text(f"## {TITLES[stem]}\n\n" + to_markdown(table))
+        written += [csv, md]
+        parts.append(f"## {TITLES[stem]}\n\n" + to_markdown(table))
+    plot = speed_error_plot(read_results(run_dir), run_dir / PLOT_FILE)
+    if plot is not None:
+        written.append(plot)
+        parts.append(f"![speed vs error]({PLOT_FILE})\n")
+    summary = run_dir / "report.md"
+    summary.write_text("\n".join(parts))
+    written.append(summary)
+    return written
+
+
+def print_report(report: Report, console=None) -> None:
+    """Print the tables with rich."""
+    from rich.console import Console
+    from rich.table import Table
+
+    console = console or Console()
+    for stem, table in report.tables().items():
+        t = Table(title=TITLES[stem], title_justify="left")
+        for c in table.columns:
+            numeric = pd.api.types.is_numeric_dtype(table[c])
+            t.add_column(str(c), justify="right" if numeric else "left")
+        for row in table.itertuples(index=False):
+            t.add_row(*(_fmt(v) for v in row))
+        console.print(t)
+    if not report.tables():
+        console.print("no finished cases to report")
