@@ -310,7 +310,8 @@ class RendererRegistry:
             if isinstance(exc, KeyboardInterrupt):
                 raise
             frames = [f for f in traceback.extract_tb(exc.__traceback__)
-                      if not f.filename.startswith("<frozen") and f.filename != __file__]
+                      if not f.filename.startswith("<frozen") and f.filename != __file__
+                      and os.path.dirname(f.filename) != os.path.dirname(importlib.__file__)]
             at = f" (at {frames[-1].filename}:{frames[-1].lineno})" if frames else ""
             raise PluginLoadError(
                 rec, f"importing module {rec.module!r} raised "

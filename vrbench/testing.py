@@ -1,0 +1,559 @@
+"""The conformance kit: check that a renderer plugin honours the :class:`~vrbench.renderer.Renderer`
+contract, on a tiny procedural volume, in a few seconds.
+
+>>> from vrbench.testing import check_renderer
+>>> report = check_renderer("mip")  # doctest: +SKIP  (raises AssertionError on any failure)
+
+:func:`check_renderer` runs every check and then raises one :class:`AssertionError` that lists
+every failed check with what was expected, what came back and in which frame, so a plugin
+author sees all problems at once. The same scenes are available as pytest fixtures from
+:mod:`vrbench.pytest_plugin` (``vrbench_sphere_volume``, ``vrbench_unshaded_scenario``, ...).
+
+What is checked
+    Contract: a ``Renderer`` subclass with a ``name``; ``traits`` a valid
+    :class:`~vrbench.renderer.RendererTraits`; ``Params`` a
+    :class:`~vrbench.renderer.RendererParams` model whose defaults build and that rejects unknown
+    parameters. Frames, on a 24^3 :func:`~vrbench.datasets.procedural.sphere_shell` with an
+    unshaded and a Phong + headlight scene, from axis and oblique views, at a non-square size
+    (20x16): a :class:`~vrbench.renderer.RenderOutput` whose image is float32 ``(H, W, 4)``,
+    finite, with alpha in [0, 1], premultiplied (``rgb <= alpha``) in the unshaded scene, and
+    counters a ``dict`` of ``str`` to finite numbers; an all-transparent transfer function gives
+    alpha ~0 everywhere; an opaque one gives alpha > 0.5 at the centre; the corner pixels of an
+    orthographic magnification-1 view are empty (the shell does not reach them); rendering the
+    same frame twice gives identical bits, also after rendering another view in between (render
+    must not change the prepared state); preparing twice gives the same frame; neither prepare
+    nor render modifies the volume.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+import traceback
+from collections.abc import Callable, Iterable
+from dataclasses import dataclass, field
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from vrbench.camera import Camera
+from vrbench.renderer import Renderer, RendererParams, RendererTraits, RenderOutput
+from vrbench.scenario import Scenario, scenario_from_dict
+from vrbench.volume import Volume
+
+if TYPE_CHECKING:
+    from vrbench.plugins import RendererRegistry
+
+__all__ = [
+    "CHECK_SIZE",
+    "CHECK_VIEWS",
+    "CheckFailure",
+    "CheckReport",
+    "check_renderer",
+    "make_camera",
+    "opaque_scenario",
+    "shaded_scenario",
+    "sphere_volume",
+    "transparent_scenario",
+    "unshaded_scenario",
+]
+
+#: Image size (width, height) of the checks: non-square, so a swapped width/height shows.
+CHECK_SIZE = (20, 16)
+#: View directions of the checks: two axis views (one parallel to the default up vector, which
+#: exercises the camera's up-vector fallback) and an oblique one.
+CHECK_VIEWS: dict[str, tuple[float, float, float]] = {
+    "+x": (1.0, 0.0, 0.0),
+    "+z": (0.0, 0.0, 1.0),
+    "oblique": (0.48, -0.64, 0.6),
+}
+#: Tolerance of the range checks (alpha in [0, 1], rgb <= alpha): renderers with 8- or 16-bit
+#: arithmetic (the peers) round.
+RANGE_TOLERANCE = 2e-3
+#: Largest alpha (and rgb) allowed for "empty" pixels and the all-transparent transfer function.
+EMPTY_TOLERANCE = 1e-4
+SPHERE_RESOLUTION = 24
+
+
+# -- the scenes ---------------------------------------------------------------------------------
+def sphere_volume(resolution: int = SPHERE_RESOLUTION) -> Volume:
+    """The checks' volume: :func:`~vrbench.datasets.procedural.sphere_shell`, values in [0, 1]."""
+    from vrbench.datasets.procedural import sphere_shell
+
+    return sphere_shell(resolution=resolution)
+
+
+def _scenario(name: str, classification: dict, *, shaded: bool = False) -> Scenario:
+    raw: dict[str, Any] = {
+        "name": f"conformance/{name}",
+        "description": "vrbench conformance kit scene on a small sphere shell",
+        "data": {"dataset": "sphere_shell", "params": {"resolution": SPHERE_RESOLUTION}},
+        "classification": {"domain": [0.0, 1.0], "unit_distance": 1.0, **classification},
+    }
+    if shaded:
+        raw["shading"] = {"model": "phong"}  # default lights: one headlight
+    return scenario_from_dict(raw, source=f"vrbench.testing:{name}")
+
+
+# A two-colour TF (colours <= 1) over the shell: empty inside, outside and at the corners.
+_SHELL_TF = {
+    "opacity": [[0.2, 0.0], [1.0, 0.6]],
+    "color": [[0.0, 1.0, 0.6, 0.2], [1.0, 0.3, 0.7, 1.0]],
+}
+
+
+def unshaded_scenario() -> Scenario:
+    """Emission-absorption only: a semi-transparent two-colour shell."""
+    return _scenario("sphere_shell_unshaded", _SHELL_TF)
+
+
+def shaded_scenario() -> Scenario:
+    """The same shell with Phong shading (default coefficients) and one headlight."""
+    return _scenario("sphere_shell_phong", _SHELL_TF, shaded=True)
+
+
+def transparent_scenario() -> Scenario:
+    """Opacity 0 for every value: every pixel must stay empty."""
+    return _scenario("sphere_shell_transparent", {"opacity": [[0.0, 0.0], [1.0, 0.0]]})
+
+
+def opaque_scenario() -> Scenario:
+    """An opaque shell (opacity 1 from value 0.5 up): the centre pixel must be covered."""
+    return _scenario("sphere_shell_opaque", {"opacity": [[0.2, 0.0], [0.5, 1.0]]})
+
+
+def make_camera(view=(1.0, 0.0, 0.0), volume: Volume | None = None, *, magnification=1.0,
+                projection="orthographic", fov_deg=None, up=(0.0, 0.0, 1.0)) -> Camera:
+    """A :class:`~vrbench.camera.Camera` looking at ``volume`` (default: :func:`sphere_volume`)."""
+    volume = volume if volume is not None else sphere_volume()
+    return Camera.looking_at_volume(view, volume.shape, volume.spacing,
+                                    magnification=magnification, projection=projection,
+                                    fov_deg=fov_deg, up=up)
+
+
+# -- the report ---------------------------------------------------------------------------------
+@dataclass
+class CheckFailure:
+    """One failed check, possibly seen in several frames."""
+
+    check: str
+    message: str
+    contexts: list[str] = field(default_factory=list)
+
+    def __str__(self) -> str:
+        where = ""
+        if self.contexts:
+            where = f" [in {self.contexts[0]}"
+            if len(self.contexts) > 1:
+                where += f" and {len(self.contexts) - 1} more frame(s)"
+            where += "]"
+        return f"{self.check}: {self.message}{where}"
+
+
+@dataclass
+class CheckReport:
+    """Result of :func:`check_renderer`.
+
+    Attributes
+    ----------
+    renderer : str
+        The renderer's name.
+    passed : list of str
+        Checks that passed (each check is counted once, over all frames).
+    failures : list of CheckFailure
+        Checks that failed.
+    skipped : str or None
+        Why the frame checks did not run (the renderer is unavailable here), else ``None``.
+    frames : int
+        Frames rendered.
+    seconds : float
+        Wall time of the whole check (including any first-use compilation).
+    """
+
+    renderer: str
+    passed: list[str] = field(default_factory=list)
+    failures: list[CheckFailure] = field(default_factory=list)
+    skipped: str | None = None
+    frames: int = 0
+    seconds: float = 0.0
+
+    @property
+    def ok(self) -> bool:
+        """True when no check failed."""
+        return not self.failures
+
+    def summary(self) -> str:
+        """Multi-line text: the verdict, then every failure."""
+        head = (f"renderer {self.renderer!r}: {len(self.failures)} check(s) failed, "
+                f"{len(self.passed)} passed, {self.frames} frame(s) in {self.seconds:.2f} s")
+        if self.skipped:
+            head += f"; frame checks skipped: {self.skipped}"
+        return "\n".join([head] + [f"  - {f}" for f in self.failures])
+
+    __str__ = summary
+
+
+class _Checker:
+    """Collects check outcomes; a check fails if it failed in any frame."""
+
+    def __init__(self, report: CheckReport):
+        self.report = report
+        self._failed: dict[tuple[str, str], CheckFailure] = {}
+        self._seen: list[str] = []
+
+    def __call__(self, check: str, ok: bool, message: Callable[[], str] | str = "",
+                 context: str | None = None) -> bool:
+        if check not in self._seen:
+            self._seen.append(check)
+        if not ok:
+            msg = message() if callable(message) else message
+            key = (check, msg)
+            if key not in self._failed:
+                self._failed[key] = CheckFailure(check, msg)
+            if context:
+                self._failed[key].contexts.append(context)
+        return ok
+
+    def finish(self) -> None:
+        failed = {f.check for f in self._failed.values()}
+        self.report.failures = list(self._failed.values())
+        self.report.passed = [c for c in self._seen if c not in failed]
+
+
+def _describe_exception(exc: BaseException) -> str:
+    frames = traceback.extract_tb(exc.__traceback__)
+    at = f" at {frames[-1].filename}:{frames[-1].lineno}" if frames else ""
+    return f"{type(exc).__name__}: {exc}{at}"
+
+
+def _fmt(x: float) -> str:
+    return f"{x:.6g}"
+
+
+# -- the checks ---------------------------------------------------------------------------------
+def _resolve(renderer, registry, check: _Checker) -> type[Renderer] | None:
+    if isinstance(renderer, str):
+        from vrbench.plugins import PluginError, default_renderer_registry
+
+        registry = registry if registry is not None else default_renderer_registry()
+        try:
+            return registry.get(renderer)
+        except PluginError as exc:
+            check("loads from the registry", False, str(exc))
+            return None
+    ok = isinstance(renderer, type) and issubclass(renderer, Renderer)
+    check("is a Renderer subclass", ok,
+          lambda: f"got {renderer!r}; pass a subclass of vrbench.renderer.Renderer or the name "
+          "of an installed plugin")
+    return renderer if ok else None
+
+
+def _check_contract(cls: type[Renderer], params: dict | None,
+                    check: _Checker) -> RendererParams | None:
+    name = getattr(cls, "name", None)
+    check("has a name", isinstance(name, str) and bool(name.strip()),
+          lambda: f"class attribute `name` must be a non-empty string, got {name!r}")
+    check("has a summary", isinstance(getattr(cls, "summary", None), str),
+          lambda: f"class attribute `summary` must be a string, got {cls.summary!r}")
+    abstract = sorted(getattr(cls, "__abstractmethods__", ()))
+    check("implements prepare and render", not abstract,
+          lambda: f"abstract methods not implemented: {', '.join(abstract)}")
+
+    traits = getattr(cls, "traits", None)
+    if check("traits are a RendererTraits", isinstance(traits, RendererTraits),
+             lambda: f"class attribute `traits` must be a vrbench.renderer.RendererTraits, got "
+             f"{type(traits).__name__} {traits!r}"):
+        try:
+            RendererTraits.model_validate(traits.model_dump())
+            check("traits validate", True)
+        except Exception as exc:
+            check("traits validate", False, f"traits do not validate: {exc}")
+
+    P = getattr(cls, "Params", None)
+    if not check("Params is a RendererParams model",
+                 isinstance(P, type) and issubclass(P, RendererParams),
+                 lambda: f"class attribute `Params` must subclass vrbench.renderer.RendererParams,"
+                 f" got {P!r}"):
+        return None
+    check("Params forbid unknown fields", P.model_config.get("extra") == "forbid",
+          lambda: f"{P.__name__}.model_config has extra={P.model_config.get('extra')!r}; keep "
+          "RendererParams' extra='forbid' so misspelled parameters are rejected")
+    missing = [n for n, f in P.model_fields.items() if f.is_required()]
+    check("every parameter has a default", not missing,
+          lambda: f"parameters without a default: {', '.join(missing)} (the runner builds "
+          "Params() with no arguments)")
+    undocumented = [n for n, f in P.model_fields.items() if not f.description]
+    check("every parameter has a description", not undocumented,
+          lambda: f"parameters without Field(description=...): {', '.join(undocumented)} "
+          "(`vrbench plugins` shows it)")
+    try:
+        P.model_json_schema()
+        check("Params JSON schema builds", True)
+    except Exception as exc:
+        check("Params JSON schema builds", False, _describe_exception(exc))
+    try:
+        cls.make_params({})
+        check("params defaults build", True)
+    except Exception as exc:
+        check("params defaults build", False,
+              f"make_params({{}}) raised {_describe_exception(exc)}")
+    bogus = "vrbench_conformance_no_such_parameter"
+    try:
+        cls.make_params({bogus: 1})
+        check("unknown params rejected", False,
+              f"make_params({{{bogus!r}: 1}}) was accepted; unknown parameters must raise")
+    except Exception:
+        check("unknown params rejected", True)
+    try:
+        return cls.make_params(params)
+    except Exception as exc:
+        check("given params build", False,
+              f"make_params({params!r}) raised {_describe_exception(exc)}")
+        return None
+
+
+def _check_frame(out: Any, width: int, height: int, *, premultiplied: bool, ctx: str,
+                 check: _Checker) -> np.ndarray | None:
+    """Generic checks of one frame; returns the image when it is usable for further checks."""
+    if not check("render returns a RenderOutput", isinstance(out, RenderOutput),
+                 lambda: f"render() returned {type(out).__name__}, expected "
+                 "vrbench.renderer.RenderOutput(image, counters)", ctx):
+        return None
+    counters = out.counters
+    bad = None
+    if not isinstance(counters, dict):
+        bad = f"counters is a {type(counters).__name__}, expected a dict"
+    else:
+        for k, v in counters.items():
+            if not isinstance(k, str):
+                bad = f"counter key {k!r} is a {type(k).__name__}, expected str"
+                break
+            if (isinstance(v, bool) or not isinstance(v, int | float | np.integer | np.floating)
+                    or not math.isfinite(float(v))):
+                bad = f"counter {k!r} = {v!r} ({type(v).__name__}) is not a finite number"
+                break
+    check("counters are a dict of str -> number", bad is None, lambda: bad, ctx)
+
+    img = out.image
+    if not check("image is an ndarray", isinstance(img, np.ndarray),
+                 lambda: f"image is a {type(img).__name__}", ctx):
+        return None
+    check("image is float32", img.dtype == np.float32,
+          lambda: f"image dtype is {img.dtype}, expected float32", ctx)
+    if not check("image shape is (height, width, 4)", img.shape == (height, width, 4),
+                 lambda: f"image shape {img.shape}, expected {(height, width, 4)} for "
+                 f"width={width}, height={height}", ctx):
+        return None
+    if not np.issubdtype(img.dtype, np.floating) and not np.issubdtype(img.dtype, np.integer):
+        return None
+    img = img.astype(np.float64)
+    finite = np.isfinite(img)
+    if not check("image is finite", bool(finite.all()),
+                 lambda: f"{int((~finite).sum())} NaN or infinite value(s)", ctx):
+        img = np.where(finite, img, 0.0)
+    a = img[..., 3]
+    check("alpha in [0, 1]",
+          bool(a.min() >= -RANGE_TOLERANCE and a.max() <= 1 + RANGE_TOLERANCE),
+          lambda: f"alpha spans [{_fmt(a.min())}, {_fmt(a.max())}]", ctx)
+    rgb = img[..., :3]
+    check("rgb non-negative", bool(rgb.min() >= -RANGE_TOLERANCE),
+          lambda: f"smallest colour value {_fmt(rgb.min())}", ctx)
+    if premultiplied:
+        excess = rgb - a[..., None]
+        check("premultiplied (rgb <= alpha)", bool(excess.max() <= RANGE_TOLERANCE),
+              f"rgb exceeds alpha by up to {_fmt(excess.max())} with transfer-function "
+              "colours <= 1 and no shading; return premultiplied colour (C += (1-A)*a*c), "
+              "not straight colour", ctx)
+    return img
+
+
+def _render(renderer: Renderer, prepared: Any, camera: Camera, width: int, height: int,
+            ctx: str, check: _Checker, report: CheckReport) -> Any:
+    try:
+        out = renderer.render(prepared, camera, width, height)
+    except Exception as exc:
+        check("render runs", False, f"render() raised {_describe_exception(exc)}", ctx)
+        return None
+    report.frames += 1
+    check("render runs", True)
+    return out
+
+
+def _same_bits(a: np.ndarray | None, b: np.ndarray | None) -> bool:
+    return (a is not None and b is not None and a.shape == b.shape and a.dtype == b.dtype
+            and a.tobytes() == b.tobytes())
+
+
+def _corners(img: np.ndarray) -> np.ndarray:
+    return img[[0, 0, -1, -1], [0, -1, 0, -1]]
+
+
+def check_renderer(renderer: str | type[Renderer], *, params: dict | None = None,
+                   registry: RendererRegistry | None = None, allow_unavailable: bool = False,
+                   views: Iterable[str] | None = None) -> CheckReport:
+    """Check a renderer against the :class:`~vrbench.renderer.Renderer` contract.
+
+    Parameters
+    ----------
+    renderer : str or type[Renderer]
+        A registered plugin name (looked up in ``registry``) or the class itself.
+    params : dict, optional
+        Parameter values to render with (validated by ``make_params``); default: the defaults.
+    registry : RendererRegistry, optional
+        Where to look a name up; default :func:`vrbench.plugins.default_renderer_registry`.
+    allow_unavailable : bool
+        When the renderer reports :meth:`~vrbench.renderer.Renderer.unavailable_reason`, skip
+        the frame checks (``report.skipped`` says why) instead of failing.
+    views : iterable of str, optional
+        Subset of :data:`CHECK_VIEWS` to render (default: all).
+
+    Returns
+    -------
+    CheckReport
+        Passed checks, frame count and time (only returned when nothing failed).
+
+    Raises
+    ------
+    AssertionError
+        If any check failed; the message lists every failed check and the frame it failed in.
+    """
+    t0 = time.perf_counter()
+    label = renderer if isinstance(renderer, str) else getattr(renderer, "name", repr(renderer))
+    report = CheckReport(renderer=str(label))
+    check = _Checker(report)
+    try:
+        _run_checks(renderer, params, registry, allow_unavailable, views, check, report)
+    finally:
+        check.finish()
+        report.seconds = time.perf_counter() - t0
+    if report.failures:
+        raise AssertionError(report.summary())
+    return report
+
+
+def _run_checks(renderer, params, registry, allow_unavailable, views, check: _Checker,
+                report: CheckReport) -> None:
+    cls = _resolve(renderer, registry, check)
+    if cls is None:
+        return
+    report.renderer = str(getattr(cls, "name", report.renderer))
+    p = _check_contract(cls, params, check)
+    if p is None:
+        return
+    try:
+        reason = cls.unavailable_reason()
+    except Exception as exc:
+        check("unavailable_reason() does not raise", False, _describe_exception(exc))
+        return
+    if reason is not None:
+        report.skipped = f"unavailable here: {reason}"
+        check("available here", allow_unavailable,
+              f"unavailable_reason() says: {reason} (install what it names, or pass "
+              "allow_unavailable=True to skip the frame checks)")
+        return
+    try:
+        instance = cls()
+    except Exception as exc:
+        check("constructs with no arguments", False, _describe_exception(exc))
+        return
+
+    volume = sphere_volume()
+    data_before = volume.data.copy()
+    width, height = CHECK_SIZE
+    view_names = list(views) if views is not None else list(CHECK_VIEWS)
+    cameras = {v: make_camera(CHECK_VIEWS[v], volume) for v in view_names}
+
+    def prepare(scenario: Scenario, ctx: str):
+        try:
+            prepared = instance.prepare(volume, scenario, p)
+        except Exception as exc:
+            check("prepare runs", False, f"prepare() raised {_describe_exception(exc)}",
+                  ctx)
+            return None, False
+        check("prepare runs", True)
+        return prepared, True
+
+    def frames(scenario: Scenario, tag: str, *, premultiplied: bool):
+        prepared, ok = prepare(scenario, tag)
+        images: dict[str, np.ndarray | None] = {}
+        if not ok:
+            return prepared, images
+        for v, cam in cameras.items():
+            ctx = f"{tag} scene, view {v}, {width}x{height}"
+            out = _render(instance, prepared, cam, width, height, ctx, check, report)
+            if out is None:
+                continue
+            img = _check_frame(out, width, height, premultiplied=premultiplied, ctx=ctx,
+                               check=check)
+            images[v] = None if img is None else np.array(out.image, copy=True)
+            if img is not None:
+                corner = _corners(img)
+                check("corners of an orthographic magnification-1 view are empty",
+                      bool(np.abs(corner).max() <= EMPTY_TOLERANCE),
+                      lambda c=corner: f"corner pixels (RGBA) {np.round(c, 4).tolist()}; the "
+                      "sphere shell does not reach the image corners (check the camera "
+                      "conventions in vrbench.camera: magnification, voxel centres, image "
+                      "axes)", ctx)
+        return prepared, images
+
+    # 1. the unshaded scene: generic checks, something visible, determinism, no state change
+    unshaded = unshaded_scenario()
+    prepared, images = frames(unshaded, "unshaded", premultiplied=True)
+    for v, img in images.items():
+        if img is not None and img.shape == (height, width, 4):
+            alpha = np.nan_to_num(img[..., 3].astype(np.float64))
+            check("the shell is visible", bool(alpha.max() > 0.05),
+                  lambda a=alpha: f"largest alpha {_fmt(a.max())}; a semi-transparent sphere "
+                  "shell should cover the image centre", f"unshaded scene, view {v}")
+    first = view_names[0]
+    if images.get(first) is not None:
+        ctx = f"unshaded scene, view {first}"
+        again = _render(instance, prepared, cameras[first], width, height, ctx, check, report)
+        check("same inputs give identical bits",
+              again is not None and _same_bits(images[first], getattr(again, "image", None)),
+              "rendering the same prepared scene and camera twice gave different images "
+              "(uninitialised memory? a race in a parallel loop?)", ctx)
+        if len(view_names) > 1:
+            other = view_names[-1]
+            _render(instance, prepared, cameras[other], width, height, ctx, check, report)
+            after = _render(instance, prepared, cameras[first], width, height, ctx, check,
+                            report)
+            check("render leaves the prepared state unchanged",
+                  after is not None and _same_bits(images[first], getattr(after, "image", None)),
+                  f"view {first} rendered differently after rendering view {other} with the "
+                  "same prepared state; render() must not modify what prepare() returned", ctx)
+        prepared2, ok = prepare(unshaded, "unshaded (prepared again)")
+        if ok:
+            out2 = _render(instance, prepared2, cameras[first], width, height, ctx, check,
+                           report)
+            check("preparing twice gives the same frame",
+                  out2 is not None and _same_bits(images[first], getattr(out2, "image", None)),
+                  "prepare() on the same volume, scenario and params gave a state that renders "
+                  "a different image", ctx)
+        del prepared2
+    del prepared
+
+    # 2. the shaded scene (Phong + headlight): generic checks (shaded colours may exceed alpha)
+    frames(shaded_scenario(), "shaded", premultiplied=False)
+
+    # 3. all-transparent transfer function: nothing at all
+    _, images = frames(transparent_scenario(), "transparent-TF", premultiplied=True)
+    for v, img in images.items():
+        if img is not None and img.shape == (height, width, 4):
+            m = float(np.nan_to_num(np.abs(img.astype(np.float64))).max())
+            check("an all-transparent TF gives an empty image", m <= EMPTY_TOLERANCE,
+                  lambda m=m: f"largest |RGBA| {_fmt(m)} with opacity 0 for every value",
+                  f"transparent-TF scene, view {v}")
+
+    # 4. opaque shell: the centre is covered
+    _, images = frames(opaque_scenario(), "opaque-TF", premultiplied=True)
+    for v, img in images.items():
+        if img is not None and img.shape == (height, width, 4):
+            centre = float(np.nan_to_num(img[height // 2, width // 2, 3]))
+            check("an opaque TF covers the centre pixel", centre > 0.5,
+                  lambda c=centre: f"alpha at the centre pixel (row {height // 2}, col "
+                  f"{width // 2}) is {_fmt(c)}, expected > 0.5 for an opaque shell",
+                  f"opaque-TF scene, view {v}")
+
+    check("the volume is not modified", bool(np.array_equal(volume.data, data_before)),
+          "prepare() or render() wrote into volume.data; copy before changing it")
