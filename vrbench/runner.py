@@ -400,7 +400,7 @@ def build_manifest(plan: Plan, *, renderers: Sequence[str] | None, cache: Refere
     m.update({
         "results_schema_version": RESULTS_SCHEMA_VERSION,
         "sweep_name": getattr(plan.sweep, "name", None),
-        "sweep_file": str(plan.sweep_file),
+        "sweep_file": str(getattr(plan.sweep, "source", None) or plan.sweep_file),
         "sweep_hash": plan.sweep_hash,
         "quick": plan.quick,
         "renderers": list(renderers) if renderers else None,
