@@ -1,0 +1,121 @@
+"""Shared helpers of the benchmark suite and the performance scripts (not part of vrbench).
+
+Loading a scenario's volume, choosing a renderer's parameters by meaning (step length,
+threads), the fixed view directions, and timing one renderer: prepare, a warm-up render (which
+includes any JIT compile) and then the timed renders.
+"""
+
+from __future__ import annotations
+
+import os
+import statistics
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+REPO = Path(__file__).resolve().parents[1]
+SCENARIO_DIR = REPO / "scenarios" / "paper2000"
+
+# Parameter names renderers use for the same idea; the first one a Params model has is set.
+STEP_NAMES = ("step", "step_voxels", "sample_step", "sample_distance", "dt")
+THREAD_NAMES = ("threads", "n_threads", "num_threads", "nthreads")
+
+
+def default_data_dir() -> Path:
+    """``$VRBENCH_DATA``, else ``../shared/datasets`` next to the repository, else vrbench's."""
+    from vrbench.config import data_dir
+
+    if os.environ.get("VRBENCH_DATA"):
+        return data_dir()
+    shared = REPO.parent / "shared" / "datasets"
+    return shared if shared.is_dir() else data_dir()
+
+
+class MissingData(Exception):
+    """The volume a scenario needs is not in the data directory (callers skip)."""
+
+
+def load_volume(scenario, *, data_dir: Path | None = None):
+    """The :class:`vrbench.volume.Volume` a scenario's ``data`` section names.
+
+    Through :func:`vrbench.datasets.load_volume`; a missing data file raises
+    :class:`MissingData` (the benchmarks skip), every other dataset error propagates.
+    """
+    from vrbench.datasets import MissingDatasetError
+    from vrbench.datasets import load_volume as _load
+
+    try:
+        return _load(scenario.data, data_dir=data_dir or default_data_dir())
+    except (MissingDatasetError, FileNotFoundError) as exc:
+        raise MissingData(str(exc)) from exc
+
+
+def view_directions(count: int, *, seed: int = 2000) -> list[np.ndarray]:
+    """``count`` fixed pseudo-random unit view directions (uniform on the sphere)."""
+    rng = np.random.default_rng(seed)
+    dirs = rng.normal(size=(count, 3))
+    return [d / np.linalg.norm(d) for d in dirs]
+
+
+def renderer_params(cls, *, step: float | None = None, threads: int | None = None,
+                    extra: dict[str, Any] | None = None):
+    """Validated params for ``cls`` with the step length and thread count set where it has them.
+
+    Returns ``(params, applied)``: ``applied`` maps the field names set to their values.
+    """
+    fields = set(getattr(cls.Params, "model_fields", {}))
+    values: dict[str, Any] = {}
+    for names, value in ((STEP_NAMES, step), (THREAD_NAMES, threads)):
+        if value is None:
+            continue
+        for n in names:
+            if n in fields:
+                values[n] = value
+                break
+    values.update(extra or {})
+    return cls.make_params(values), values
+
+
+@dataclass
+class Timing:
+    """What :func:`time_renderer` measured for one renderer on one scene."""
+
+    prepare_s: float
+    first_render_s: list[float] = field(default_factory=list)  # per view, includes compile
+    frame_s: list[list[float]] = field(default_factory=list)  # per view, timed repeats
+    counters: list[dict] = field(default_factory=list)  # per view, from the last repeat
+    images: list[np.ndarray] = field(default_factory=list)  # per view
+
+    @property
+    def median_frame_s(self) -> float:
+        """Median over all views and repeats."""
+        return statistics.median(t for view in self.frame_s for t in view)
+
+    @property
+    def compile_estimate_s(self) -> float:
+        """First render of the first view minus the median frame (JIT compile, if any)."""
+        return max(0.0, self.first_render_s[0] - self.median_frame_s)
+
+
+def time_renderer(renderer, volume, scenario, params, cameras, width, height,
+                  repeats: int) -> Timing:
+    """Prepare once, then per view one untimed warm-up render and ``repeats`` timed renders."""
+    t0 = time.perf_counter()
+    prepared = renderer.prepare(volume, scenario, params)
+    timing = Timing(prepare_s=time.perf_counter() - t0)
+    for camera in cameras:
+        t0 = time.perf_counter()
+        out = renderer.render(prepared, camera, width, height)
+        timing.first_render_s.append(time.perf_counter() - t0)
+        frames = []
+        for _ in range(repeats):
+            t0 = time.perf_counter()
+            out = renderer.render(prepared, camera, width, height)
+            frames.append(time.perf_counter() - t0)
+        timing.frame_s.append(frames)
+        timing.counters.append({k: float(v) for k, v in (out.counters or {}).items()})
+        timing.images.append(np.asarray(out.image))
+    return timing
