@@ -1,0 +1,254 @@
+"""End-to-end tests of the sweep runner on tiny procedural scenes.
+
+The reference renderer of these sweeps is ``raycast`` with a fine step (a sweep may name any
+renderer as its reference), which keeps the tests fast and independent of the reference
+renderer's cost; the runner's handling is the same for every reference renderer.
+"""
+
+from __future__ import annotations
+
+import json
+import textwrap
+from importlib.metadata import EntryPoint
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from vrbench.imageio import read_exr
+from vrbench.plugins import RendererRegistry, discover_entry_points
+from vrbench.results import CASE_KEY, REQUIRED_COLUMNS, read_results, write_results
+from vrbench.runner import RunError, run_sweep
+
+SCENARIO = """\
+schema_version = 1
+name = "test/{name}"
+[data]
+{data}
+[classification]
+domain = [0.0, 1.0]
+opacity = [[0.1, 0.0], [1.0, 0.3]]
+color = [[0.0, 0.2, 0.5, 1.0], [1.0, 1.0, 0.8, 0.2]]
+"""
+
+VIEWS = """
+[[views]]
+name = "a"
+direction = [0.835039249301617, 0.538910542058809, -0.110837176902298]
+
+[[views]]
+name = "b"
+direction = [0.0, 0.0, 1.0]
+"""
+
+BOOM_MODULE = '''
+from vrbench.renderer import Renderer, RendererTraits, RenderOutput
+import numpy as np
+
+class BoomRenderer(Renderer):
+    """Renders an empty image, but raises for 24-pixel-wide images."""
+    name = "boom"
+    summary = "test renderer that fails on purpose"
+    traits = RendererTraits(algorithm="test", classification="post", kernel="none",
+                            acceleration="none", precision="float32")
+
+    def prepare(self, volume, scenario, params):
+        return None
+
+    def render(self, prepared, camera, width, height):
+        if width == 24:
+            raise RuntimeError("boom at width 24")
+        return RenderOutput(np.zeros((height, width, 4), np.float32), {"calls": 1})
+'''
+
+
+def write_sweep(folder, *, renderers='[[renderers]]\nname = "raycast"\nparams = { step = 1.0 }',
+                scenarios=("shell.toml",), sizes=(16, 24), repeats=2, name="tiny"):
+    """A sweep over tiny scenes (16^3 sphere shell, blobs) in ``folder``."""
+    (folder / "shell.toml").write_text(SCENARIO.format(
+        name="shell", data='dataset = "sphere_shell"\nparams = { resolution = 16 }'))
+    (folder / "blobs.toml").write_text(SCENARIO.format(
+        name="blobs", data='dataset = "blobs"\nparams = { resolution = 16, seed = 1 }'))
+    (folder / "missing.toml").write_text(SCENARIO.format(
+        name="missing", data='file = "no_such_volume_16x16x16_uint8.raw"'))
+    text = textwrap.dedent(f"""\
+        schema_version = 1
+        name = "{name}"
+        scenarios = {json.dumps(list(scenarios))}
+        magnifications = [1.0]
+        image_sizes = {json.dumps(list(sizes))}
+        repeats = {repeats}
+        [reference]
+        renderer = "raycast"
+        params = {{ step = 0.25 }}
+        """) + renderers + "\n" + VIEWS
+    path = folder / "sweep.toml"
+    path.write_text(text)
+    return path
+
+
+@pytest.fixture
+def refdir(tmp_path):
+    return tmp_path / "refs"
+
+
+def test_small_sweep_writes_table_images_and_manifest(tmp_path, refdir):
+    sweep = write_sweep(tmp_path, scenarios=("shell.toml", "blobs.toml"))
+    res = run_sweep(sweep, tmp_path / "run", reference_dir=refdir, progress=False)
+    df = read_results(tmp_path / "run")
+    assert list(df.columns[: len(REQUIRED_COLUMNS)]) == list(REQUIRED_COLUMNS)
+    assert len(df) == 2 * 2 * 2 == res.new_cases  # scenarios x views x sizes
+    assert df["error"].isna().all(), df["error"].dropna().tolist()
+    assert (df["time_median_s"] > 0).all() and (df["time_min_s"] <= df["time_median_s"]).all()
+    assert (df["repeats"] == 2).all() and (df["compile_s"] > 0).all()
+    assert df[["rmse", "psnr", "ssim", "flip"]].notna().all().all()
+    assert any(c.startswith("counter_") for c in df.columns)
+    assert (df["counter_rays"] == df["width"] * df["height"]).all()
+    assert len(df.drop_duplicates(list(CASE_KEY))) == len(df)
+
+    row = df.iloc[-1]
+    rgba, meta = read_exr(tmp_path / "run" / row["image"])
+    assert rgba.shape == (row["height"], row["width"], 4)
+    assert meta["scenario"] == row["scenario"] and meta["renderer"] == "raycast"
+    assert meta["view"] == row["view"] and meta["magnification"] == row["magnification"]
+    assert meta["params"] == json.loads(row["params"])
+    assert meta["time_median_s"] == pytest.approx(row["time_median_s"])
+    assert len(meta["view_matrix"]) == 16
+    assert (tmp_path / "run" / row["image"]).with_suffix(".png").is_file()
+
+    manifest = json.loads((tmp_path / "run" / "manifest.json").read_text())
+    for key in ("machine", "packages", "numba", "git", "sweep_hash", "results_schema_version",
+                "reference"):
+        assert key in manifest
+    assert manifest["status"] == "complete"
+    assert manifest["machine"]["cpu_model"]
+    assert manifest["numba"]["num_threads"] >= 1
+    assert "tolerance" in manifest["reference"]
+
+
+def test_failures_are_recorded_and_other_cases_complete(tmp_path, refdir, monkeypatch):
+    (tmp_path / "vrbench_test_boom.py").write_text(BOOM_MODULE)
+    monkeypatch.syspath_prepend(str(tmp_path))
+    registry = RendererRegistry(list(discover_entry_points()) + [
+        EntryPoint("boom", "vrbench_test_boom:BoomRenderer", "vrbench.renderers")])
+    renderers = '[[renderers]]\nname = "raycast"\n\n[[renderers]]\nname = "boom"'
+    sweep = write_sweep(tmp_path, renderers=renderers, scenarios=("shell.toml", "missing.toml"),
+                        repeats=1)
+    res = run_sweep(sweep, tmp_path / "run", reference_dir=refdir, registry=registry,
+                    progress=False)
+    df = res.results
+    assert len(df) == 2 * 2 * 2 * 2  # renderers x scenarios x views x sizes
+    missing = df[df["scenario"] == "test/missing"]
+    assert missing["error"].str.contains("volume").all()
+    assert missing["error"].str.contains("no_such_volume").all()
+    shell = df[df["scenario"] == "test/shell"]
+    boom = shell[shell["renderer"] == "boom"]
+    assert boom.loc[boom["width"] == 24, "error"].str.contains("RuntimeError: boom").all()
+    good = boom[boom["width"] == 16]
+    assert good["error"].isna().all() and (good["time_median_s"] > 0).all()
+    assert good["rmse"].notna().all()  # an empty image still compares with the reference
+    ray = shell[shell["renderer"] == "raycast"]
+    assert ray["error"].isna().all() and ray["rmse"].notna().all()
+
+
+def test_resume_finishes_without_duplicates_or_rerendering(tmp_path, refdir):
+    sweep = write_sweep(tmp_path, scenarios=("shell.toml", "blobs.toml"), repeats=1)
+    out = tmp_path / "run"
+    seen = []
+
+    def interrupt(row):
+        seen.append(row)
+        if row["scenario"] == "test/blobs":
+            raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        run_sweep(sweep, out, reference_dir=refdir, progress=False, on_case=interrupt)
+    partial = read_results(out)
+    assert set(partial["scenario"]) == {"test/shell"}  # the group in flight was lost
+    assert json.loads((out / "manifest.json").read_text())["status"] == "interrupted"
+
+    with pytest.raises(RunError, match="--resume"):
+        run_sweep(sweep, out, reference_dir=refdir, progress=False)
+
+    kept = {r["image"]: (out / r["image"]).stat().st_mtime_ns for _, r in partial.iterrows()}
+    res = run_sweep(sweep, out, resume=True, reference_dir=refdir, progress=False)
+    assert res.new_cases == 4 and res.skipped_cases == 4
+    full = read_results(out)
+    assert len(full) == 8 and len(full.drop_duplicates(list(CASE_KEY))) == 8
+    assert {p: (out / p).stat().st_mtime_ns for p in kept} == kept  # not re-rendered
+
+    # delete two finished rows: resume renders exactly those again
+    write_results(out / "results.parquet", full[full["view"] != "b"].iloc[:-1])
+    res = run_sweep(sweep, out, resume=True, reference_dir=refdir, progress=False)
+    assert res.new_cases == 5
+    again = read_results(out)
+    assert len(again) == 8 and len(again.drop_duplicates(list(CASE_KEY))) == 8
+
+    # a changed sweep cannot be resumed into this directory
+    sweep.write_text(sweep.read_text().replace("repeats = 1", "repeats = 2"))
+    with pytest.raises(RunError, match="different sweep"):
+        run_sweep(sweep, out, resume=True, reference_dir=refdir, progress=False)
+
+
+def test_reference_cache_hit_on_second_run(tmp_path, refdir):
+    sweep = write_sweep(tmp_path, sizes=(16,), repeats=1)
+    first = run_sweep(sweep, tmp_path / "one", reference_dir=refdir, progress=False)
+    assert first.references_rendered == 2 and first.manifest["reference"]["cache"]["misses"] == 2
+    second = run_sweep(sweep, tmp_path / "two", reference_dir=refdir, progress=False)
+    assert second.references_rendered == 0
+    assert second.manifest["reference"]["cache"] == {"root": str(refdir), "hits": 2, "misses": 0}
+    a, b = first.results, second.results
+    assert list(a["reference_key"]) == list(b["reference_key"])
+    np.testing.assert_allclose(a["rmse"], b["rmse"], rtol=1e-6)
+    # a different reference parameter is a different key: it renders again
+    sweep.write_text(sweep.read_text().replace("step = 0.25", "step = 0.3"))
+    third = run_sweep(sweep, tmp_path / "three", reference_dir=refdir, progress=False)
+    assert third.references_rendered == 2
+    assert not set(third.results["reference_key"]) & set(a["reference_key"])
+
+
+def test_quick_and_renderer_subset(tmp_path, refdir):
+    renderers = ('[[renderers]]\nname = "raycast"\nparams = { step = [1.0, 2.0] }\n\n'
+                 '[[renderers]]\nname = "reference"')
+    sweep = write_sweep(tmp_path, renderers=renderers)
+    res = run_sweep(sweep, tmp_path / "run", quick=True, renderers=["raycast"],
+                    reference_dir=refdir, progress=False)
+    df = res.results
+    assert set(df["renderer"]) == {"raycast"}
+    assert len(df) == 2  # two parameter points x first view x smallest size
+    assert set(df["view"]) == {"a"} and set(df["width"]) == {16} and (df["repeats"] == 1).all()
+    assert sorted(json.loads(p)["step"] for p in df["params"]) == [1.0, 2.0]
+
+
+@pytest.mark.parametrize("where", ["sweep", "option", "reference"])
+def test_unknown_renderer_fails_before_any_work(tmp_path, refdir, where):
+    renderers = '[[renderers]]\nname = "raycast"'
+    if where == "sweep":
+        renderers += '\n\n[[renderers]]\nname = "raycastt"'
+    sweep = write_sweep(tmp_path, renderers=renderers)
+    if where == "reference":
+        sweep.write_text(sweep.read_text().replace('renderer = "raycast"', 'renderer = "nope"'))
+    with pytest.raises(RunError) as info:
+        run_sweep(sweep, tmp_path / "run", reference_dir=refdir, progress=False,
+                  renderers=["raycast", "nope"] if where == "option" else None)
+    msg = str(info.value)
+    assert ("raycastt" if where == "sweep" else "nope") in msg
+    assert "Available renderers" in msg and "raycast" in msg and "reference" in msg
+    assert not (tmp_path / "run").exists()
+
+
+def test_cli_run_prints_table_and_rejects_unknown(tmp_path, refdir, capsys):
+    from vrbench.cli import main
+
+    sweep = write_sweep(tmp_path, sizes=(16,), repeats=1)
+    out = tmp_path / "run"
+    rc = main(["run", str(sweep), "--out", str(out), "--reference-cache", str(refdir)])
+    assert rc == 0
+    text = capsys.readouterr().out
+    assert "Table 3" in text and "test/shell" in text
+    assert (out / "report_table3_frame_times.csv").is_file()
+    rc = main(["run", str(sweep), "--out", str(tmp_path / "x"), "--renderers", "nope"])
+    assert rc == 2
+    assert "nope" in capsys.readouterr().err
+    df = pd.read_parquet(out / "results.parquet")
+    assert len(df) == 2
