@@ -48,7 +48,9 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--json", action="store_true", help="machine-readable output")
     s.add_argument("--root", default="scenarios", help="folder to search (default: scenarios)")
 
-    sub.add_parser("schema", help="print the JSON Schema of scenario files")
+    s = sub.add_parser("schema", help="print the JSON Schema of scenario files")
+    s.add_argument("--sweep", action="store_true",
+                   help="print the JSON Schema of sweep files instead")
 
     s = sub.add_parser("validate", help="validate scenario and sweep files")
     s.add_argument("files", nargs="+", metavar="FILE")
