@@ -88,16 +88,18 @@ def _normal_tables():
 def normal_index(nx, ny, nz) -> np.ndarray:
     """VolPack's ``vpNormalIndex`` for arrays of (not necessarily unit) non-zero vectors.
 
-    A numpy port of ``vp_shade.c``: octahedral projection, truncation towards zero, the x
-    clamp per row and the z sign in the lowest bit. Returns uint16 indices in 2..7923.
+    A numpy port of ``vp_shade.c``: octahedral projection, rounding to the nearest code point
+    (the Debian 1.0b3 build rounds; the 1994 source truncates -- the test pins the installed
+    library's behaviour), the x clamp per row and the z sign in the lowest bit. Returns uint16
+    indices in 2..7923.
     """
     nx = np.asarray(nx, dtype=np.float64)
     ny = np.asarray(ny, dtype=np.float64)
     nz = np.asarray(nz, dtype=np.float64)
     py, xlimit = _normal_tables()
     denominv = NORM_N / (np.abs(nx) + np.abs(ny) + np.abs(nz))
-    x = np.trunc(nx * denominv).astype(np.int64)
-    y = np.trunc(ny * denominv).astype(np.int64)
+    x = np.rint(nx * denominv).astype(np.int64)
+    y = np.rint(ny * denominv).astype(np.int64)
     lim = xlimit[y + NORM_N]
     x = np.clip(x, -lim, lim)
     n = py[y + NORM_N] + 2 * x
