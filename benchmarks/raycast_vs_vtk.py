@@ -237,6 +237,10 @@ def run_scene(scene, args, registry, reference_params) -> dict:
             ns = [t * args.threads / s * 1e9 for t, s in zip(per_view, samples, strict=True)]
             entry["ns_per_sample_core"] = statistics.median(ns)
             entry["ns_per_sample_core_per_view"] = ns
+        hits = [c.get("rays_hit") for c in timing.counters]
+        if all(h for h in hits):
+            entry["us_per_hit_ray_core"] = statistics.median(
+                t * args.threads / h * 1e6 for t, h in zip(per_view, hits, strict=True))
         print(f"  {name}: median {timing.median_frame_s * 1e3:.1f} ms "
               f"(prepare {timing.prepare_s:.2f} s, first render {timing.first_render_s[0]:.2f} s)",
               flush=True)
@@ -283,7 +287,7 @@ def print_table(results: dict) -> None:
     """The per-scene table: frame times, ratio, errors, ns/sample/core."""
     head = (f"{'scene':16s} {'raycast ms':>10s} {'vtk ms':>8s} {'vtk/rc':>7s} "
             f"{'rc RMSE':>8s} {'rc SSIM':>7s} {'vtk RMSE':>8s} {'vtk SSIM':>8s} "
-            f"{'ns/smp/core':>11s}")
+            f"{'ns/smp/core':>11s} {'us/ray/core':>11s}")
     print("\n" + head + "\n" + "-" * len(head))
     for rec in results["scenes"]:
         rc = rec["renderers"].get("raycast", {})
@@ -293,7 +297,8 @@ def print_table(results: dict) -> None:
               f"{_fmt(rec.get('ratio_vtk_over_raycast'), '7.2f')} "
               f"{_fmt(rc.get('rmse'), '8.4f')} {_fmt(rc.get('ssim'), '7.4f')} "
               f"{_fmt(vt.get('rmse'), '8.4f')} {_fmt(vt.get('ssim'), '8.4f')} "
-              f"{_fmt(rc.get('ns_per_sample_core'), '11.2f')}")
+              f"{_fmt(rc.get('ns_per_sample_core'), '11.1f')} "
+              f"{_fmt(rc.get('us_per_hit_ray_core'), '11.2f')}")
     comp = results.get("compile")
     if comp:
         for label in ("cold", "warm"):
@@ -323,7 +328,8 @@ def main(argv=None) -> int:
     registry = default_renderer_registry()
     results = {
         "machine": {"platform": platform.platform(), "processor": platform.processor(),
-                    "cpu_count": os.cpu_count(), "python": sys.version.split()[0]},
+                    "cpu_count": os.cpu_count(), "python": sys.version.split()[0],
+                    "load_average_at_start": list(os.getloadavg())},
         "settings": {"size": args.size, "views": args.views, "repeats": args.repeats,
                      "step_voxels": args.step, "threads": args.threads,
                      "reference_params": _kv(args.reference_param),
