@@ -67,9 +67,12 @@ CHECK_VIEWS: dict[str, tuple[float, float, float]] = {
     "+z": (0.0, 0.0, 1.0),
     "oblique": (0.48, -0.64, 0.6),
 }
-#: Tolerance of the range checks (alpha in [0, 1], rgb <= alpha): renderers with 8- or 16-bit
+#: Tolerance of the range checks (alpha in [0, 1], rgb >= 0): renderers with fixed-point
 #: arithmetic (the peers) round.
 RANGE_TOLERANCE = 2e-3
+#: Tolerance of ``rgb <= alpha``: two 8-bit steps, since 8-bit renderers (VolPack) quantise colour
+#: and alpha separately. Straight (non-premultiplied) colour exceeds alpha by far more.
+PREMULTIPLIED_TOLERANCE = 2.0 / 255.0
 #: Largest alpha (and rgb) allowed for "empty" pixels and the all-transparent transfer function.
 EMPTY_TOLERANCE = 1e-4
 SPHERE_RESOLUTION = 24
@@ -360,7 +363,7 @@ def _check_frame(out: Any, width: int, height: int, *, premultiplied: bool, ctx:
           lambda: f"smallest colour value {_fmt(rgb.min())}", ctx)
     if premultiplied:
         excess = rgb - a[..., None]
-        check("premultiplied (rgb <= alpha)", bool(excess.max() <= RANGE_TOLERANCE),
+        check("premultiplied (rgb <= alpha)", bool(excess.max() <= PREMULTIPLIED_TOLERANCE),
               f"rgb exceeds alpha by up to {_fmt(excess.max())} with transfer-function "
               "colours <= 1 and no shading; return premultiplied colour (C += (1-A)*a*c), "
               "not straight colour", ctx)
