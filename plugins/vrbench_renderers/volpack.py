@@ -59,6 +59,7 @@ from pydantic import Field
 from vrbench.renderer import Renderer, RendererParams, RendererTraits, RenderOutput
 
 NORM_N = 44  # VolPack's 13-bit normal code (vp_shade.c: NORM_13)
+_BYTE_TO_FLOAT = np.arange(256, dtype=np.float32) / np.float32(255.0)
 
 
 class VolPackParams(RendererParams):
@@ -146,6 +147,7 @@ class _Prepared:
     shade_table: np.ndarray
     exact_colour: bool
     params: VolPackParams
+    image_buffer: Any = None
 
 
 class VolPackRenderer(Renderer):
@@ -322,21 +324,23 @@ class VolPackRenderer(Renderer):
         ctx.call("vpWindow", vp.VP_PARALLEL, -hx + dx, hx + dx, -hy + dy, hy + dy, -depth, depth)
         ctx.call("vpCurrentMatrix", vp.VP_MODEL)
 
-        if p.channels == 1:
-            buf = np.zeros((height, width, 2), dtype=np.uint8)
-            ctx.call("vpSetImage", buf.ctypes.data, width, height, 2 * width, vp.VP_LUMINANCEA)
-        else:
-            buf = np.zeros((height, width, 4), dtype=np.uint8)
-            ctx.call("vpSetImage", buf.ctypes.data, width, height, 4 * width, vp.VP_RGBA)
+        # the image buffer lives in the prepared state: VolPack keeps the pointer after the call
+        nchan = 2 if p.channels == 1 else 4
+        if p.image_buffer is None or p.image_buffer.shape != (height, width, nchan):
+            p.image_buffer = np.zeros((height, width, nchan), dtype=np.uint8)
+            p.ctx.keep(p.image_buffer)
+        buf = p.image_buffer
+        ctx.call("vpSetImage", buf.ctypes.data, width, height, nchan * width,
+                 vp.VP_LUMINANCEA if p.channels == 1 else vp.VP_RGBA)
         ctx.call("vpRenderClassifiedVolume")
 
-        img = np.empty((height, width, 4), dtype=np.float32)
-        src = buf[::-1].astype(np.float32) * np.float32(1.0 / 255.0)
+        src = _BYTE_TO_FLOAT[buf[::-1]]
         if p.channels == 1:
+            img = np.empty((height, width, 4), dtype=np.float32)
             img[..., 0:3] = src[..., 0:1]
             img[..., 3] = src[..., 1]
         else:
-            img[:] = src
+            img = src
         counters = {
             "view_axis": float(ctx.geti(vp.VP_VIEW_AXIS)),
             "intermediate_pixels": float(ctx.geti(vp.VP_INTERMEDIATE_WIDTH)
