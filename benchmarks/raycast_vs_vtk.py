@@ -14,7 +14,9 @@ one process: ``prepare``; then for each of ``--views`` fixed random views one un
 render and ``--repeats`` timed renders at ``--size`` pixels square, step ``--step`` voxels,
 ``--threads`` threads. Reported: the median frame time of each renderer, the ratio
 vtk-fixedpoint / raycast, each renderer's RMSE and SSIM against the ``reference`` renderer
-(rendered once per view with ``--reference-param`` settings), and raycast's nanoseconds per
+(rendered once per view at step 1/8 voxel and 2 x 2 supersampling, or ``--reference-param``;
+view 0 is also rendered at half the step and twice the supersampling to show the reference has
+converged), and raycast's nanoseconds per
 composited sample per core (``frame time * threads / counters['samples']``). Finally raycast's
 JIT compile time is measured in fresh subprocesses: *cold* (empty temporary ``NUMBA_CACHE_DIR``)
 and *warm* (the same cache directory again, a cache hit).
@@ -75,6 +77,10 @@ BUILTIN_SCENES = {
     },
 }
 
+# The reduced but converged reference setting (the renderer's defaults are step 1/16 voxel and
+# 4 x 4 supersampling: about 4x the time). Checked per scene against (1/16, 4) on view 0.
+REFERENCE_PARAMS = {"step": 0.125, "supersampling": 2}
+
 # Which paper2000 file (stem) stands for which scene, first match wins.
 PAPER_FILES = {"aneurism": ("aneurism", "blood", "blood_vessel", "vessel"),
                "cthead": ("cthead", "skull"),
@@ -92,9 +98,13 @@ def _parse_args(argv):
     p.add_argument("--step", type=float, default=1.0, help="sample step in voxels (1)")
     p.add_argument("--threads", type=int, default=2, help="threads per renderer (2)")
     p.add_argument("--reference-param", action="append", default=[], metavar="KEY=VALUE",
-                   help="parameter of the reference renderer (repeatable; values are JSON, "
-                   "e.g. step=0.25)")
+                   help="parameter of the reference renderer (repeatable; values are JSON); "
+                   "default: step=0.125 supersampling=2 (reduced from the renderer's defaults "
+                   "1/16 and 4; the convergence check measures what that costs)")
     p.add_argument("--no-reference", action="store_true", help="skip the error columns")
+    p.add_argument("--no-convergence-check", action="store_true",
+                   help="skip rendering view 0 with the reference at half the step and twice "
+                   "the supersampling (the check that the reduced setting has converged)")
     p.add_argument("--no-compile", action="store_true", help="skip the compile-time runs")
     p.add_argument("--data-dir", type=Path, default=None, help="datasets folder")
     p.add_argument("--scenario-dir", type=Path, default=HERE.parent / "scenarios" / "paper2000",
@@ -191,6 +201,24 @@ def measure_compile(threads: int) -> dict:
     return result
 
 
+def _convergence(cls, ref, volume, scenario, params, camera, size, image) -> dict:
+    """The reference at ``(step / 2, 2 x supersampling)`` against ``image`` (one view)."""
+    from vrbench.metrics import compare_images
+
+    fields = type(params).model_fields
+    update = {}
+    if "step" in fields:
+        update["step"] = params.step / 2
+    if "supersampling" in fields:
+        update["supersampling"] = params.supersampling * 2
+    finer = cls.make_params({**params.model_dump(), **update})
+    t0 = time.perf_counter()
+    fine = ref.render(ref.prepare(volume, scenario, finer), camera, size, size).image
+    err = compare_images(image, fine, background=scenario.background)
+    return {"finer_params": update, "finer_frame_s": time.perf_counter() - t0,
+            "rmse": err["rmse"], "ssim": err["ssim"], "rmse_alpha": err["rmse_alpha"]}
+
+
 def run_scene(scene, args, registry, reference_params) -> dict:
     from _bench_support import load_volume, renderer_params, time_renderer
 
@@ -265,6 +293,12 @@ def run_scene(scene, args, registry, reference_params) -> dict:
             rec["reference"] = {"params": params.model_dump(mode="json"),
                                 "total_s": time.perf_counter() - t0, "frame_s": ref_times}
             print(f"  reference: {sum(ref_times):.1f} s for {len(cameras)} views", flush=True)
+            if not args.no_convergence_check:
+                rec["reference"]["convergence"] = _convergence(
+                    cls, ref, volume, scenario, params, cameras[0], args.size, ref_images[0])
+                conv = rec["reference"]["convergence"]
+                print(f"  reference convergence (view 0, vs {conv['finer_params']}): RMSE "
+                      f"{conv['rmse']:.2e}, SSIM {conv['ssim']:.5f}", flush=True)
             for name, imgs in images.items():
                 errs = [compare_images(img, r, background=scenario.background)
                         for img, r in zip(imgs, ref_images, strict=True)]
@@ -332,7 +366,7 @@ def main(argv=None) -> int:
                     "load_average_at_start": list(os.getloadavg())},
         "settings": {"size": args.size, "views": args.views, "repeats": args.repeats,
                      "step_voxels": args.step, "threads": args.threads,
-                     "reference_params": _kv(args.reference_param),
+                     "reference_params": {**REFERENCE_PARAMS, **_kv(args.reference_param)},
                      "timing": "median over views x repeats, warm-up render excluded"},
         "scenes": [],
     }
