@@ -157,3 +157,16 @@ def test_cli_fetch(shared_data, serve, tmp_path, capsys):
     assert (data_dir / f"{FUEL}.raw.gz").is_file()
     assert cli.main(["--data-dir", str(data_dir), "datasets", "fetch", "ramp"]) == 1
     assert "procedural" in capsys.readouterr().err
+
+
+def test_multi_member_gzip_in_small_chunks(registry, shared_data, serve, tmp_path, monkeypatch):
+    src = _need(shared_data, FUEL)
+    raw = gzip.decompress(src.read_bytes())
+    mirror = tmp_path / "m"
+    mirror.mkdir()
+    (mirror / f"{FUEL}.raw.gz").write_bytes(gzip.compress(raw[:1000]) + gzip.compress(raw[1000:]))
+    monkeypatch.setattr("vrbench.datasets.fetch.CHUNK", 77)  # members straddle chunk borders
+    res = fetch_dataset("fuel", registry=registry, data_dir=tmp_path / "d",
+                        url=f"{serve(mirror)}/{FUEL}.raw.gz")
+    assert res.verified
+    assert registry.load("fuel", data_dir=tmp_path / "d").metadata["verified"]

@@ -70,6 +70,8 @@ def remember_sha512(path: str | os.PathLike, digest: str) -> None:
     try:
         key, size, mtime = _key(path)
         cache = _read_cache()
+        if cache.get(key) == {"size": size, "mtime_ns": mtime, "sha512": digest}:
+            return  # already known: no rewrite on every load
         cache[key] = {"size": size, "mtime_ns": mtime, "sha512": digest}
         target = _cache_path()
         target.parent.mkdir(parents=True, exist_ok=True)

@@ -93,11 +93,10 @@ class _Digest:
             self._feed(chunk)
             return
         while chunk:
-            self._feed(self._z.decompress(chunk))
-            chunk = b""
-            if self._z.eof and self._z.unused_data:  # a further gzip member follows
-                chunk = self._z.unused_data
+            if self._z.eof:  # a further gzip member follows the finished one
                 self._z = zlib.decompressobj(wbits=31)
+            self._feed(self._z.decompress(chunk))
+            chunk = self._z.unused_data if self._z.eof else b""
 
     def _feed(self, data: bytes) -> None:
         self.hash.update(data)
