@@ -6,7 +6,8 @@ vtk is imported only in :meth:`VTKFixedPointRenderer.prepare` (after setting
 Mapping of a vrbench scene (see ``vrbench/camera.py`` for the conventions):
 
 Data
-    ``vtkImageData`` of dimensions ``(nx, ny, nz)`` over the float32 data (``data[z, y, x]``
+    ``vtkImageData`` of dimensions ``(nx, ny, nz)`` over the voxels in their stored integer
+    type (uint8, uint16, int16) when they have one, else float32 (``data[z, y, x]``
     raveled in C order is VTK's x-fastest order), the volume's spacing and origin
     ``-((n - 1) * s) / 2`` so that the voxel-centre box is centred at the world origin.
 Classification
@@ -119,8 +120,18 @@ class VTKFixedPointRenderer(Renderer):
         image.SetDimensions(nx, ny, nz)
         image.SetSpacing(sx, sy, sz)
         image.SetOrigin(-(nx - 1) * sx / 2.0, -(ny - 1) * sy / 2.0, -(nz - 1) * sz / 2.0)
-        flat = np.ascontiguousarray(volume.data, dtype=np.float32).ravel()
-        scalars = nps.numpy_to_vtk(flat, deep=True, array_type=core.VTK_FLOAT)
+        # Hand VTK the voxels in their stored integer type when they have one: that is how
+        # VTK is used in practice, and its fixed-point mapper then indexes its tables directly
+        # instead of rescaling float scalars (faster, and no extra quantisation).
+        native = {"uint8": (np.uint8, core.VTK_UNSIGNED_CHAR),
+                  "uint16": (np.uint16, core.VTK_UNSIGNED_SHORT),
+                  "int16": (np.int16, core.VTK_SHORT)}.get(volume.source_dtype)
+        if native is not None and np.array_equal(volume.data, np.round(volume.data)):
+            flat = np.ascontiguousarray(volume.data, dtype=native[0]).ravel()
+            scalars = nps.numpy_to_vtk(flat, deep=True, array_type=native[1])
+        else:
+            flat = np.ascontiguousarray(volume.data, dtype=np.float32).ravel()
+            scalars = nps.numpy_to_vtk(flat, deep=True, array_type=core.VTK_FLOAT)
         scalars.SetName("density")
         image.GetPointData().SetScalars(scalars)
 
