@@ -280,3 +280,12 @@ def test_vrbench_plugins_json_lists_broken_and_colliding_and_imports_no_numba(tm
     assert json.loads(strict.stderr.strip().splitlines()[-1])["rc"] == 1
     assert "cli-bad" in strict.stderr and "cli-twice" in strict.stderr
     assert "cli-good  [ok]  cli-good 1.0" in strict.stdout
+
+
+def test_pytest_plugin_import_is_light():
+    """pytest imports vrbench.pytest_plugin in every run: no numba, numpy or plugin code."""
+    proc = _run("import sys, vrbench.pytest_plugin, json; print(json.dumps(sorted(m for m in "
+                "sys.modules if m.split('.')[0] in ('numba', 'numpy', 'pydantic', "
+                "'vrbench_renderers') or m == 'vrbench.testing')))")
+    assert proc.returncode == 0, proc.stderr
+    assert json.loads(proc.stdout) == []

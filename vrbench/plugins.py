@@ -51,6 +51,7 @@ __all__ = [
     "RendererRegistry",
     "UnknownRendererError",
     "default_renderer_registry",
+    "describe_params",
     "discover_entry_points",
 ]
 
