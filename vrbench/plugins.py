@@ -103,8 +103,10 @@ class PluginCollisionError(PluginError):
         dists = sorted({r.distribution for r in self.records})
         super().__init__(
             f"renderer name {name!r} is registered by more than one plugin: {claims}. "
-            f"Uninstall all but one of them (e.g. `pip uninstall {dists[-1]}`), or rename the "
-            f"entry point in one distribution's [project.entry-points.\"{ENTRY_POINT_GROUP}\"].")
+            f"Uninstall all but one of the distributions ("
+            + " or ".join(f"`pip uninstall {d}`" for d in dists)
+            + f"), or rename the entry point in one distribution's "
+            f"[project.entry-points.\"{ENTRY_POINT_GROUP}\"] table.")
 
 
 # -- records ------------------------------------------------------------------------------------
