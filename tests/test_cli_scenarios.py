@@ -77,6 +77,17 @@ def test_validate_sweep_checks_renderer_names_and_params(files, capsys):
     assert "renderers[1].name:" in out and "did you mean 'raycast'" in out
 
 
+def test_validate_checks_rules_that_need_the_dataset(tmp_path, capsys):
+    f = tmp_path / "g.toml"
+    f.write_text('name = "g"\n[data]\ndataset = "fuel"\n[classification]\n'
+                 'opacity = [[10, 0.0], [300, 1.0]]\n[shading]\nmodel = "phong"\n'
+                 '[reconstruction]\ngradient = "analytic"\n')
+    assert main(["validate", str(f)]) == 1
+    out = capsys.readouterr().out
+    assert "reconstruction.gradient: 'analytic' needs a procedural dataset" in out
+    assert "classification.opacity: control point 1 at value 300" in out and "uint8" in out
+
+
 def test_paper_files_validate(repo_root, capsys):
     files = sorted(str(p) for p in (repo_root / "scenarios" / "paper2000").glob("*.toml"))
     assert main(["validate", *files]) == 0, capsys.readouterr().out

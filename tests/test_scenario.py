@@ -72,6 +72,12 @@ def test_gradient_without_shading_is_reported_at_reconstruction():
     assert "\n  reconstruction: " in text and "'analytic'" in text
 
 
+def test_analytic_gradient_needs_a_procedural_dataset():
+    text = problems(base(data={"file": "/x/v.raw"}, shading={"model": "phong"},
+                         reconstruction={"gradient": "analytic"}))
+    assert "\n  reconstruction: " in text and "procedural" in text
+
+
 def test_phong_coefficient_without_phong_names_it():
     text = problems(base(shading={"kd": 0.5}))
     assert "shading.kd:" in text and "'none'" in text

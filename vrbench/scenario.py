@@ -327,6 +327,10 @@ class Scenario(_Model):
                                  "an unshaded scene computes no gradients (remove it)")
         elif rec.gradient is None:
             rec = rec.model_copy(update={"gradient": "central_difference"})
+        data = info.data.get("data")
+        if rec.gradient == "analytic" and data is not None and data.file is not None:
+            raise ValueError("gradient = 'analytic' needs a procedural dataset with a known "
+                             "field; a file has none (use 'central_difference')")
         return rec
 
     @property

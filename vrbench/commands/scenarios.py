@@ -83,8 +83,42 @@ class _Registries:
         return self._renderers
 
 
-def _check_dataset(data: dict[str, Any], check: FileCheck, regs: _Registries) -> None:
-    """Check the (raw) ``data`` section's file path, or its dataset id and params."""
+_INTEGER_RANGES = {"uint8": (0, 255), "uint16": (0, 65535), "int16": (-32768, 32767),
+                   "uint32": (0, 2**32 - 1), "int32": (-(2**31), 2**31 - 1)}
+
+
+def _check_against_dataset(raw: dict[str, Any], spec: Any, check: FileCheck) -> None:
+    """Rules that need the dataset's spec: analytic gradients, the default TF domain."""
+    rec = raw.get("reconstruction")
+    if (isinstance(rec, dict) and rec.get("gradient") == "analytic"
+            and getattr(spec, "kind", None) != "procedural"):
+        check.problems.append(f"reconstruction.gradient: 'analytic' needs a procedural dataset "
+                              f"with a known field; {spec.name!r} is a {spec.kind} dataset (use "
+                              "'central_difference')")
+    tf = raw.get("classification")
+    limits = _INTEGER_RANGES.get(getattr(spec, "dtype", None) or "")
+    if not isinstance(tf, dict) or tf.get("domain") is not None or limits is None:
+        return
+    lo, hi = limits
+    for key in ("opacity", "color"):
+        points = tf.get(key)
+        if not isinstance(points, list):
+            continue
+        for i, point in enumerate(points):
+            v = point[0] if isinstance(point, list | tuple) and point else None
+            if isinstance(v, int | float) and not lo <= v <= hi:
+                check.problems.append(
+                    f"classification.{key}: control point {i} at value {v} lies outside "
+                    f"{spec.dtype} range [{lo}, {hi}] of dataset {spec.name!r}, the default "
+                    "domain (move it inside, or set classification.domain)")
+                break
+
+
+def _check_dataset(raw: dict[str, Any], check: FileCheck, regs: _Registries) -> None:
+    """Check the (raw) scenario's data file path, or its dataset id, params and TF range."""
+    data = raw.get("data")
+    if not isinstance(data, dict):
+        return
     file, dataset = data.get("file"), data.get("dataset")
     if isinstance(file, str) and dataset is None:
         if not Path(file).is_file():
@@ -104,6 +138,7 @@ def _check_dataset(data: dict[str, Any], check: FileCheck, regs: _Registries) ->
             reg.validate_params(dataset, params)
         except Exception as exc:  # DatasetParamsError: the message lists the accepted params
             check.problems.append(f"data.params: {exc}")
+    _check_against_dataset(raw, spec, check)
     if getattr(spec, "kind", None) == "file":
         try:
             present = reg.locate(dataset, regs.data_dir) is not None
@@ -129,11 +164,10 @@ def check_scenario_file(path: Path, regs: _Registries | None = None) -> FileChec
             raw = read_toml(path)
         except ScenarioError:
             return check
-        if isinstance(raw.get("data"), dict):
-            _check_dataset(raw["data"], check, regs)
+        _check_dataset(raw, check, regs)
         return check
     check.name = scenario.name
-    _check_dataset(scenario.data.model_dump(), check, regs)
+    _check_dataset(scenario.model_dump(), check, regs)
     return check
 
 
