@@ -117,3 +117,12 @@ def test_paper_sweep(repo_root):
     assert names[:24] == [f"random-{i:02d}" for i in range(24)]
     assert {"axis-x", "axis-y", "axis-z", "edge-45", "diagonal", "edge-44.5",
             "edge-45.5"} <= set(names[24:])
+
+
+def test_every_sweep_field_has_a_description():
+    schema = Sweep.model_json_schema()
+    models = [schema, *schema["$defs"].values()]
+    missing = [f"{m['title']}.{name}" for m in models
+               for name, prop in m.get("properties", {}).items() if "description" not in prop]
+    assert missing == []
+    assert all(m.get("additionalProperties") is False for m in models)
