@@ -79,11 +79,12 @@ def test_render_rejects_bad_input(scenario, tmp_path, capsys, argv, needle):
 
 def test_render_matches_runner_image(scenario, tmp_path):
     """The command and the runner render the same camera: identical pixels."""
+    from vrbench_renderers.raycast import RaycastRenderer
+
     from vrbench.datasets import load_volume
     from vrbench.runner import make_camera
     from vrbench.scenario import load_scenario
     from vrbench.views import resolve_view
-    from vrbench_renderers.raycast import RaycastRenderer
 
     out = tmp_path / "img.exr"
     assert main(["render", str(scenario), "-r", "raycast", "--view", "3", "--size", "16",

@@ -269,7 +269,10 @@ def print_report(report: Report, console=None) -> None:
     from rich.console import Console
     from rich.table import Table
 
-    console = console or Console()
+    if console is None:
+        console = Console()
+        if not console.is_terminal:  # a pipe or a log file: do not squeeze into 80 columns
+            console = Console(width=160)
     for stem, table in report.tables().items():
         t = Table(title=TITLES[stem], title_justify="left")
         for c in table.columns:
