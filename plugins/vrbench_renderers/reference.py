@@ -1,0 +1,307 @@
+"""``reference``: the renderer reference images are made with (float64, converged, slow).
+
+It renders the ideal a scenario declares, as closely as a discrete sum can:
+
+- **Field.** For a volume with a known :class:`~vrbench.volume.AnalyticField`
+  (``marschner_lobb``, ``sphere_shell``) it samples the continuous function and its analytic
+  gradient (unit coordinates ``q = p / half_extent``), not the grid; otherwise trilinear values
+  and trilinearly interpolated central-difference gradients (world units), in float64.
+- **Classification.** Exact piecewise-linear evaluation of the control points (no table);
+  exact opacity correction ``a' = 1 - (1 - a)^(l / unit_distance)`` for every segment length
+  ``l``.
+- **Quadrature.** Each ray is cut, from its entry into the voxel-centre box, into segments of
+  ``step`` voxels (default 1/16); each segment is represented by its midpoint and the last one
+  is shortened to end at the exit. Phong shading as in the paper's eq. 9 (two-sided, zero
+  gradient = ambient), front-to-back compositing until the opacity reaches ``termination``
+  (0.999; what is cut off is at most 1e-3 of a pixel's light).
+- **Pixels.** ``supersampling`` n gives n x n stratified sub-pixel centres per pixel
+  (deterministic), averaged.
+- **Empty space.** Bricks of 8 cells whose value bounds the transfer function maps to exactly
+  zero opacity are skipped; the bounds are exact (grid min-max with the trilinear overlap; the
+  exact range of the sphere shell; a conservative one for Marschner-Lobb), so skipping changes
+  nothing.
+
+Accuracy, proven by :func:`convergence_error` (RMSE of RGBA between ``(step, n)`` and
+``(step/2, 2n)``) in ``tests/test_reference.py`` at 32 x 32 pixels, default parameters:
+
+====================================================  ===================  ==================
+case                                                  reference self-error raycast step 1
+====================================================  ===================  ==================
+Marschner-Lobb 41^3, iso 0.5, Phong                   {ml_ref}             {ml_ray}
+sphere shell 24^3, semi-transparent, unshaded         {sh_ref}             {sh_ray}
+====================================================  ===================  ==================
+
+(the last column is the RMSE of ``raycast`` at step 1 against this reference). The tolerance
+:data:`REFERENCE_TOLERANCE` bounds the first column and lies at least 10x below the second.
+Time per 256 x 256 frame at the defaults, 2 threads: see the module's measurement notes in the
+project report (a 256^3 opaque iso-surface takes tens of seconds).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from pydantic import Field
+
+from vrbench.renderer import Renderer, RendererParams, RendererTraits, RenderOutput
+
+#: Bound on :func:`convergence_error` at the default parameters (RMSE, linear [0, 1] units).
+REFERENCE_TOLERANCE = 2e-3
+
+BRICK = 8
+ANALYTIC_KINDS = {"marschner_lobb": 1, "sphere_shell": 2}
+
+
+class ReferenceParams(RendererParams):
+    """Parameters of the ``reference`` renderer."""
+
+    step: float = Field(1.0 / 16.0, gt=0, description="Segment length along the ray in voxels "
+                        "(multiples of the smallest spacing).")
+    supersampling: int = Field(4, ge=1, le=64, description="n: n x n stratified sub-pixel rays "
+                               "per pixel, averaged.")
+    termination: float = Field(0.999, gt=0, le=1, description="Stop a ray once its opacity "
+                               "reaches this value (1 = integrate through the whole volume).")
+    analytic: bool = Field(True, description="Sample the volume's continuous field and its "
+                           "analytic gradient when it has a known one (else: the grid).")
+    skip_empty: bool = Field(True, description="Skip bricks with exactly zero opacity (exact).")
+    refine_threshold: float = Field(0.05, gt=0, description="Trace a pixel again with 2n x 2n "
+                                    "rays and half the step when its sub-pixel rays differ by "
+                                    "more than this in any channel (1 or more: never).")
+
+
+@dataclass
+class ReferencePrepared:
+    """View-independent state: field mode, gradient volume (grid mode, shaded only), bricks."""
+
+    volume: Any
+    scenario: Any
+    params: ReferenceParams
+    mode: int
+    fparams: np.ndarray
+    half_extent: tuple[float, float, float]
+    value_scale: float
+    gradient: np.ndarray | None
+    empty: np.ndarray
+    gradient_tolerance: float
+
+
+def _tf_zero_over(xs, alphas, lo, hi) -> bool:
+    """Whether the piecewise-linear opacity is exactly zero on the whole interval [lo, hi]."""
+    if np.interp(lo, xs, alphas) != 0 or np.interp(hi, xs, alphas) != 0:
+        return False
+    inside = (xs > lo) & (xs < hi)
+    return not np.any(alphas[inside] != 0)
+
+
+def _brick_index_boxes(shape_zyx, spacing):
+    """World-space [lo, hi] of every brick along each axis: lists of arrays (x, y, z)."""
+    nz, ny, nx = shape_zyx
+    out = []
+    for n, s in zip((nx, ny, nz), spacing, strict=True):
+        nb = max(1, -(-(n - 1) // BRICK))
+        b = np.arange(nb)
+        lo = b * BRICK
+        hi = np.minimum((b + 1) * BRICK, n - 1)
+        c = 0.5 * (n - 1)
+        out.append(((lo - c) * s, (hi - c) * s))
+    return out
+
+
+def _brick_bounds(volume, mode, fparams, half, vscale) -> np.ndarray:
+    """Conservative value bounds per brick, shape (nbz, nby, nbx, 2)."""
+    from vrbench_renderers import _common_kernels as ck
+
+    if mode == 0:
+        return ck.brick_min_max(volume.data, BRICK)
+    (xl, xh), (yl, yh), (zl, zh) = _brick_index_boxes(volume.shape, volume.spacing)
+    qx = (xl / half[0], xh / half[0])
+    qy = (yl / half[1], yh / half[1])
+    qz = (zl / half[2], zh / half[2])
+    if mode == 1:  # Marschner-Lobb: z term monotone on [-1, 1], radial term within [0, 2 alpha]
+        al = fparams[1]
+        norm = 1.0 / (2.0 * (1.0 + al))
+        zlo = np.clip(qz[0], -1, 1)
+        zhi = np.clip(qz[1], -1, 1)
+        vmin = (1.0 - np.sin(np.pi * zhi / 2.0)) * norm
+        vmax = (1.0 - np.sin(np.pi * zlo / 2.0) + 2.0 * al) * norm
+        lo = np.broadcast_to(vmin[:, None, None], (len(zl), len(yl), len(xl)))
+        hi = np.broadcast_to(vmax[:, None, None], lo.shape)
+    else:  # sphere shell: exact range of |q| over the box
+        def near(lo_, hi_):
+            return np.where((lo_ <= 0) & (hi_ >= 0), 0.0, np.minimum(np.abs(lo_), np.abs(hi_)))
+
+        def far(lo_, hi_):
+            return np.maximum(np.abs(lo_), np.abs(hi_))
+
+        nx_, ny_, nz_ = near(*qx), near(*qy), near(*qz)
+        fx_, fy_, fz_ = far(*qx), far(*qy), far(*qz)
+        dmin = np.sqrt(nz_[:, None, None] ** 2 + ny_[None, :, None] ** 2 + nx_[None, None, :] ** 2)
+        dmax = np.sqrt(fz_[:, None, None] ** 2 + fy_[None, :, None] ** 2 + fx_[None, None, :] ** 2)
+        radius, thick = fparams
+        closest = np.where((dmin <= radius) & (dmax >= radius), 0.0,
+                           np.minimum(np.abs(dmin - radius), np.abs(dmax - radius)))
+        farthest = np.maximum(np.abs(dmin - radius), np.abs(dmax - radius))
+        hi = np.exp(-(closest / thick) ** 2)
+        lo = np.exp(-(farthest / thick) ** 2)
+    bounds = np.stack([lo * vscale, hi * vscale], axis=-1)
+    return np.sort(bounds, axis=-1)
+
+
+class ReferenceRenderer(Renderer):
+    """Converged float64 raycaster for reference images (analytic fields where known)."""
+
+    name = "reference"
+    summary = ("Reference images: float64, exact TF, 1/16-voxel steps, 4x4 supersampling, "
+               "analytic fields where known")
+    traits = RendererTraits(algorithm="raycasting", classification="post", opacity_weighted=True,
+                            kernel="trilinear (analytic field where known)",
+                            acceleration="exact empty-space skipping, termination 0.999",
+                            precision="float64", reference=True)
+    Params = ReferenceParams
+
+    def prepare(self, volume, scenario, params) -> ReferencePrepared:
+        """Choose the field (analytic or grid), build gradients (grid, shaded) and bricks."""
+        from vrbench_renderers import _reference_kernels as rk
+
+        if min(volume.shape) < 2:
+            raise ValueError(f"reference needs at least 2 voxels along every axis, got "
+                             f"{volume.shape} (z, y, x)")
+        an = volume.analytic
+        mode = rk.MODE_GRID
+        fparams = np.zeros(2)
+        half = (1.0, 1.0, 1.0)
+        vscale = 1.0
+        if params.analytic and an is not None and an.kind in ANALYTIC_KINDS:
+            mode = ANALYTIC_KINDS[an.kind]
+            if an.kind == "marschner_lobb":
+                fparams = np.array([an.params.get("f_m", 6.0), an.params.get("alpha", 0.25)])
+            else:
+                fparams = np.array([an.params.get("radius", 0.6), an.params.get("thickness", 0.2)])
+            half = tuple(float(h) for h in an.half_extent)
+            vscale = float(an.value_scale)
+        gradient = None
+        if scenario.shaded and mode == rk.MODE_GRID:
+            sz_, sy_, sx_ = volume.spacing[2], volume.spacing[1], volume.spacing[0]
+            gz, gy, gx = np.gradient(volume.data.astype(np.float64), sz_, sy_, sx_)
+            gradient = np.ascontiguousarray(np.stack([gx, gy, gz], axis=-1))
+            del gx, gy, gz
+        if params.skip_empty:
+            tf = scenario.classification
+            xs = np.array([p[0] for p in tf.opacity], dtype=np.float64)
+            al = np.array([p[1] for p in tf.opacity], dtype=np.float64)
+            bounds = _brick_bounds(volume, mode, fparams, half, vscale)
+            margin = 1e-9 * max(abs(volume.value_range[1] - volume.value_range[0]), 1.0)
+            flat = bounds.reshape(-1, 2)
+            empty = np.array([_tf_zero_over(xs, al, lo - margin, hi + margin) for lo, hi in flat],
+                             dtype=np.uint8).reshape(bounds.shape[:3])
+        else:
+            empty = np.zeros((1, 1, 1), dtype=np.uint8)
+        span = max(abs(volume.value_range[1] - volume.value_range[0]),
+                   float(np.abs(volume.data).max()), 1e-30)
+        return ReferencePrepared(volume, scenario, params, mode, fparams, half, vscale, gradient,
+                                 empty, 1e-12 * span / volume.voxel)
+
+    def _trace(self, prepared: ReferencePrepared, camera, width, height, pixels, n, step):
+        """Integrate n x n stratified sub-pixel rays for the flat pixel indices ``pixels``.
+
+        Returns ``(len(pixels), n * n, 4)`` float64 RGBA and the number of samples taken.
+        """
+        from vrbench.camera import world_to_index_transform
+        from vrbench.classification import shading_arrays
+        from vrbench_renderers import _reference_kernels as rk
+
+        vol, sc, prm = prepared.volume, prepared.scenario, prepared.params
+        short = min(width, height)
+        sub = (np.arange(n) + 0.5) / n
+        rows, cols = np.divmod(pixels, width)
+        u = (2.0 * (cols[:, None, None] + sub[None, None, :]) - width) / short
+        v = (height - 2.0 * (rows[:, None, None] + sub[None, :, None])) / short
+        u, v = np.broadcast_arrays(u, v)
+        origins, dirs = camera.rays_for_ndc(u, v)
+        nrays = pixels.size * n * n
+        scale, offset = world_to_index_transform(vol.shape, vol.spacing)
+        po = np.ascontiguousarray(origins.reshape(nrays, 3) * scale + offset)
+        pd = np.ascontiguousarray(dirs.reshape(nrays, 3) * scale)
+        del origins, dirs
+        # interleave blocks of rays so that both threads' prange chunks span the image
+        order = np.arange(nrays).reshape(-1, n * n)
+        order = np.concatenate([order[s::16] for s in range(min(16, len(order)))]).ravel()
+        tf = sc.classification
+        op_x = np.array([p[0] for p in tf.opacity], dtype=np.float64)
+        op_a = np.array([[p[1]] for p in tf.opacity], dtype=np.float64)
+        col_x = np.array([p[0] for p in tf.color], dtype=np.float64)
+        col_rgb = np.array([p[1:] for p in tf.color], dtype=np.float64)
+        sh = shading_arrays(sc, camera)
+        grad = prepared.gradient if prepared.gradient is not None else np.zeros((1, 1, 1, 3))
+        out = np.empty((nrays, 4), dtype=np.float64)
+        counters = np.zeros(nrays, dtype=np.int64)
+        sx, sy, sz = vol.spacing
+        hx, hy, hz = prepared.half_extent
+        rk.render_rays(prepared.mode, vol.data, grad, int(sh.shaded), prepared.fparams,
+                       hx, hy, hz, prepared.value_scale, sx, sy, sz, po, pd,
+                       float(step * vol.voxel), op_x, op_a, col_x, col_rgb,
+                       float(tf.unit_distance), float(prm.termination),
+                       prepared.empty, BRICK, int(prm.skip_empty),
+                       float(sh.ka), float(sh.kd), float(sh.ks), float(sh.ns), float(sh.ambient),
+                       np.ascontiguousarray(sh.light_dirs, dtype=np.float64),
+                       np.ascontiguousarray(sh.light_colors, dtype=np.float64),
+                       float(prepared.gradient_tolerance), order, out, counters)
+        return out.reshape(pixels.size, n * n, 4), int(counters.sum())
+
+    def render_float64(self, prepared: ReferencePrepared, camera, width, height):
+        """Render one view in float64; returns ``(image (H, W, 4) float64, counters)``.
+
+        Pixels whose sub-pixel rays disagree by more than ``refine_threshold`` (in any channel)
+        are traced again with twice the rays per side and half the step (adaptive refinement:
+        silhouettes and grazing hits, where nearly all of the discretisation error sits).
+        """
+        prm = prepared.params
+        n = prm.supersampling
+        pixels = np.arange(width * height)
+        sub, samples = self._trace(prepared, camera, width, height, pixels, n, prm.step)
+        image = sub.mean(axis=1)
+        refine = np.flatnonzero((sub.max(axis=1) - sub.min(axis=1)).max(axis=1)
+                                > prm.refine_threshold)
+        if refine.size:
+            fine, more = self._trace(prepared, camera, width, height, refine, 2 * n,
+                                     prm.step / 2)
+            image[refine] = fine.mean(axis=1)
+            samples += more
+        return image.reshape(height, width, 4), {
+            "rays": float(width * height * n * n + refine.size * 4 * n * n),
+            "samples": float(samples), "supersampling": float(n),
+            "pixels_refined": float(refine.size),
+            "analytic": float(prepared.mode != 0)}
+
+    def render(self, prepared: ReferencePrepared, camera, width, height) -> RenderOutput:
+        """Render one view (float64 internally, returned as float32)."""
+        image, counters = self.render_float64(prepared, camera, width, height)
+        return RenderOutput(image=image.astype(np.float32), counters=counters)
+
+
+def convergence_error(volume, scenario, camera, width, height, params=None) -> float:
+    """RMSE of the RGBA image between ``(step, n)`` and ``(step / 2, 2 n)`` renderings.
+
+    Parameters
+    ----------
+    volume, scenario, camera, width, height
+        The case to check.
+    params : ReferenceParams, dict or None
+        The parameters whose accuracy is measured (defaults when None).
+
+    Returns
+    -------
+    float
+        Root-mean-square difference over all pixels and the four channels (linear [0, 1]);
+        an estimate of the error of the ``params`` rendering.
+    """
+    r = ReferenceRenderer()
+    if not isinstance(params, ReferenceParams):
+        params = r.make_params(params or {})
+    finer = params.model_copy(update={"step": params.step / 2,
+                                      "supersampling": params.supersampling * 2})
+    a, _ = r.render_float64(r.prepare(volume, scenario, params), camera, width, height)
+    b, _ = r.render_float64(r.prepare(volume, scenario, finer), camera, width, height)
+    return float(np.sqrt(np.mean((a - b) ** 2)))

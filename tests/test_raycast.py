@@ -1,0 +1,196 @@
+"""The numba raycaster against the numpy oracle, the reference, and its own invariants."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from naive import box_interval, render_naive
+from vrbench_renderers.raycast import RaycastRenderer
+
+from vrbench.camera import Camera, world_to_index_transform
+from vrbench.datasets.procedural import sphere_shell
+from vrbench.scenario import scenario_from_dict
+from vrbench.volume import Volume
+
+VIEW = (0.3, -0.8, 0.5)
+
+
+def _scenario(opacity, shaded=False, projection="orthographic", lights=None):
+    d = {"name": "test", "data": {"dataset": "sphere_shell"},
+         "classification": {"opacity": opacity,
+                            "color": [[0.0, 1.0, 0.5, 0.2], [1.0, 0.2, 0.6, 1.0]]}}
+    if shaded:
+        d["shading"] = {"model": "phong"}
+        d["lights"] = lights or [{"direction": [0, 0, 1]},
+                                 {"direction": [1, 1, 0.5], "frame": "world",
+                                  "color": [1, 0.5, 0.5]}]
+    if projection == "perspective":
+        d["camera"] = {"projection": "perspective"}
+    return scenario_from_dict(d)
+
+
+def _camera(vol, view=VIEW, projection="orthographic", magnification=1.0):
+    return Camera.looking_at_volume(view, vol.shape, vol.spacing, magnification=magnification,
+                                    projection=projection,
+                                    fov_deg=30.0 if projection == "perspective" else None)
+
+
+def _render(vol, sc, cam, w, h, **params):
+    r = RaycastRenderer()
+    return r.render(r.prepare(vol, sc, r.make_params(params)), cam, w, h)
+
+
+SEMI = [[0.3, 0.0], [1.0, 0.6]]
+
+
+@pytest.mark.parametrize("shaded", [False, True])
+@pytest.mark.parametrize("projection", ["orthographic", "perspective"])
+@pytest.mark.parametrize("step", [0.5, 1.0])
+def test_matches_numpy_oracle(shaded, projection, step):
+    vol = sphere_shell(14)
+    sc = _scenario(SEMI, shaded, projection)
+    cam = _camera(vol, projection=projection)
+    out = _render(vol, sc, cam, 18, 14, step=step)
+    ref = render_naive(vol, sc, cam, 18, 14, step=step)
+    assert out.image.dtype == np.float32 and out.image.shape == (14, 18, 4)
+    assert ref[..., 3].max() > 0.5  # the case is not trivially empty
+    np.testing.assert_allclose(out.image, ref, atol=1e-5, rtol=0)
+
+
+def test_anisotropic_spacing_matches_oracle():
+    base = sphere_shell(12)
+    vol = Volume("aniso", base.data[:, :, 2:11], spacing=(1.0, 0.7, 1.6))
+    sc = _scenario(SEMI, shaded=True)
+    cam = _camera(vol)
+    out = _render(vol, sc, cam, 16, 16, step=1.0)
+    np.testing.assert_allclose(out.image, render_naive(vol, sc, cam, 16, 16), atol=1e-5, rtol=0)
+
+
+def test_error_against_reference_falls_with_step():
+    from vrbench_renderers.reference import ReferenceRenderer
+
+    vol = sphere_shell(16)
+    sc = _scenario([[0.2, 0.0], [1.0, 0.5]], shaded=True)
+    cam = _camera(vol)
+    rr = ReferenceRenderer()
+    # same pixel centres and the same grid field: what is left is the step's error
+    prm = rr.make_params({"supersampling": 1, "analytic": False, "termination": 1.0})
+    ref = rr.render(rr.prepare(vol, sc, prm), cam, 24, 24).image
+    errors = [float(np.sqrt(np.mean((_render(vol, sc, cam, 24, 24, step=s,
+                                             termination=1.0).image - ref) ** 2)))
+              for s in (2.0, 1.0, 0.5, 0.25)]
+    assert all(a > b for a, b in zip(errors, errors[1:], strict=False)), errors
+    assert errors[-1] < 0.5 * errors[0], errors
+
+
+def test_empty_transfer_function_gives_background_only():
+    vol = sphere_shell(12)
+    out = _render(vol, _scenario([[0.0, 0.0]], shaded=True), _camera(vol), 16, 16)
+    assert np.all(out.image == 0)
+    assert out.counters["samples_visible"] == 0
+
+
+def test_opaque_transfer_function_is_opaque_where_the_volume_covers_the_pixel():
+    vol = sphere_shell(12)
+    cam = _camera(vol, view=(0.2, 0.5, -0.7))
+    w = h = 20
+    out = _render(vol, _scenario([[0.0, 1.0]]), cam, w, h)
+    origins, dirs = cam.pixel_rays(w, h)
+    scale, offset = world_to_index_transform(vol.shape, vol.spacing)
+    n = np.array(vol.dims, dtype=float)
+    covered = np.zeros((h, w), dtype=bool)
+    for r in range(h):
+        for c in range(w):
+            t0, t1 = box_interval(origins[r, c] * scale + offset, dirs[r, c] * scale, n)
+            covered[r, c] = t1 - t0 > vol.voxel  # at least one lattice point inside
+    alpha = out.image[..., 3]
+    assert covered.sum() > 50 and (~covered).sum() > 20
+    assert np.all(alpha[covered] >= 0.98)
+    outside = np.array([[box_interval(origins[r, c] * scale + offset, dirs[r, c] * scale, n)
+                         for c in range(w)] for r in range(h)])
+    missed = outside[..., 0] > outside[..., 1]
+    assert np.all(alpha[missed] == 0)
+    # one sample of an opaque TF ends the ray: every lit pixel terminated early
+    assert out.counters["rays_terminated_early"] == (alpha > 0).sum() >= covered.sum()
+
+
+@pytest.mark.parametrize("projection", ["orthographic", "perspective"])
+def test_never_nan_constant_volume_and_axis_views(projection):
+    const = Volume("const", np.full((9, 10, 11), 0.7, dtype=np.float32))
+    shell = sphere_shell(10)
+    sc = _scenario([[0.0, 0.0], [0.5, 0.4], [1.0, 0.9]], shaded=True, projection=projection)
+    views = [(1, 0, 0), (-1, 0, 0), (0, 1, 0), (0, -1, 0), (0, 0, 1), (0, 0, -1), (1, 1, 1)]
+    for vol in (const, shell):
+        for view in views:
+            out = _render(vol, sc, _camera(vol, view=view, projection=projection), 12, 12)
+            assert np.isfinite(out.image).all(), (vol.name, view)
+            assert out.image[..., 3].max() > 0
+    # zero gradient: ambient only, colour = CLUT * ka * Ia
+    out = _render(const, sc, _camera(const, projection=projection), 12, 12, termination=1.0)
+    lit = out.image[..., 3] > 0
+    rgb = out.image[..., :3][lit] / out.image[..., 3][lit][:, None]
+    clut = np.array([1.0 - 0.7 * 0.8, 0.5 + 0.7 * 0.1, 0.2 + 0.7 * 0.8])  # colour at 0.7
+    np.testing.assert_allclose(rgb, np.broadcast_to(0.1 * clut, rgb.shape), atol=1e-5)
+
+
+@pytest.mark.parametrize("shaded", [False, True])
+def test_rotated_data_with_rotated_view_gives_the_same_image(shaded):
+    base = sphere_shell(14).data
+    rng = np.random.default_rng(3)
+    data = base[:, 1:13, :] + 0.1 * rng.random(base[:, 1:13, :].shape).astype(np.float32)
+    vol = Volume("a", data)
+    rot = Volume("b", np.ascontiguousarray(np.rot90(data, k=1, axes=(1, 2))))
+    # rot[z, y', x'] = data[z, x', nx-1-y']: world (X', Y') of rot is (X, Y) = (-Y', X') of data
+    view = np.array([0.3, -0.8, 0.5])
+    view_rot = np.array([view[1], -view[0], view[2]])
+    # eye-frame lights turn with the camera (a world-frame light would not be rotated)
+    sc = _scenario(SEMI, shaded, lights=[{"direction": [0, 0, 1]},
+                                         {"direction": [0.5, 0.3, 1], "color": [1, 0.5, 0.5]}])
+    a = _render(vol, sc, _camera(vol, view=view), 20, 16).image
+    b = _render(rot, sc, _camera(rot, view=view_rot), 20, 16).image
+    assert a[..., 3].max() > 0.5
+    np.testing.assert_allclose(a, b, atol=1e-5, rtol=0)
+
+
+@pytest.mark.parametrize("projection", ["orthographic", "perspective"])
+def test_skip_empty_does_not_change_the_image(projection):
+    vol = sphere_shell(40)
+    sc = _scenario([[0.5, 0.0], [1.0, 0.7]], shaded=True, projection=projection)
+    cam = _camera(vol, projection=projection, magnification=1.3)
+    on = _render(vol, sc, cam, 32, 32, skip_empty=True)
+    off = _render(vol, sc, cam, 32, 32, skip_empty=False)
+    assert on.counters["bricks_skipped"] > 0 and off.counters["bricks_skipped"] == 0
+    assert on.counters["samples"] < off.counters["samples"]
+    assert np.abs(on.image - off.image).max() <= 1e-6
+    jon = _render(vol, sc, cam, 32, 32, skip_empty=True, jitter=True, seed=5)
+    joff = _render(vol, sc, cam, 32, 32, skip_empty=False, jitter=True, seed=5)
+    assert np.abs(jon.image - joff.image).max() <= 1e-6
+
+
+def test_same_case_twice_gives_identical_bits():
+    vol = sphere_shell(16)
+    sc = _scenario(SEMI, shaded=True)
+    cam = _camera(vol)
+    for params in ({}, {"jitter": True, "seed": 11}):
+        a = _render(vol, sc, cam, 24, 20, **params).image
+        b = _render(vol, sc, cam, 24, 20, **params).image
+        assert a.tobytes() == b.tobytes()
+    c = _render(vol, sc, cam, 24, 20, jitter=True, seed=12).image
+    assert c.tobytes() != a.tobytes()
+
+
+def test_unshaded_scenes_compute_no_gradients():
+    vol = sphere_shell(10)
+    r = RaycastRenderer()
+    assert r.prepare(vol, _scenario(SEMI), r.make_params()).gradient is None
+    shaded = r.prepare(vol, _scenario(SEMI, shaded=True), r.make_params())
+    assert shaded.gradient is not None and shaded.gradient.shape == vol.shape + (4,)
+
+
+def test_params_and_traits():
+    assert RaycastRenderer.traits.classification == "post"
+    assert RaycastRenderer.traits.precision == "float32"
+    with pytest.raises(ValueError):
+        RaycastRenderer.make_params({"stpe": 1.0})
+    with pytest.raises(ValueError):
+        RaycastRenderer.make_params({"step": 0})
