@@ -106,6 +106,8 @@ def _parse_args(argv):
                    help="skip rendering view 0 with the reference at half the step and twice "
                    "the supersampling (the check that the reduced setting has converged)")
     p.add_argument("--no-compile", action="store_true", help="skip the compile-time runs")
+    p.add_argument("--save-images", type=Path, default=None, metavar="DIR",
+                   help="write PNG previews of view 0 (each renderer and the reference) here")
     p.add_argument("--data-dir", type=Path, default=None, help="datasets folder")
     p.add_argument("--scenario-dir", type=Path, default=HERE.parent / "scenarios" / "paper2000",
                    help="where to look for the paper's scenario files")
@@ -272,6 +274,7 @@ def run_scene(scene, args, registry, reference_params) -> dict:
         print(f"  {name}: median {timing.median_frame_s * 1e3:.1f} ms "
               f"(prepare {timing.prepare_s:.2f} s, first render {timing.first_render_s[0]:.2f} s)",
               flush=True)
+    ref_images = None
     if not args.no_reference and images:
         try:
             cls = registry.get("reference")
@@ -307,6 +310,15 @@ def run_scene(scene, args, registry, reference_params) -> dict:
                                             for e in errs]
                 entry["rmse"] = statistics.median(e["rmse"] for e in errs)
                 entry["ssim"] = statistics.median(e["ssim"] for e in errs)
+    if args.save_images:
+        from vrbench.imageio import write_png
+
+        args.save_images.mkdir(parents=True, exist_ok=True)
+        views = dict(images)
+        if ref_images is not None:
+            views["reference"] = ref_images
+        for name, imgs in views.items():
+            write_png(args.save_images / f"{scene}-{name}.png", imgs[0], scenario.background)
     r, v = (rec["renderers"].get(n, {}).get("median_frame_s") for n in RENDERERS)
     if r and v:
         rec["ratio_vtk_over_raycast"] = v / r
