@@ -33,7 +33,18 @@ def pytest_addoption(parser):
 
 
 def _scenario_files() -> list[Path]:
-    return sorted(SCENARIO_DIR.glob("*.toml"))
+    """The paper's scenario files; sweep files (a top-level ``scenarios`` key) are left out."""
+    from vrbench.scenario import read_toml
+
+    files = []
+    for path in sorted(SCENARIO_DIR.glob("*.toml")):
+        try:
+            if "scenarios" in read_toml(path):
+                continue
+        except Exception:  # unreadable: keep it, the scene fixture reports the problem
+            pass
+        files.append(path)
+    return files
 
 
 def _renderer_names(config) -> list[str]:
