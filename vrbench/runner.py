@@ -303,7 +303,7 @@ def params_slug(params: dict[str, Any]) -> str:
     text = "_".join(f"{k}={v}" for k, v in sorted(params.items()))
     if not text:
         return "default"
-    if len(text) > 48:
+    if len(text) > 80:
         return hashlib.sha256(canonical_json(params).encode()).hexdigest()[:12]
     return slug(text)
 
