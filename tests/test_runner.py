@@ -252,3 +252,20 @@ def test_cli_run_prints_table_and_rejects_unknown(tmp_path, refdir, capsys):
     assert "nope" in capsys.readouterr().err
     df = pd.read_parquet(out / "results.parquet")
     assert len(df) == 2
+
+
+def test_reference_key_follows_renderer_source(tmp_path, monkeypatch):
+    """Editing a reference renderer's code changes the cache key (no stale references)."""
+    import importlib
+
+    from vrbench.reference_cache import renderer_version
+
+    monkeypatch.syspath_prepend(str(tmp_path))
+    module = tmp_path / "vrbench_test_refver.py"
+    module.write_text(BOOM_MODULE)
+    mod = importlib.import_module("vrbench_test_refver")
+    before = renderer_version(mod.BoomRenderer)
+    assert renderer_version(mod.BoomRenderer) == before
+    module.write_text(BOOM_MODULE.replace("width == 24", "width == 25"))
+    mod = importlib.reload(mod)
+    assert renderer_version(mod.BoomRenderer) != before

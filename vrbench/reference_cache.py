@@ -4,8 +4,9 @@ A reference image depends on the scenario, the volume (dataset id, generator par
 voxel values themselves), the camera, the image size and the reference renderer with its
 parameters. :func:`reference_key` hashes all of that, with :data:`REFERENCE_CACHE_VERSION`, into a
 sha256; :class:`ReferenceCache` stores one lossless ``.npy`` image and a ``.json`` description per
-key under ``root/<first two hex digits>/``. Bump :data:`REFERENCE_CACHE_VERSION` (or the reference
-renderer's own ``REFERENCE_VERSION``) whenever the reference renderer's output changes.
+key under ``root/<first two hex digits>/``. The key includes the reference renderer's declared
+version and a hash of its source (:func:`renderer_version`), so editing the renderer never
+reuses stale images; bump :data:`REFERENCE_CACHE_VERSION` when the key recipe changes.
 """
 
 from __future__ import annotations
@@ -49,19 +50,30 @@ def volume_identity(volume) -> dict[str, Any]:
 
 
 def renderer_version(renderer_cls) -> str | None:
-    """The ``REFERENCE_VERSION`` (or ``VERSION``) a renderer's class or module declares."""
-    for attr in ("REFERENCE_VERSION", "VERSION"):
-        v = getattr(renderer_cls, attr, None)
-        if v is not None:
-            return str(v)
+    """What identifies a renderer's output version, for the cache key.
+
+    The ``REFERENCE_VERSION`` (or ``VERSION``) its class or module declares, the version of
+    the distribution providing it, and a sha256 of its source: the class's module file with its
+    sibling ``_<module>_kernels.py`` and ``_common_kernels.py`` when they exist. Any edit to the
+    reference renderer's code therefore makes new references instead of reusing stale ones.
+    """
     import sys
 
     module = sys.modules.get(getattr(renderer_cls, "__module__", ""), None)
-    for attr in ("REFERENCE_VERSION", "VERSION"):
-        v = getattr(module, attr, None)
-        if v is not None:
-            return str(v)
-    return None
+    declared = None
+    for owner in (renderer_cls, module):
+        for attr in ("REFERENCE_VERSION", "VERSION"):
+            if declared is None and getattr(owner, attr, None) is not None:
+                declared = str(getattr(owner, attr))
+    digest = hashlib.sha256()
+    source = getattr(module, "__file__", None)
+    if source:
+        src = Path(source)
+        for f in (src, src.with_name(f"_{src.stem}_kernels.py"),
+                  src.with_name("_common_kernels.py")):
+            if f.is_file():
+                digest.update(f.name.encode() + b"\0" + f.read_bytes())
+    return canonical_json({"declared": declared, "source_sha256": digest.hexdigest()})
 
 
 def reference_key(*, scenario, volume_id: dict[str, Any], camera: dict[str, Any], width: int,
