@@ -38,6 +38,9 @@ sphere shell 16^3, semi-transparent (0.2-1 to     8.6e-5                9.96e-3
 :data:`REFERENCE_TOLERANCE` bounds the self-error of both cases, and each case's self-error
 is at least 10x below the raycaster's error on it. Nearly all of the remaining error of an
 opaque iso-surface sits in silhouette pixels and grazing hits (hence the refinement).
+
+Time per 256 x 256 frame at the defaults, 2 threads (2-core Xeon): cthead 256x256x113 bone
+iso-surface, shaded, 57 s (1.6 M rays, 0.79 G samples, 8788 pixels refined).
 """
 
 from __future__ import annotations
