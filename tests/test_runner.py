@@ -18,7 +18,7 @@ import pytest
 from vrbench.imageio import read_exr
 from vrbench.plugins import RendererRegistry, discover_entry_points
 from vrbench.results import CASE_KEY, REQUIRED_COLUMNS, read_results, write_results
-from vrbench.runner import RunError, run_sweep
+from vrbench.runner import RunError, Selection, run_sweep
 
 SCENARIO = """\
 schema_version = 1
@@ -218,6 +218,20 @@ def test_quick_and_renderer_subset(tmp_path, refdir):
     assert len(df) == 2  # two parameter points x first view x smallest size
     assert set(df["view"]) == {"a"} and set(df["width"]) == {16} and (df["repeats"] == 1).all()
     assert sorted(json.loads(p)["step"] for p in df["params"]) == [1.0, 2.0]
+
+
+def test_selection_runs_only_the_chosen_views_and_sizes(tmp_path, refdir):
+    sweep = write_sweep(tmp_path, sizes=(16, 24), repeats=1)
+    res = run_sweep(sweep, tmp_path / "run", reference_dir=refdir, progress=False,
+                    selection=Selection(views=("b*",), sizes=(24,)))
+    df = res.results
+    assert set(df["view"]) == {"b"} and set(df["width"]) == {24} and len(df) == 1
+    assert res.manifest["selection"]["sizes"] == [24]
+    for bad in (Selection(views=("zzz*",)), Selection(sizes=(99,)),
+                Selection(magnifications=(3.0,))):
+        with pytest.raises(RunError, match="not in sweep|matches no view"):
+            run_sweep(sweep, tmp_path / "bad", reference_dir=refdir, progress=False,
+                      selection=bad)
 
 
 @pytest.mark.parametrize("where", ["sweep", "option", "reference"])

@@ -7,7 +7,8 @@ Axes and storage
     Index coordinates ``(i, j, k)`` address ``data[k, j, i]``.
 Voxel centres, not cell corners
     Samples sit at grid points. Voxel ``(i, j, k)`` lies at world position
-    ``p = (i * sx, j * sy, k * sz) - c`` with ``c = ((nx - 1) * sx, (ny - 1) * sy, (nz - 1) * sz) / 2``.
+    ``p = (i * sx, j * sy, k * sz) - c`` with
+    ``c = ((nx - 1) * sx, (ny - 1) * sy, (nz - 1) * sz) / 2``.
     The reconstructed field is defined on the box spanned by the first and last voxel centres
     (``|p_a| <= (n_a - 1) * s_a / 2``); nothing is extrapolated half a voxel outside.
 World frame
@@ -138,7 +139,7 @@ class Camera:
     # -- derived geometry ---------------------------------------------------------------------
     @property
     def eye_distance(self) -> float:
-        """Distance of the eye (perspective) or of the ray origins (orthographic) from the centre."""
+        """Distance from the centre to the eye (perspective) or the ray origins (orthographic)."""
         if self.projection == "perspective":
             return self.radius / math.sin(math.radians(self.fov_deg) / 2.0)
         return self.radius * 1.0001 + 1e-9

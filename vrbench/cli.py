@@ -73,6 +73,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="a smoke run: first view, first magnification, smallest size")
     s.add_argument("--resume", action="store_true", help="finish an interrupted run")
     s.add_argument("--renderers", help="comma-separated subset of the sweep's renderers")
+    s.add_argument("--views", help="comma-separated view names or patterns, e.g. 'random-*'")
+    s.add_argument("--magnifications", help="comma-separated subset of the sweep's magnifications")
+    s.add_argument("--sizes", help="comma-separated subset of the sweep's image sizes, e.g. 256")
     s.add_argument("--overwrite", action="store_true",
                    help="start again in a run directory that already holds results")
     s.add_argument("--reference-cache", metavar="DIR",

@@ -14,6 +14,7 @@ finished case. A case that raises is recorded with its error and the run goes on
 
 from __future__ import annotations
 
+import fnmatch
 import json
 import math
 import re
@@ -115,6 +116,47 @@ class Plan:
         return sum(len(g.cases) for g in self.groups)
 
 
+@dataclass(frozen=True)
+class Selection:
+    """A subset of a sweep's views, magnifications and image sizes (``vrbench run`` options).
+
+    ``views`` are view names or shell-style patterns (``random-*``); ``sizes`` are image widths
+    as the sweep lists them. ``None`` keeps everything.
+    """
+
+    views: tuple[str, ...] | None = None
+    magnifications: tuple[float, ...] | None = None
+    sizes: tuple[int, ...] | None = None
+
+    def describe(self) -> dict[str, Any]:
+        """JSON-friendly form, recorded in the run manifest."""
+        return {"views": list(self.views) if self.views else None,
+                "magnifications": list(self.magnifications) if self.magnifications else None,
+                "sizes": list(self.sizes) if self.sizes else None}
+
+    def apply(self, views, mags, sizes, sweep_file):
+        """Filter the sweep's lists; raise :class:`RunError` when a filter matches nothing."""
+        if self.views:
+            kept = [v for v in views if any(fnmatch.fnmatchcase(v.name, pat) for pat in self.views)]
+            if not kept:
+                raise RunError(f"--views {','.join(self.views)} matches no view of sweep "
+                               f"{sweep_file}; its views are {', '.join(v.name for v in views)}")
+            views = kept
+        if self.magnifications:
+            missing = [m for m in self.magnifications if m not in mags]
+            if missing:
+                raise RunError(f"--magnifications {missing} not in sweep {sweep_file}; its "
+                               f"magnifications are {mags}")
+            mags = [m for m in mags if m in self.magnifications]
+        if self.sizes:
+            missing = [n for n in self.sizes if n not in [w for w, _ in sizes]]
+            if missing:
+                raise RunError(f"--sizes {missing} not in sweep {sweep_file}; its image sizes "
+                               f"are {[w for w, _ in sizes]}")
+            sizes = [s for s in sizes if s[0] in self.sizes]
+        return views, mags, sizes
+
+
 def _size_pair(size) -> tuple[int, int]:
     if isinstance(size, int | np.integer):
         return int(size), int(size)
@@ -139,7 +181,7 @@ def _params_json_dict(params_model) -> dict[str, Any]:
 
 
 def plan_sweep(sweep, sweep_file, *, registry, quick: bool = False,
-               renderers: Sequence[str] | None = None) -> Plan:
+               renderers: Sequence[str] | None = None, selection: Selection | None = None) -> Plan:
     """Expand a sweep into groups and cases, rejecting anything wrong before work starts.
 
     Parameters
@@ -155,12 +197,14 @@ def plan_sweep(sweep, sweep_file, *, registry, quick: bool = False,
         First view, first magnification, smallest image size, one repeat.
     renderers : sequence of str, optional
         Run only these of the sweep's renderers.
+    selection : Selection, optional
+        Run only some of the sweep's views, magnifications and image sizes.
 
     Raises
     ------
     RunError
         An unknown renderer (sweep, reference or ``renderers``), a renderer outside the sweep,
-        or parameters a renderer rejects.
+        parameters a renderer rejects, or a selection that matches nothing in the sweep.
     vrbench.scenario.ScenarioError
         A scenario file that does not validate.
     """
@@ -197,6 +241,8 @@ def plan_sweep(sweep, sweep_file, *, registry, quick: bool = False,
     mags = list(sweep.magnifications)
     sizes = [_size_pair(s) for s in sweep.image_sizes]
     repeats = int(sweep.repeats)
+    if selection is not None:
+        views, mags, sizes = selection.apply(views, mags, sizes, sweep_file)
     if quick:
         views, mags = views[:1], mags[:1]
         sizes = [min(sizes, key=lambda s: s[0] * s[1])]
@@ -394,7 +440,8 @@ def _reference_tolerance() -> Any:
 
 
 def build_manifest(plan: Plan, *, renderers: Sequence[str] | None, cache: ReferenceCache,
-                   previous: dict[str, Any] | None = None) -> dict[str, Any]:
+                   previous: dict[str, Any] | None = None,
+                   selection: Selection | None = None) -> dict[str, Any]:
     """The run manifest: machine, versions, git commit, sweep hash, schema version, tolerance."""
     m = dict(previous or {})
     m.update({
@@ -404,6 +451,7 @@ def build_manifest(plan: Plan, *, renderers: Sequence[str] | None, cache: Refere
         "sweep_hash": plan.sweep_hash,
         "quick": plan.quick,
         "renderers": list(renderers) if renderers else None,
+        "selection": selection.describe() if selection else None,
         "reference": {"renderer": plan.reference_renderer, "params": plan.reference_params,
                       "tolerance": _reference_tolerance(), "cache": cache.stats()},
         "machine": machine_info(),
@@ -419,6 +467,7 @@ def build_manifest(plan: Plan, *, renderers: Sequence[str] | None, cache: Refere
 
 def run_sweep(sweep_file, out, *, quick: bool = False, resume: bool = False,
               overwrite: bool = False, renderers: Sequence[str] | None = None,
+              selection: Selection | None = None,
               data_dir=None, reference_dir=None, registry=None, progress: bool | None = None,
               console=None, on_case: Callable[[dict[str, Any]], None] | None = None) -> RunResult:
     """Run a sweep into the run directory ``out``.
@@ -437,6 +486,8 @@ def run_sweep(sweep_file, out, *, quick: bool = False, resume: bool = False,
         Start afresh in an ``out`` that already holds results (they are deleted).
     renderers : sequence of str, optional
         Only these of the sweep's renderers.
+    selection : Selection, optional
+        Only some of the sweep's views, magnifications and image sizes.
     data_dir : path, optional
         Dataset folder (default :func:`vrbench.config.data_dir`).
     reference_dir : path, optional
@@ -469,7 +520,8 @@ def run_sweep(sweep_file, out, *, quick: bool = False, resume: bool = False,
     registry = registry if registry is not None else default_renderer_registry()
     data_dir = default_data_dir(data_dir)
     sweep = load_sweep(sweep_file)
-    plan = plan_sweep(sweep, sweep_file, registry=registry, quick=quick, renderers=renderers)
+    plan = plan_sweep(sweep, sweep_file, registry=registry, quick=quick, renderers=renderers,
+                      selection=selection)
 
     results_path, manifest_path = out / RESULTS_FILE, out / MANIFEST_FILE
     previous: dict[str, Any] = {}
@@ -504,7 +556,8 @@ def run_sweep(sweep_file, out, *, quick: bool = False, resume: bool = False,
     done = {case_key(r) for r in done_rows.to_dict("records")} if len(done_rows) else set()
     all_rows = done_rows.to_dict("records") if len(done_rows) else []
     cache = ReferenceCache(reference_dir)
-    manifest = build_manifest(plan, renderers=renderers, cache=cache, previous=previous)
+    manifest = build_manifest(plan, renderers=renderers, cache=cache, previous=previous,
+                              selection=selection)
     manifest["status"] = "running"
     write_manifest(manifest_path, manifest)
     refs = _References(plan, registry, cache, out)

@@ -70,7 +70,8 @@ class Volume:
             )
         sp = tuple(float(s) for s in self.spacing)
         if len(sp) != 3 or not all(s > 0 for s in sp):
-            raise ValueError(f"volume {self.name!r}: spacing must be three positive numbers, got {sp}")
+            raise ValueError(
+                f"volume {self.name!r}: spacing must be three positive numbers, got {sp}")
         object.__setattr__(self, "spacing", sp)
 
     @property

@@ -13,16 +13,23 @@ def main(args) -> int:
     from vrbench.plugins import PluginError
     from vrbench.report import build_report, print_report, write_report
     from vrbench.results import ResultsError
-    from vrbench.runner import RunError, run_sweep
+    from vrbench.runner import RunError, Selection, run_sweep
     from vrbench.scenario import ScenarioError
 
     err = Console(stderr=True)
     renderers = [r.strip() for r in args.renderers.split(",") if r.strip()] if args.renderers \
         else None
     try:
+        selection = Selection(
+            views=_split(args.views, str), magnifications=_split(args.magnifications, float),
+            sizes=_split(args.sizes, int))
+    except ValueError as exc:
+        print(f"vrbench run: {exc}", file=sys.stderr)
+        return 2
+    try:
         result = run_sweep(args.sweep, args.out, quick=args.quick, resume=args.resume,
                            overwrite=getattr(args, "overwrite", False), renderers=renderers,
-                           data_dir=args.data_dir,
+                           selection=selection, data_dir=args.data_dir,
                            reference_dir=getattr(args, "reference_cache", None))
     except (RunError, ScenarioError, PluginError, ResultsError) as exc:
         print(f"vrbench run: {exc}", file=sys.stderr)
@@ -41,3 +48,14 @@ def main(args) -> int:
               f"{refs.get('hits', 0)} from the cache ({refs.get('root')}). "
               f"Results: {out / 'results.parquet'}")
     return 1 if result.errors and len(result.errors) == result.new_cases else 0
+
+
+def _split(text: str | None, kind):
+    """A comma-separated option as a tuple of ``kind`` (None when not given)."""
+    if not text:
+        return None
+    try:
+        return tuple(kind(part.strip()) for part in text.split(",") if part.strip())
+    except ValueError:
+        raise ValueError(f"cannot read {text!r} as a comma-separated list of "
+                         f"{kind.__name__} values") from None
