@@ -15,8 +15,9 @@ from numba import njit, prange
 from vrbench_renderers._common_kernels import ray_box
 
 #: Columns of the per-row counter array filled by :func:`render_rays`.
-C_SAMPLES, C_VISIBLE, C_TERMINATED, C_BRICKS_SKIPPED, C_RAYS_HIT = 0, 1, 2, 3, 4
-N_COUNTERS = 5
+C_SAMPLES, C_VISIBLE, C_TERMINATED, C_BRICKS_SKIPPED, C_RAYS_HIT, C_RAYS_MARCHED = 0, 1, 2, 3, 4, 5
+C_CELLS_SKIPPED = 6
+N_COUNTERS = 7
 
 
 @njit(cache=True)
@@ -47,12 +48,219 @@ def empty_bricks_from_lut(minmax, alpha, lut_lo, lut_scale):
 
 
 @njit(cache=True, parallel=True)
-def render_rays(dens, vol4, shaded, nx, ny, nz, po, pd, view, jitter, ds,
-                lut, lut_lo, lut_scale, alpha_exp, termination,
-                empty, brick, skip,
-                ka, kd, ks, ns, ambient, light_dirs, light_cols, halfvec, gtol2,
-                row_order, width, image, counters):
-    """Raycast every pixel: post-classified, trilinear, Phong, front to back.
+def occupied_cell_bits(data, alpha, lut_lo, lut_scale):
+    """Bit mask of the cells whose trilinear values can have non-zero opacity.
+
+    Cell ``(i, j, k)`` (the eight voxels ``i..i+1, j..j+1, k..k+1``) is occupied unless the
+    (interpolated) LUT is 0 over ``[min, max]`` of its corners, with the same one-entry margin
+    as :func:`empty_bricks_from_lut`. Returns uint8 ``(nz - 1, ny - 1, (nx - 1 + 7) // 8)``;
+    bit ``i & 7`` of byte ``i >> 3`` is cell ``i``'s flag (1 = occupied).
+    """
+    n = alpha.shape[0]
+    prefix = np.zeros(n + 1, dtype=np.int64)
+    for i in range(n):
+        prefix[i + 1] = prefix[i] + (1 if alpha[i] != 0.0 else 0)
+    nz, ny, nx = data.shape
+    nbytes = (nx - 1 + 7) // 8
+    out = np.zeros((nz - 1, ny - 1, nbytes), dtype=np.uint8)
+    for k in prange(nz - 1):
+        for j in range(ny - 1):
+            for i in range(nx - 1):
+                lo = data[k, j, i]
+                hi = lo
+                for dk in range(2):
+                    for dj in range(2):
+                        for di in range(2):
+                            v = data[k + dk, j + dj, i + di]
+                            if v < lo:
+                                lo = v
+                            if v > hi:
+                                hi = v
+                ulo = (np.float64(lo) - lut_lo) * lut_scale
+                uhi = (np.float64(hi) - lut_lo) * lut_scale
+                ilo = min(max(int(math.floor(ulo)) - 1, 0), n - 1)
+                ihi = min(max(int(math.ceil(uhi)) + 1, 0), n - 1)
+                if prefix[ihi + 1] - prefix[ilo] != 0:
+                    out[k, j, i >> 3] |= np.uint8(1 << (i & 7))
+    return out
+
+
+@njit(cache=True)
+def occupied_brick_boxes(empty, brick, nx, ny, nz):
+    """Index-space boxes of the bricks that are not empty, ``(M, 6)`` float64.
+
+    Row ``m`` is ``(x0, y0, z0, x1, y1, z1)``: brick ``(bx, by, bz)`` spans
+    ``[b * brick, min((b + 1) * brick, n - 1)]`` along each axis, every position whose samples
+    the kernel attributes to that brick.
+    """
+    nbz, nby, nbx = empty.shape[0], empty.shape[1], empty.shape[2]
+    m = 0
+    for bz in range(nbz):
+        for by in range(nby):
+            for bx in range(nbx):
+                if not empty[bz, by, bx]:
+                    m += 1
+    out = np.empty((m, 6), dtype=np.float64)
+    m = 0
+    for bz in range(nbz):
+        for by in range(nby):
+            for bx in range(nbx):
+                if not empty[bz, by, bx]:
+                    out[m, 0] = bx * brick
+                    out[m, 1] = by * brick
+                    out[m, 2] = bz * brick
+                    out[m, 3] = min((bx + 1) * brick, nx - 1)
+                    out[m, 4] = min((by + 1) * brick, ny - 1)
+                    out[m, 5] = min((bz + 1) * brick, nz - 1)
+                    m += 1
+    return out
+
+
+@njit(cache=True)
+def view_depth_bounds(boxes, spacing, offset, cam, half, persp, width, height, short, margin,
+                      tmin, tmax):
+    """Per-pixel ray-parameter bounds ``[tmin, tmax]`` covering every occupied brick.
+
+    Each box of :func:`occupied_brick_boxes` is projected exactly (its eight corners; the
+    projection of a box in front of the eye is the convex hull of the projected corners) onto
+    the image, padded by 1e-3 pixel, and its ray-parameter range (orthographic: depth along
+    ``forward`` from the origin plane; perspective: distance from the eye, from the nearest
+    point of the box to the farthest corner) padded by ``margin`` is merged into the covered
+    pixels. A pixel no box covers gets ``tmin = inf, tmax = -inf``.
+
+    ``cam`` is ``(eye, right, up, forward)`` packed in 12 float64 (world frame); ``half`` the
+    camera's ``half_extent``; ``spacing`` and ``offset`` map index to world coordinates
+    ``p = (i - offset) * spacing``. ``tmin`` and ``tmax`` are float64 ``(height, width)``.
+    """
+    for r in range(height):
+        for c in range(width):
+            tmin[r, c] = math.inf
+            tmax[r, c] = -math.inf
+    ex, ey, ez = cam[0], cam[1], cam[2]
+    for b in range(boxes.shape[0]):
+        umin = math.inf
+        umax = -math.inf
+        vmin = math.inf
+        vmax = -math.inf
+        zmin = math.inf
+        zmax = -math.inf
+        d2max = 0.0
+        behind = False
+        for corner in range(8):
+            ix = boxes[b, 3] if corner & 1 else boxes[b, 0]
+            iy = boxes[b, 4] if corner & 2 else boxes[b, 1]
+            iz = boxes[b, 5] if corner & 4 else boxes[b, 2]
+            qx = (ix - offset[0]) * spacing[0] - ex
+            qy = (iy - offset[1]) * spacing[1] - ey
+            qz = (iz - offset[2]) * spacing[2] - ez
+            xx = qx * cam[3] + qy * cam[4] + qz * cam[5]
+            yy = qx * cam[6] + qy * cam[7] + qz * cam[8]
+            zz = qx * cam[9] + qy * cam[10] + qz * cam[11]
+            zmin = min(zmin, zz)
+            zmax = max(zmax, zz)
+            if persp:
+                d2max = max(d2max, qx * qx + qy * qy + qz * qz)
+                if zz <= 1e-9:
+                    behind = True
+                    continue
+                xx = xx / zz
+                yy = yy / zz
+            umin = min(umin, xx / half)
+            umax = max(umax, xx / half)
+            vmin = min(vmin, yy / half)
+            vmax = max(vmax, yy / half)
+        if persp:
+            # nearest point of the box to the eye, in world units
+            dd = 0.0
+            for a in range(3):
+                lo = (boxes[b, a] - offset[a]) * spacing[a] - cam[a]
+                hi = (boxes[b, a + 3] - offset[a]) * spacing[a] - cam[a]
+                if lo > 0.0:
+                    dd += lo * lo
+                elif hi < 0.0:
+                    dd += hi * hi
+            t0 = math.sqrt(dd) - margin
+            t1 = math.sqrt(d2max) + margin
+        else:
+            t0 = zmin - margin
+            t1 = zmax + margin
+        if behind:
+            c0, c1, r0, r1 = 0, width - 1, 0, height - 1
+        else:
+            # pixel (row, col) has u = (2 col + 1 - W) / short, v = (H - 2 row - 1) / short
+            cf0 = (umin * short + width) * 0.5 - 0.5 - 1e-3
+            cf1 = (umax * short + width) * 0.5 - 0.5 + 1e-3
+            rf0 = (height - vmax * short) * 0.5 - 0.5 - 1e-3
+            rf1 = (height - vmin * short) * 0.5 - 0.5 + 1e-3
+            if cf1 < 0.0 or rf1 < 0.0 or cf0 > width - 1.0 or rf0 > height - 1.0:
+                continue
+            c0 = int(math.ceil(max(cf0, 0.0)))
+            c1 = int(math.floor(min(cf1, width - 1.0)))
+            r0 = int(math.ceil(max(rf0, 0.0)))
+            r1 = int(math.floor(min(rf1, height - 1.0)))
+        for r in range(r0, r1 + 1):
+            for c in range(c0, c1 + 1):
+                if t0 < tmin[r, c]:
+                    tmin[r, c] = t0
+                if t1 > tmax[r, c]:
+                    tmax[r, c] = t1
+
+
+@njit(cache=True)
+def pixel_ray(u, v, cam, half, persp, scale, offset):
+    """The ray of NDC ``(u, v)``, bit for bit as :meth:`vrbench.camera.Camera.rays_for_ndc`.
+
+    Returns ``(ox, oy, oz, d0, d1, d2)``: the origin in index space (``p * scale + offset``)
+    and the unit direction in the world frame. ``cam`` packs ``eye, right, up, forward``.
+    """
+    if persp:
+        d0 = cam[9] + half * (u * cam[3] + v * cam[6])
+        d1 = cam[10] + half * (u * cam[4] + v * cam[7])
+        d2 = cam[11] + half * (u * cam[5] + v * cam[8])
+        nrm = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
+        d0 = d0 / nrm
+        d1 = d1 / nrm
+        d2 = d2 / nrm
+        ox = cam[0] * scale[0] + offset[0]
+        oy = cam[1] * scale[1] + offset[1]
+        oz = cam[2] * scale[2] + offset[2]
+    else:
+        d0 = cam[9]
+        d1 = cam[10]
+        d2 = cam[11]
+        ox = (cam[0] + half * (u * cam[3] + v * cam[6])) * scale[0] + offset[0]
+        oy = (cam[1] + half * (u * cam[4] + v * cam[7])) * scale[1] + offset[1]
+        oz = (cam[2] + half * (u * cam[5] + v * cam[8])) * scale[2] + offset[2]
+    return ox, oy, oz, d0, d1, d2
+
+
+@njit(cache=True)
+def view_rays(ucols, vrows, cam, half, persp, scale, offset):
+    """All rays of :func:`pixel_ray` as ``(H, W, 3)`` index-space origins and world directions
+    (for checking them against the camera)."""
+    h, w = vrows.shape[0], ucols.shape[0]
+    o = np.empty((h, w, 3))
+    d = np.empty((h, w, 3))
+    for r in range(h):
+        for c in range(w):
+            o[r, c, 0], o[r, c, 1], o[r, c, 2], d[r, c, 0], d[r, c, 1], d[r, c, 2] = pixel_ray(
+                ucols[c], vrows[r], cam, half, persp, scale, offset)
+    return o, d
+
+
+@njit(cache=True, parallel=True)
+def render_view(dens, vol4, shaded, nx, ny, nz, ucols, vrows, cam, half, persp, scale, offset,
+                jitter, ds, lut, lut_lo, lut_scale, alpha_exp, termination,
+                empty, brick, skip, cells, bounded, tmin, tmax,
+                ka, kd, ks, ns, ambient, light_dirs, light_dirs64, light_cols, gtol2,
+                row_order, image, counters):
+    """Raycast every pixel of one view: post-classified, trilinear, Phong, front to back.
+
+    The rays are those of :meth:`vrbench.camera.Camera.pixel_rays`, generated here with the
+    same floating-point operations (so bit for bit the same): orthographic origins
+    ``eye + half * (u * right + v * up)`` along ``forward``; perspective from the eye along
+    ``normalize(forward + half * (u * right + v * up))``; then mapped to index space
+    (``p * scale + offset``). ``t`` is in world units.
 
     Parameters (all plain arrays and scalars)
     ----------
@@ -60,11 +268,14 @@ def render_rays(dens, vol4, shaded, nx, ny, nz, po, pd, view, jitter, ds,
         Values (read when ``shaded`` is 0).
     vol4 : float32 (nz, ny, nx, 4)
         Value and world-unit gradient packed (read when ``shaded`` is 1).
-    po, pd : float64 (N, 3)
-        Ray origins and directions in index space; ``t`` is in world units.
-    view : float32 (N, 3)
-        Unit vector towards the eye per ray (world frame).
-    jitter : float64 (N,)
+    ucols, vrows : float64 (W,), (H,)
+        Normalised device coordinates of the pixel columns and rows (``Camera.ndc``).
+    cam : float64 (12,)
+        ``eye, right, up, forward`` (world frame); ``half`` is ``Camera.half_extent`` and
+        ``persp`` 1 for perspective.
+    scale, offset : float64 (3,)
+        World to index transform.
+    jitter : float64 (H * W,)
         Lattice offset in units of ``ds`` per ray (0 without jitter).
     lut : float32 (M, 4)
         Transfer function table (colour not opacity-weighted), looked up at
@@ -72,11 +283,15 @@ def render_rays(dens, vol4, shaded, nx, ny, nz, po, pd, view, jitter, ds,
     alpha_exp : float
         ``ds / unit_distance`` of opacity correction.
     empty : uint8 (nbz, nby, nbx)
-        Empty-brick flags; used when ``skip`` is 1.
-    light_dirs, light_cols : float32 (L, 3)
-        World directions towards the lights and ``colour * intensity``.
-    halfvec : float32 (N, L, 3)
-        Phong half vectors per ray and light.
+        Empty-brick flags of ``brick`` (a power of two) cells; used when ``skip`` is 1.
+    cells : uint8 (nz - 1, ny - 1, nbytes)
+        :func:`occupied_cell_bits`; with ``skip`` 1, a sample in an unoccupied cell is not
+        reconstructed (it would have opacity 0).
+    bounded, tmin, tmax
+        When ``bounded`` is 1, a ray marches only over ``[tmin, tmax]`` of its pixel
+        (float64 (H, W), :func:`view_depth_bounds`); outside lie empty bricks only.
+    light_dirs, light_dirs64, light_cols : (L, 3)
+        World directions towards the lights (float32 and float64) and ``colour * intensity``.
     image : float32 (H, W, 4)
         Output, premultiplied RGBA.
     counters : int64 (H, N_COUNTERS)
@@ -97,24 +312,32 @@ def render_rays(dens, vol4, shaded, nx, ny, nz, po, pd, view, jitter, ds,
     fns = np.float32(ns)
     fia = np.float32(ambient)
     fg2 = np.float32(gtol2)
+    amb = fka * fia
     nlights = light_dirs.shape[0]
     nbz, nby, nbx = empty.shape[0], empty.shape[1], empty.shape[2]
+    shift = 0
+    while (1 << shift) < brick:
+        shift += 1
+    ids = 1.0 / ds
     height = row_order.shape[0]
+    width = ucols.shape[0]
     for r in prange(height):
         row = row_order[r]
+        hv = np.empty((max(nlights, 1), 3), dtype=np.float32)
         n_samples = 0
         n_visible = 0
         n_term = 0
         n_skip = 0
         n_hit = 0
+        n_marched = 0
+        n_cskip = 0
+        vv = vrows[row]
         for col in range(width):
             p = row * width + col
-            ox = po[p, 0]
-            oy = po[p, 1]
-            oz = po[p, 2]
-            dx = pd[p, 0]
-            dy = pd[p, 1]
-            dz = pd[p, 2]
+            ox, oy, oz, d0, d1, d2 = pixel_ray(ucols[col], vv, cam, half, persp, scale, offset)
+            dx = d0 * scale[0]
+            dy = d1 * scale[1]
+            dz = d2 * scale[2]
             cr = f0
             cg = f0
             cb = f0
@@ -122,44 +345,63 @@ def render_rays(dens, vol4, shaded, nx, ny, nz, po, pd, view, jitter, ds,
             t0, t1 = ray_box(ox, oy, oz, dx, dy, dz, nx, ny, nz)
             if t0 <= t1:
                 n_hit += 1
+                if bounded:
+                    t0 = max(t0, tmin[row, col])
+                    t1 = min(t1, tmax[row, col])
+            if t0 <= t1:
+                n_marched += 1
                 jit = jitter[p]
                 k = int(math.ceil(t0 / ds - jit))
                 kend = int(math.floor(t1 / ds - jit))
-                vx = view[p, 0]
-                vy = view[p, 1]
-                vz = view[p, 2]
+                vx = np.float32(-d0)
+                vy = np.float32(-d1)
+                vz = np.float32(-d2)
+                if shaded:
+                    for li_ in range(nlights):
+                        h0 = light_dirs64[li_, 0] - d0
+                        h1 = light_dirs64[li_, 1] - d1
+                        h2 = light_dirs64[li_, 2] - d2
+                        hn = max(math.sqrt(h0 * h0 + h1 * h1 + h2 * h2), 1e-300)
+                        hv[li_, 0] = np.float32(h0 / hn)
+                        hv[li_, 1] = np.float32(h1 / hn)
+                        hv[li_, 2] = np.float32(h2 / hn)
+                # per-ray constants of the brick walk
+                idx = 1.0 / dx if dx != 0.0 else 0.0
+                idy = 1.0 / dy if dy != 0.0 else 0.0
+                idz = 1.0 / dz if dz != 0.0 else 0.0
+                sxo = 1 if dx > 0.0 else 0
+                syo = 1 if dy > 0.0 else 0
+                szo = 1 if dz > 0.0 else 0
                 while k <= kend:
                     t = (k + jit) * ds
                     x = ox + t * dx
                     y = oy + t * dy
                     z = oz + t * dz
                     if skip:
-                        bx = min(max(int(x) // brick, 0), nbx - 1)
-                        by = min(max(int(y) // brick, 0), nby - 1)
-                        bz = min(max(int(z) // brick, 0), nbz - 1)
+                        bx = min(max(int(x), 0) >> shift, nbx - 1)
+                        by = min(max(int(y), 0) >> shift, nby - 1)
+                        bz = min(max(int(z), 0) >> shift, nbz - 1)
                         if empty[bz, by, bx]:
                             te = math.inf
-                            if dx > 0.0:
-                                te = min(te, ((bx + 1) * brick - ox) / dx)
-                            elif dx < 0.0:
-                                te = min(te, (bx * brick - ox) / dx)
-                            if dy > 0.0:
-                                te = min(te, ((by + 1) * brick - oy) / dy)
-                            elif dy < 0.0:
-                                te = min(te, (by * brick - oy) / dy)
-                            if dz > 0.0:
-                                te = min(te, ((bz + 1) * brick - oz) / dz)
-                            elif dz < 0.0:
-                                te = min(te, (bz * brick - oz) / dz)
+                            if dx != 0.0:
+                                te = min(te, ((bx + sxo) * brick - ox) * idx)
+                            if dy != 0.0:
+                                te = min(te, ((by + syo) * brick - oy) * idy)
+                            if dz != 0.0:
+                                te = min(te, ((bz + szo) * brick - oz) * idz)
                             # first lattice point at or (by a hair) before the brick's exit;
                             # one still inside is simply tested again, so nothing is missed
-                            kn = int(math.ceil(te / ds - jit - 1e-4))
+                            kn = int(math.ceil(te * ids - jit - 1e-4))
                             k = max(k + 1, kn)
                             n_skip += 1
                             continue
                     i0 = min(max(int(x), 0), nx - 2)
                     j0 = min(max(int(y), 0), ny - 2)
                     k0 = min(max(int(z), 0), nz - 2)
+                    if skip and not (cells[k0, j0, i0 >> 3] >> (i0 & 7)) & 1:
+                        n_cskip += 1
+                        k += 1
+                        continue
                     fx = np.float32(x - i0)
                     fy = np.float32(y - j0)
                     fz = np.float32(z - k0)
@@ -233,7 +475,6 @@ def render_rays(dens, vol4, shaded, nx, ny, nz, po, pd, view, jitter, ds,
                                   + w011 * vol4[k0 + 1, j0 + 1, i0, 3]
                                   + w111 * vol4[k0 + 1, j0 + 1, i0 + 1, 3])
                             g2 = gx * gx + gy * gy + gz * gz
-                            amb = fka * fia
                             if g2 <= fg2:
                                 sr = sr * amb
                                 sg = sg * amb
@@ -260,8 +501,8 @@ def render_rays(dens, vol4, shaded, nx, ny, nz, po, pd, view, jitter, ds,
                                         dr += fkd * ndl * light_cols[li_, 0]
                                         dg += fkd * ndl * light_cols[li_, 1]
                                         db += fkd * ndl * light_cols[li_, 2]
-                                    ndh = (nxn * halfvec[p, li_, 0] + nyn * halfvec[p, li_, 1]
-                                           + nzn * halfvec[p, li_, 2])
+                                    ndh = (nxn * hv[li_, 0] + nyn * hv[li_, 1]
+                                           + nzn * hv[li_, 2])
                                     if ndh > f0 and fks > f0:
                                         s = fks * ndh ** fns
                                         pr += s * light_cols[li_, 0]
@@ -288,3 +529,5 @@ def render_rays(dens, vol4, shaded, nx, ny, nz, po, pd, view, jitter, ds,
         counters[row, C_TERMINATED] = n_term
         counters[row, C_BRICKS_SKIPPED] = n_skip
         counters[row, C_RAYS_HIT] = n_hit
+        counters[row, C_RAYS_MARCHED] = n_marched
+        counters[row, C_CELLS_SKIPPED] = n_cskip

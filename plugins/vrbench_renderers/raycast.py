@@ -54,6 +54,9 @@ class RaycastParams(RendererParams):
     seed: int = Field(0, description="Seed of the jitter offsets (the image is deterministic).")
     skip_empty: bool = Field(True, description="Skip min-max bricks whose values the transfer "
                              "function maps to zero opacity (does not change the image).")
+    view_bounds: bool = Field(True, description="With skip_empty: per view, project the "
+                              "non-empty bricks onto the image and march each ray only over "
+                              "the depth range they cover (does not change the image).")
 
 
 @dataclass
@@ -69,6 +72,12 @@ class RaycastPrepared:
         ``None`` for unshaded scenes (no gradients are computed).
     empty : ndarray
         uint8 empty-brick flags ``(nbz, nby, nbx)`` (a dummy when skipping is off).
+    cells : ndarray
+        uint8 bit mask of the occupied cells (``_raycast_kernels.occupied_cell_bits``; a dummy
+        when skipping is off).
+    boxes : ndarray
+        float64 ``(M, 6)`` index-space boxes of the non-empty bricks (projected per view to
+        bound each ray's depth range).
     """
 
     volume: Any
@@ -78,6 +87,8 @@ class RaycastPrepared:
     gradient: np.ndarray | None
     lut: Any
     empty: np.ndarray
+    cells: np.ndarray
+    boxes: np.ndarray
     gradient_tolerance: float
 
 
@@ -112,65 +123,85 @@ class RaycastRenderer(Renderer):
             minmax = ck.brick_min_max(data, BRICK)
             empty = rk.empty_bricks_from_lut(minmax, np.ascontiguousarray(lut.rgba[:, 3]),
                                              lut.lo, lut.scale)
+            cells = rk.occupied_cell_bits(data, np.ascontiguousarray(lut.rgba[:, 3]), lut.lo,
+                                          lut.scale)
+            boxes = rk.occupied_brick_boxes(empty, BRICK, volume.dims[0], volume.dims[1],
+                                            volume.dims[2])
         else:
             empty = np.zeros((1, 1, 1), dtype=np.uint8)
+            cells = np.zeros((1, 1, 1), dtype=np.uint8)
+            boxes = np.zeros((0, 6), dtype=np.float64)
         span = max(abs(volume.value_range[1] - volume.value_range[0]),
                    float(np.abs(data).max()), 1e-30)
         gtol = 1e-12 * span / volume.voxel
-        return RaycastPrepared(volume, scenario, params, data, gradient, lut, empty, gtol)
+        return RaycastPrepared(volume, scenario, params, data, gradient, lut, empty, cells,
+                               boxes, gtol)
 
     def render(self, prepared: RaycastPrepared, camera, width, height) -> RenderOutput:
         """Render one view; returns the image and the work counters."""
-        from vrbench.camera import world_to_index_transform
+        from vrbench.camera import Camera, world_to_index_transform
         from vrbench.classification import shading_arrays
         from vrbench_renderers import _raycast_kernels as rk
 
         vol, sc, prm = prepared.volume, prepared.scenario, prepared.params
         nz, ny, nx = vol.shape
-        origins, dirs = camera.pixel_rays(width, height)
+        u, v = Camera.ndc(width, height)
+        ucols = np.ascontiguousarray(u[0])
+        vrows = np.ascontiguousarray(v[:, 0])
         n = width * height
-        origins = origins.reshape(n, 3)
-        dirs = dirs.reshape(n, 3)
         scale, offset = world_to_index_transform(vol.shape, vol.spacing)
-        po = np.ascontiguousarray(origins * scale + offset)
-        pd = np.ascontiguousarray(dirs * scale)
-        view = np.ascontiguousarray(-dirs, dtype=np.float32)
+        cam = np.concatenate([camera.eye, camera.right, camera.up,
+                              camera.forward]).astype(np.float64)
+        persp = int(camera.projection == "perspective")
+        half = float(camera.half_extent)
         ds = prm.step * vol.voxel
         sh = shading_arrays(sc, camera)
         if sh.shaded:
-            ldirs = sh.light_dirs.astype(np.float32)
+            ldirs64 = np.ascontiguousarray(sh.light_dirs, dtype=np.float64)
+            ldirs = ldirs64.astype(np.float32)
             lcols = sh.light_colors.astype(np.float32)
-            h = sh.light_dirs[None, :, :] - dirs[:, None, :]
-            h /= np.maximum(np.linalg.norm(h, axis=-1, keepdims=True), 1e-300)
-            halfvec = np.ascontiguousarray(h, dtype=np.float32)
             vol4 = prepared.gradient
             dens = np.zeros((1, 1, 1), dtype=np.float32)
         else:
+            ldirs64 = np.zeros((0, 3), dtype=np.float64)
             ldirs = lcols = np.zeros((0, 3), dtype=np.float32)
-            halfvec = np.zeros((1, 0, 3), dtype=np.float32)
             vol4 = np.zeros((1, 1, 1, 4), dtype=np.float32)
             dens = prepared.data
         if prm.jitter:
             jitter = np.random.default_rng(prm.seed).random(n)
         else:
             jitter = np.zeros(n)
+        bounded = bool(prm.skip_empty and prm.view_bounds)
+        if bounded:
+            tmin = np.empty((height, width), dtype=np.float64)
+            tmax = np.empty((height, width), dtype=np.float64)
+            spacing = np.asarray(vol.spacing, dtype=np.float64)
+            rk.view_depth_bounds(prepared.boxes, spacing, offset, cam, half, persp, width,
+                                 height, float(min(width, height)), 1e-3 * ds, tmin, tmax)
+        else:
+            tmin = tmax = np.zeros((1, 1), dtype=np.float64)
         image = np.empty((height, width, 4), dtype=np.float32)
         counters = np.zeros((height, rk.N_COUNTERS), dtype=np.int64)
-        rk.render_rays(dens, vol4, int(sh.shaded), nx, ny, nz, po, pd, view, jitter, float(ds),
+        rk.render_view(dens, vol4, int(sh.shaded), nx, ny, nz, ucols, vrows, cam, half, persp,
+                       np.ascontiguousarray(scale, dtype=np.float64),
+                       np.ascontiguousarray(offset, dtype=np.float64), jitter, float(ds),
                        prepared.lut.rgba, float(prepared.lut.lo), float(prepared.lut.scale),
                        float(ds / prepared.lut.unit_distance), float(prm.termination),
-                       prepared.empty, BRICK, int(prm.skip_empty),
+                       prepared.empty, BRICK, int(prm.skip_empty), prepared.cells,
+                       int(bounded), tmin, tmax,
                        float(sh.ka), float(sh.kd), float(sh.ks), float(sh.ns), float(sh.ambient),
-                       ldirs, lcols, halfvec, float(prepared.gradient_tolerance ** 2),
-                       _row_order(height), width, image, counters)
+                       ldirs, ldirs64, lcols, float(prepared.gradient_tolerance ** 2),
+                       _row_order(height), image, counters)
         total = counters.sum(axis=0)
         return RenderOutput(image=image, counters={
             "rays": float(n),
             "rays_hit": float(total[rk.C_RAYS_HIT]),
+            "rays_marched": float(total[rk.C_RAYS_MARCHED]),
             "samples": float(total[rk.C_SAMPLES]),
             "samples_visible": float(total[rk.C_VISIBLE]),
             "rays_terminated_early": float(total[rk.C_TERMINATED]),
             "bricks_skipped": float(total[rk.C_BRICKS_SKIPPED]),
+            "cells_skipped": float(total[rk.C_CELLS_SKIPPED]),
         })
 
 
