@@ -85,125 +85,268 @@ def occupied_cell_bits(data, alpha, lut_lo, lut_scale):
     return out
 
 
-@njit(cache=True)
-def occupied_brick_boxes(empty, brick, nx, ny, nz):
-    """Index-space boxes of the bricks that are not empty, ``(M, 6)`` float64.
+@njit(cache=True, parallel=True)
+def block_distance(empty, cap):
+    """Chebyshev (L-infinity) distance, in blocks, from each block to the nearest occupied one.
 
-    Row ``m`` is ``(x0, y0, z0, x1, y1, z1)``: brick ``(bx, by, bz)`` spans
-    ``[b * brick, min((b + 1) * brick, n - 1)]`` along each axis, every position whose samples
-    the kernel attributes to that brick.
+    ``empty`` holds uint8 empty-block flags; occupied blocks get 0, empty ones
+    ``min(cap, distance)`` (``cap`` <= 255; blocks outside the grid count as empty). Every block
+    closer than ``distance`` is empty, which is what lets a ray leap. Computed separably, one
+    axis after the other: ``d'(i) = min_s max(|s|, d(i + s))``. Returns uint8, same shape.
     """
     nbz, nby, nbx = empty.shape[0], empty.shape[1], empty.shape[2]
+    d = np.empty((nbz, nby, nbx), dtype=np.int32)
+    for z in prange(nbz):
+        for y in range(nby):
+            for x in range(nbx):
+                d[z, y, x] = cap if empty[z, y, x] else 0
+    e = np.empty_like(d)
+    for z in prange(nbz):  # along x
+        for y in range(nby):
+            for x in range(nbx):
+                best = d[z, y, x]
+                s = 1
+                while s < best:
+                    if x - s >= 0:
+                        best = min(best, max(s, d[z, y, x - s]))
+                    if x + s < nbx:
+                        best = min(best, max(s, d[z, y, x + s]))
+                    s += 1
+                e[z, y, x] = best
+    for z in prange(nbz):  # along y
+        for y in range(nby):
+            for x in range(nbx):
+                best = e[z, y, x]
+                s = 1
+                while s < best:
+                    if y - s >= 0:
+                        best = min(best, max(s, e[z, y - s, x]))
+                    if y + s < nby:
+                        best = min(best, max(s, e[z, y + s, x]))
+                    s += 1
+                d[z, y, x] = best
+    out = np.empty((nbz, nby, nbx), dtype=np.uint8)
+    for z in prange(nbz):  # along z
+        for y in range(nby):
+            for x in range(nbx):
+                best = d[z, y, x]
+                s = 1
+                while s < best:
+                    if z - s >= 0:
+                        best = min(best, max(s, d[z - s, y, x]))
+                    if z + s < nbz:
+                        best = min(best, max(s, d[z + s, y, x]))
+                    s += 1
+                out[z, y, x] = best
+    return out
+
+
+@njit(cache=True)
+def occupied_brick_boxes(empty, group, block, nx, ny, nz):
+    """Index-space boxes of the coarse bricks (``group``^3 blocks) that bound the occupied space.
+
+    ``empty`` are the flags of blocks of ``block`` cells. A brick is *occupied* when one of its
+    blocks is; only occupied bricks on the border of the occupied set are returned: those with
+    an unoccupied brick among their 26 neighbours, or on the border of the grid. A ray meets
+    such a brick before its first and after its last occupied one (it enters and leaves the
+    occupied set through them), so their depth ranges bound every occupied sample.
+
+    Row ``m`` of the ``(M, 6)`` float64 result is ``(x0, y0, z0, x1, y1, z1)``: a brick of
+    ``b = group * block`` cells spans ``[i * b, min((i + 1) * b, n - 1)]`` along each axis,
+    which contains every position whose samples the kernel attributes to one of its blocks.
+    """
+    nbz, nby, nbx = empty.shape[0], empty.shape[1], empty.shape[2]
+    gz = (nbz + group - 1) // group
+    gy = (nby + group - 1) // group
+    gx = (nbx + group - 1) // group
+    occ = np.zeros((gz, gy, gx), dtype=np.uint8)
+    for z in range(nbz):
+        for y in range(nby):
+            for x in range(nbx):
+                if not empty[z, y, x]:
+                    occ[z // group, y // group, x // group] = 1
+    border = np.zeros((gz, gy, gx), dtype=np.uint8)
     m = 0
-    for bz in range(nbz):
-        for by in range(nby):
-            for bx in range(nbx):
-                if not empty[bz, by, bx]:
+    for z in range(gz):
+        for y in range(gy):
+            for x in range(gx):
+                if not occ[z, y, x]:
+                    continue
+                edge = (z == 0 or y == 0 or x == 0 or z == gz - 1 or y == gy - 1
+                        or x == gx - 1)
+                if not edge:
+                    for dz in range(-1, 2):
+                        for dy in range(-1, 2):
+                            for dx in range(-1, 2):
+                                if not occ[z + dz, y + dy, x + dx]:
+                                    edge = True
+                if edge:
+                    border[z, y, x] = 1
                     m += 1
     out = np.empty((m, 6), dtype=np.float64)
+    b = group * block
     m = 0
-    for bz in range(nbz):
-        for by in range(nby):
-            for bx in range(nbx):
-                if not empty[bz, by, bx]:
-                    out[m, 0] = bx * brick
-                    out[m, 1] = by * brick
-                    out[m, 2] = bz * brick
-                    out[m, 3] = min((bx + 1) * brick, nx - 1)
-                    out[m, 4] = min((by + 1) * brick, ny - 1)
-                    out[m, 5] = min((bz + 1) * brick, nz - 1)
+    for z in range(gz):
+        for y in range(gy):
+            for x in range(gx):
+                if border[z, y, x]:
+                    out[m, 0] = x * b
+                    out[m, 1] = y * b
+                    out[m, 2] = z * b
+                    out[m, 3] = min((x + 1) * b, nx - 1)
+                    out[m, 4] = min((y + 1) * b, ny - 1)
+                    out[m, 5] = min((z + 1) * b, nz - 1)
                     m += 1
     return out
 
 
 @njit(cache=True)
-def view_depth_bounds(boxes, spacing, offset, cam, half, persp, width, height, short, margin,
-                      tmin, tmax):
-    """Per-pixel ray-parameter bounds ``[tmin, tmax]`` covering every occupied brick.
+def _project_box(boxes, b, spacing, offset, cam, half, persp, width, height, short, margin):
+    """Pixel rectangle ``(c0, c1, r0, r1)`` (empty when ``c0 > c1`` or ``r0 > r1``) and
+    ray-parameter range ``(t0, t1)`` of box ``b``; see :func:`view_depth_bounds`."""
+    umin = math.inf
+    umax = -math.inf
+    vmin = math.inf
+    vmax = -math.inf
+    zmin = math.inf
+    zmax = -math.inf
+    d2max = 0.0
+    behind = False
+    for corner in range(8):
+        ix = boxes[b, 3] if corner & 1 else boxes[b, 0]
+        iy = boxes[b, 4] if corner & 2 else boxes[b, 1]
+        iz = boxes[b, 5] if corner & 4 else boxes[b, 2]
+        qx = (ix - offset[0]) * spacing[0] - cam[0]
+        qy = (iy - offset[1]) * spacing[1] - cam[1]
+        qz = (iz - offset[2]) * spacing[2] - cam[2]
+        xx = qx * cam[3] + qy * cam[4] + qz * cam[5]
+        yy = qx * cam[6] + qy * cam[7] + qz * cam[8]
+        zz = qx * cam[9] + qy * cam[10] + qz * cam[11]
+        zmin = min(zmin, zz)
+        zmax = max(zmax, zz)
+        if persp:
+            d2max = max(d2max, qx * qx + qy * qy + qz * qz)
+            if zz <= 1e-9:
+                behind = True
+                continue
+            xx = xx / zz
+            yy = yy / zz
+        umin = min(umin, xx / half)
+        umax = max(umax, xx / half)
+        vmin = min(vmin, yy / half)
+        vmax = max(vmax, yy / half)
+    if persp:
+        # nearest point of the box to the eye, in world units
+        dd = 0.0
+        for a in range(3):
+            lo = (boxes[b, a] - offset[a]) * spacing[a] - cam[a]
+            hi = (boxes[b, a + 3] - offset[a]) * spacing[a] - cam[a]
+            if lo > 0.0:
+                dd += lo * lo
+            elif hi < 0.0:
+                dd += hi * hi
+        t0 = math.sqrt(dd) - margin
+        t1 = math.sqrt(d2max) + margin
+    else:
+        t0 = zmin - margin
+        t1 = zmax + margin
+    if behind:
+        return 0, width - 1, 0, height - 1, t0, t1
+    # pixel (row, col) has u = (2 col + 1 - W) / short, v = (H - 2 row - 1) / short
+    cf0 = (umin * short + width) * 0.5 - 0.5 - 1e-3
+    cf1 = (umax * short + width) * 0.5 - 0.5 + 1e-3
+    rf0 = (height - vmax * short) * 0.5 - 0.5 - 1e-3
+    rf1 = (height - vmin * short) * 0.5 - 0.5 + 1e-3
+    if cf1 < 0.0 or rf1 < 0.0 or cf0 > width - 1.0 or rf0 > height - 1.0:
+        return 1, 0, 1, 0, t0, t1
+    c0 = int(math.ceil(max(cf0, 0.0)))
+    c1 = int(math.floor(min(cf1, width - 1.0)))
+    r0 = int(math.ceil(max(rf0, 0.0)))
+    r1 = int(math.floor(min(rf1, height - 1.0)))
+    return c0, c1, r0, r1, t0, t1
 
-    Each box of :func:`occupied_brick_boxes` is projected exactly (its eight corners; the
-    projection of a box in front of the eye is the convex hull of the projected corners) onto
-    the image, padded by 1e-3 pixel, and its ray-parameter range (orthographic: depth along
-    ``forward`` from the origin plane; perspective: distance from the eye, from the nearest
-    point of the box to the farthest corner) padded by ``margin`` is merged into the covered
-    pixels. A pixel no box covers gets ``tmin = inf, tmax = -inf``.
 
-    ``cam`` is ``(eye, right, up, forward)`` packed in 12 float64 (world frame); ``half`` the
-    camera's ``half_extent``; ``spacing`` and ``offset`` map index to world coordinates
-    ``p = (i - offset) * spacing``. ``tmin`` and ``tmax`` are float64 ``(height, width)``.
+@njit(cache=True)
+def project_boxes(boxes, spacing, offset, cam, half, persp, width, height, short, margin, band):
+    """Project the boxes of :func:`occupied_brick_boxes` for one view and bucket them by band.
+
+    Each box is projected exactly (its eight corners; the projection of a box in front of the
+    eye is the convex hull of the projected corners) onto the image, padded by 1e-3 pixel; its
+    ray-parameter range (orthographic: depth along ``forward`` from the origin plane;
+    perspective: distance from the eye, from the nearest point of the box to the farthest
+    corner) is padded by ``margin``. ``cam`` is ``(eye, right, up, forward)`` packed in 12
+    float64 (world frame), ``half`` the camera's ``half_extent``; ``spacing`` and ``offset`` map
+    index to world coordinates ``p = (i - offset) * spacing``.
+
+    Returns ``rect`` int64 ``(M, 4)`` (``c0, c1, r0, r1`` inclusive), ``trange`` float64
+    ``(M, 2)`` and the boxes meeting each band of ``band`` image rows as ``members[start[q]:
+    start[q + 1]]`` (see :func:`band_depth_bounds`).
     """
-    for r in range(height):
+    m = boxes.shape[0]
+    rect = np.empty((m, 4), dtype=np.int64)
+    trange = np.empty((m, 2), dtype=np.float64)
+    for b in range(m):  # serial: a parallel region per view costs more than it saves
+        c0, c1, r0, r1, t0, t1 = _project_box(boxes, b, spacing, offset, cam, half, persp,
+                                              width, height, short, margin)
+        rect[b, 0] = c0
+        rect[b, 1] = c1
+        rect[b, 2] = r0
+        rect[b, 3] = r1
+        trange[b, 0] = t0
+        trange[b, 1] = t1
+    nband = (height + band - 1) // band
+    start = np.zeros(nband + 1, dtype=np.int64)
+    for b in range(m):
+        if rect[b, 0] <= rect[b, 1] and rect[b, 2] <= rect[b, 3]:
+            for q in range(rect[b, 2] // band, rect[b, 3] // band + 1):
+                start[q + 1] += 1
+    for q in range(nband):
+        start[q + 1] += start[q]
+    fill = start[:-1].copy()
+    members = np.empty(start[nband], dtype=np.int64)
+    for b in range(m):
+        if rect[b, 0] <= rect[b, 1] and rect[b, 2] <= rect[b, 3]:
+            for q in range(rect[b, 2] // band, rect[b, 3] // band + 1):
+                members[fill[q]] = b
+                fill[q] += 1
+    return rect, trange, start, members
+
+
+@njit(cache=True)
+def band_depth_bounds(q, band, width, rect, trange, start, members, tmin, tmax):
+    """Per-pixel ray-parameter bounds of the rows ``q * band ..`` (band ``q``) into ``tmin``,
+    ``tmax`` ``(band, width)``: the union of the depth ranges of the boxes covering the pixel
+    (:func:`project_boxes`); ``tmin = inf, tmax = -inf`` where no box covers it."""
+    for r in range(band):
         for c in range(width):
             tmin[r, c] = math.inf
             tmax[r, c] = -math.inf
-    ex, ey, ez = cam[0], cam[1], cam[2]
-    for b in range(boxes.shape[0]):
-        umin = math.inf
-        umax = -math.inf
-        vmin = math.inf
-        vmax = -math.inf
-        zmin = math.inf
-        zmax = -math.inf
-        d2max = 0.0
-        behind = False
-        for corner in range(8):
-            ix = boxes[b, 3] if corner & 1 else boxes[b, 0]
-            iy = boxes[b, 4] if corner & 2 else boxes[b, 1]
-            iz = boxes[b, 5] if corner & 4 else boxes[b, 2]
-            qx = (ix - offset[0]) * spacing[0] - ex
-            qy = (iy - offset[1]) * spacing[1] - ey
-            qz = (iz - offset[2]) * spacing[2] - ez
-            xx = qx * cam[3] + qy * cam[4] + qz * cam[5]
-            yy = qx * cam[6] + qy * cam[7] + qz * cam[8]
-            zz = qx * cam[9] + qy * cam[10] + qz * cam[11]
-            zmin = min(zmin, zz)
-            zmax = max(zmax, zz)
-            if persp:
-                d2max = max(d2max, qx * qx + qy * qy + qz * qz)
-                if zz <= 1e-9:
-                    behind = True
-                    continue
-                xx = xx / zz
-                yy = yy / zz
-            umin = min(umin, xx / half)
-            umax = max(umax, xx / half)
-            vmin = min(vmin, yy / half)
-            vmax = max(vmax, yy / half)
-        if persp:
-            # nearest point of the box to the eye, in world units
-            dd = 0.0
-            for a in range(3):
-                lo = (boxes[b, a] - offset[a]) * spacing[a] - cam[a]
-                hi = (boxes[b, a + 3] - offset[a]) * spacing[a] - cam[a]
-                if lo > 0.0:
-                    dd += lo * lo
-                elif hi < 0.0:
-                    dd += hi * hi
-            t0 = math.sqrt(dd) - margin
-            t1 = math.sqrt(d2max) + margin
-        else:
-            t0 = zmin - margin
-            t1 = zmax + margin
-        if behind:
-            c0, c1, r0, r1 = 0, width - 1, 0, height - 1
-        else:
-            # pixel (row, col) has u = (2 col + 1 - W) / short, v = (H - 2 row - 1) / short
-            cf0 = (umin * short + width) * 0.5 - 0.5 - 1e-3
-            cf1 = (umax * short + width) * 0.5 - 0.5 + 1e-3
-            rf0 = (height - vmax * short) * 0.5 - 0.5 - 1e-3
-            rf1 = (height - vmin * short) * 0.5 - 0.5 + 1e-3
-            if cf1 < 0.0 or rf1 < 0.0 or cf0 > width - 1.0 or rf0 > height - 1.0:
-                continue
-            c0 = int(math.ceil(max(cf0, 0.0)))
-            c1 = int(math.floor(min(cf1, width - 1.0)))
-            r0 = int(math.ceil(max(rf0, 0.0)))
-            r1 = int(math.floor(min(rf1, height - 1.0)))
-        for r in range(r0, r1 + 1):
-            for c in range(c0, c1 + 1):
-                if t0 < tmin[r, c]:
-                    tmin[r, c] = t0
-                if t1 > tmax[r, c]:
-                    tmax[r, c] = t1
+    ra = q * band
+    rb = ra + band - 1
+    for i in range(start[q], start[q + 1]):
+        b = members[i]
+        t0 = trange[b, 0]
+        t1 = trange[b, 1]
+        for r in range(max(rect[b, 2], ra), min(rect[b, 3], rb) + 1):
+            for c in range(rect[b, 0], rect[b, 1] + 1):
+                if t0 < tmin[r - ra, c]:
+                    tmin[r - ra, c] = t0
+                if t1 > tmax[r - ra, c]:
+                    tmax[r - ra, c] = t1
+
+
+@njit(cache=True)
+def view_depth_bounds(boxes, spacing, offset, cam, half, persp, width, height, short, margin):
+    """The whole image's ``(tmin, tmax)``, float64 ``(height, width)`` each, from
+    :func:`project_boxes` and :func:`band_depth_bounds` (for tests and inspection)."""
+    rect, trange, start, members = project_boxes(boxes, spacing, offset, cam, half, persp,
+                                                 width, height, short, margin, 1)
+    tmin = np.empty((height, width))
+    tmax = np.empty((height, width))
+    for q in range(height):
+        band_depth_bounds(q, 1, width, rect, trange, start, members, tmin[q:q + 1],
+                          tmax[q:q + 1])
+    return tmin, tmax
 
 
 @njit(cache=True)
@@ -251,9 +394,9 @@ def view_rays(ucols, vrows, cam, half, persp, scale, offset):
 @njit(cache=True, parallel=True)
 def render_view(dens, vol4, shaded, nx, ny, nz, ucols, vrows, cam, half, persp, scale, offset,
                 jitter, ds, lut, lut_lo, lut_scale, alpha_exp, termination,
-                empty, brick, skip, cells, bounded, tmin, tmax,
+                dist, block, skip, cells, bounded, band, rect, trange, start, members,
                 ka, kd, ks, ns, ambient, light_dirs, light_dirs64, light_cols, gtol2,
-                row_order, image, counters):
+                image, counters):
     """Raycast every pixel of one view: post-classified, trilinear, Phong, front to back.
 
     The rays are those of :meth:`vrbench.camera.Camera.pixel_rays`, generated here with the
@@ -282,14 +425,18 @@ def render_view(dens, vol4, shaded, nx, ny, nz, ucols, vrows, cam, half, persp, 
         ``(v - lut_lo) * lut_scale`` with linear interpolation.
     alpha_exp : float
         ``ds / unit_distance`` of opacity correction.
-    empty : uint8 (nbz, nby, nbx)
-        Empty-brick flags of ``brick`` (a power of two) cells; used when ``skip`` is 1.
+    dist : uint8 (nbz, nby, nbx)
+        :func:`block_distance` of the empty flags of blocks of ``block`` (a power of two) cells;
+        used when ``skip`` is 1: from a sample in an empty block the ray leaps to the block's
+        exit and at least ``block * (dist - 1)`` cells (L-infinity) further.
     cells : uint8 (nz - 1, ny - 1, nbytes)
         :func:`occupied_cell_bits`; with ``skip`` 1, a sample in an unoccupied cell is not
         reconstructed (it would have opacity 0).
-    bounded, tmin, tmax
-        When ``bounded`` is 1, a ray marches only over ``[tmin, tmax]`` of its pixel
-        (float64 (H, W), :func:`view_depth_bounds`); outside lie empty bricks only.
+    bounded, band, rect, trange, start, members
+        When ``bounded`` is 1, a ray marches only over ``[tmin, tmax]`` of its pixel, which
+        :func:`band_depth_bounds` computes per band of ``band`` rows from the projected boxes
+        (:func:`project_boxes`); outside lie empty blocks only. The bands are the parallel
+        work items (schedule them dynamically, ``numba.parallel_chunksize(1)``).
     light_dirs, light_dirs64, light_cols : (L, 3)
         World directions towards the lights (float32 and float64) and ``colour * intensity``.
     image : float32 (H, W, 4)
@@ -314,220 +461,236 @@ def render_view(dens, vol4, shaded, nx, ny, nz, ucols, vrows, cam, half, persp, 
     fg2 = np.float32(gtol2)
     amb = fka * fia
     nlights = light_dirs.shape[0]
-    nbz, nby, nbx = empty.shape[0], empty.shape[1], empty.shape[2]
+    nbz, nby, nbx = dist.shape[0], dist.shape[1], dist.shape[2]
     shift = 0
-    while (1 << shift) < brick:
+    while (1 << shift) < block:
         shift += 1
     ids = 1.0 / ds
-    height = row_order.shape[0]
+    height = vrows.shape[0]
     width = ucols.shape[0]
-    for r in prange(height):
-        row = row_order[r]
+    nband = (height + band - 1) // band
+    for q in prange(nband):
         hv = np.empty((max(nlights, 1), 3), dtype=np.float32)
-        n_samples = 0
-        n_visible = 0
-        n_term = 0
-        n_skip = 0
-        n_hit = 0
-        n_marched = 0
-        n_cskip = 0
-        vv = vrows[row]
-        for col in range(width):
-            p = row * width + col
-            ox, oy, oz, d0, d1, d2 = pixel_ray(ucols[col], vv, cam, half, persp, scale, offset)
-            dx = d0 * scale[0]
-            dy = d1 * scale[1]
-            dz = d2 * scale[2]
-            cr = f0
-            cg = f0
-            cb = f0
-            ca = f0
-            t0, t1 = ray_box(ox, oy, oz, dx, dy, dz, nx, ny, nz)
-            if t0 <= t1:
-                n_hit += 1
-                if bounded:
-                    t0 = max(t0, tmin[row, col])
-                    t1 = min(t1, tmax[row, col])
-            if t0 <= t1:
-                n_marched += 1
-                jit = jitter[p]
-                k = int(math.ceil(t0 / ds - jit))
-                kend = int(math.floor(t1 / ds - jit))
-                vx = np.float32(-d0)
-                vy = np.float32(-d1)
-                vz = np.float32(-d2)
-                if shaded:
-                    for li_ in range(nlights):
-                        h0 = light_dirs64[li_, 0] - d0
-                        h1 = light_dirs64[li_, 1] - d1
-                        h2 = light_dirs64[li_, 2] - d2
-                        hn = max(math.sqrt(h0 * h0 + h1 * h1 + h2 * h2), 1e-300)
-                        hv[li_, 0] = np.float32(h0 / hn)
-                        hv[li_, 1] = np.float32(h1 / hn)
-                        hv[li_, 2] = np.float32(h2 / hn)
-                # per-ray constants of the brick walk
-                idx = 1.0 / dx if dx != 0.0 else 0.0
-                idy = 1.0 / dy if dy != 0.0 else 0.0
-                idz = 1.0 / dz if dz != 0.0 else 0.0
-                sxo = 1 if dx > 0.0 else 0
-                syo = 1 if dy > 0.0 else 0
-                szo = 1 if dz > 0.0 else 0
-                while k <= kend:
-                    t = (k + jit) * ds
-                    x = ox + t * dx
-                    y = oy + t * dy
-                    z = oz + t * dz
-                    if skip:
-                        bx = min(max(int(x), 0) >> shift, nbx - 1)
-                        by = min(max(int(y), 0) >> shift, nby - 1)
-                        bz = min(max(int(z), 0) >> shift, nbz - 1)
-                        if empty[bz, by, bx]:
-                            te = math.inf
-                            if dx != 0.0:
-                                te = min(te, ((bx + sxo) * brick - ox) * idx)
-                            if dy != 0.0:
-                                te = min(te, ((by + syo) * brick - oy) * idy)
-                            if dz != 0.0:
-                                te = min(te, ((bz + szo) * brick - oz) * idz)
-                            # first lattice point at or (by a hair) before the brick's exit;
-                            # one still inside is simply tested again, so nothing is missed
-                            kn = int(math.ceil(te * ids - jit - 1e-4))
-                            k = max(k + 1, kn)
-                            n_skip += 1
-                            continue
-                    i0 = min(max(int(x), 0), nx - 2)
-                    j0 = min(max(int(y), 0), ny - 2)
-                    k0 = min(max(int(z), 0), nz - 2)
-                    if skip and not (cells[k0, j0, i0 >> 3] >> (i0 & 7)) & 1:
-                        n_cskip += 1
-                        k += 1
-                        continue
-                    fx = np.float32(x - i0)
-                    fy = np.float32(y - j0)
-                    fz = np.float32(z - k0)
-                    gx_ = f1 - fx
-                    gy_ = f1 - fy
-                    gz_ = f1 - fz
-                    w00 = gy_ * gz_
-                    w10 = fy * gz_
-                    w01 = gy_ * fz
-                    w11 = fy * fz
-                    w000 = gx_ * w00
-                    w100 = fx * w00
-                    w010 = gx_ * w10
-                    w110 = fx * w10
-                    w001 = gx_ * w01
-                    w101 = fx * w01
-                    w011 = gx_ * w11
-                    w111 = fx * w11
+        tmin = np.empty((band, width))
+        tmax = np.empty((band, width))
+        if bounded:
+            band_depth_bounds(q, band, width, rect, trange, start, members, tmin, tmax)
+        for row in range(q * band, min(q * band + band, height)):
+            n_samples = 0
+            n_visible = 0
+            n_term = 0
+            n_skip = 0
+            n_hit = 0
+            n_marched = 0
+            n_cskip = 0
+            vv = vrows[row]
+            for col in range(width):
+                p = row * width + col
+                ox, oy, oz, d0, d1, d2 = pixel_ray(ucols[col], vv, cam, half, persp, scale, offset)
+                dx = d0 * scale[0]
+                dy = d1 * scale[1]
+                dz = d2 * scale[2]
+                cr = f0
+                cg = f0
+                cb = f0
+                ca = f0
+                t0, t1 = ray_box(ox, oy, oz, dx, dy, dz, nx, ny, nz)
+                if t0 <= t1:
+                    n_hit += 1
+                    if bounded:
+                        t0 = max(t0, tmin[row - q * band, col])
+                        t1 = min(t1, tmax[row - q * band, col])
+                if t0 <= t1:
+                    n_marched += 1
+                    jit = jitter[p]
+                    k = int(math.ceil(t0 / ds - jit))
+                    kend = int(math.floor(t1 / ds - jit))
+                    vx = np.float32(-d0)
+                    vy = np.float32(-d1)
+                    vz = np.float32(-d2)
                     if shaded:
-                        v = (w000 * vol4[k0, j0, i0, 0] + w100 * vol4[k0, j0, i0 + 1, 0]
-                             + w010 * vol4[k0, j0 + 1, i0, 0] + w110 * vol4[k0, j0 + 1, i0 + 1, 0]
-                             + w001 * vol4[k0 + 1, j0, i0, 0] + w101 * vol4[k0 + 1, j0, i0 + 1, 0]
-                             + w011 * vol4[k0 + 1, j0 + 1, i0, 0]
-                             + w111 * vol4[k0 + 1, j0 + 1, i0 + 1, 0])
-                    else:
-                        v = (w000 * dens[k0, j0, i0] + w100 * dens[k0, j0, i0 + 1]
-                             + w010 * dens[k0, j0 + 1, i0] + w110 * dens[k0, j0 + 1, i0 + 1]
-                             + w001 * dens[k0 + 1, j0, i0] + w101 * dens[k0 + 1, j0, i0 + 1]
-                             + w011 * dens[k0 + 1, j0 + 1, i0]
-                             + w111 * dens[k0 + 1, j0 + 1, i0 + 1])
-                    n_samples += 1
-                    u = (v - flo) * fscale
-                    if u < f0:
-                        u = f0
-                    if u > ulut_max:
-                        u = ulut_max
-                    li = min(int(u), nlut - 2)
-                    lf = u - np.float32(li)
-                    a0 = lut[li, 3]
-                    a = a0 + lf * (lut[li + 1, 3] - a0)
-                    if a > f0:
-                        n_visible += 1
-                        if correct:
-                            a = f1 - (f1 - a) ** fexp
-                        r0 = lut[li, 0]
-                        g0 = lut[li, 1]
-                        b0 = lut[li, 2]
-                        sr = r0 + lf * (lut[li + 1, 0] - r0)
-                        sg = g0 + lf * (lut[li + 1, 1] - g0)
-                        sb = b0 + lf * (lut[li + 1, 2] - b0)
+                        for li_ in range(nlights):
+                            h0 = light_dirs64[li_, 0] - d0
+                            h1 = light_dirs64[li_, 1] - d1
+                            h2 = light_dirs64[li_, 2] - d2
+                            hn = max(math.sqrt(h0 * h0 + h1 * h1 + h2 * h2), 1e-300)
+                            hv[li_, 0] = np.float32(h0 / hn)
+                            hv[li_, 1] = np.float32(h1 / hn)
+                            hv[li_, 2] = np.float32(h2 / hn)
+                    # per-ray constants of the block walk
+                    idx = 1.0 / dx if dx != 0.0 else 0.0
+                    idy = 1.0 / dy if dy != 0.0 else 0.0
+                    idz = 1.0 / dz if dz != 0.0 else 0.0
+                    sxo = 1 if dx > 0.0 else 0
+                    syo = 1 if dy > 0.0 else 0
+                    szo = 1 if dz > 0.0 else 0
+                    # t per cell of L-infinity index distance
+                    leap = block / max(abs(dx), abs(dy), abs(dz))
+                    while k <= kend:
+                        t = (k + jit) * ds
+                        x = ox + t * dx
+                        y = oy + t * dy
+                        z = oz + t * dz
+                        if skip:
+                            bx = min(max(int(x), 0) >> shift, nbx - 1)
+                            by = min(max(int(y), 0) >> shift, nby - 1)
+                            bz = min(max(int(z), 0) >> shift, nbz - 1)
+                            dd = dist[bz, by, bx]
+                            if dd:
+                                te = math.inf
+                                if dx != 0.0:
+                                    te = min(te, ((bx + sxo) * block - ox) * idx)
+                                if dy != 0.0:
+                                    te = min(te, ((by + syo) * block - oy) * idy)
+                                if dz != 0.0:
+                                    te = min(te, ((bz + szo) * block - oz) * idz)
+                                # first lattice point at or (by a hair) before the block's exit;
+                                # one still inside is simply tested again, so nothing is missed
+                                kn = int(math.ceil(te * ids - jit - 1e-4))
+                                if dd > 1:
+                                    # every point within L-inf (dd - 1) blocks is empty: the first
+                                    # lattice point past t + leap * (dd - 1), or one a hair before
+                                    tl = t + leap * (dd - 1)
+                                    kl = int(math.floor(tl * ids - jit - 1e-4)) + 1
+                                    kn = max(kn, kl)
+                                k = max(k + 1, kn)
+                                n_skip += 1
+                                continue
+                        i0 = min(max(int(x), 0), nx - 2)
+                        j0 = min(max(int(y), 0), ny - 2)
+                        k0 = min(max(int(z), 0), nz - 2)
+                        if skip and not (cells[k0, j0, i0 >> 3] >> (i0 & 7)) & 1:
+                            n_cskip += 1
+                            k += 1
+                            continue
+                        fx = np.float32(x - i0)
+                        fy = np.float32(y - j0)
+                        fz = np.float32(z - k0)
+                        gx_ = f1 - fx
+                        gy_ = f1 - fy
+                        gz_ = f1 - fz
+                        w00 = gy_ * gz_
+                        w10 = fy * gz_
+                        w01 = gy_ * fz
+                        w11 = fy * fz
+                        w000 = gx_ * w00
+                        w100 = fx * w00
+                        w010 = gx_ * w10
+                        w110 = fx * w10
+                        w001 = gx_ * w01
+                        w101 = fx * w01
+                        w011 = gx_ * w11
+                        w111 = fx * w11
                         if shaded:
-                            gx = (w000 * vol4[k0, j0, i0, 1] + w100 * vol4[k0, j0, i0 + 1, 1]
-                                  + w010 * vol4[k0, j0 + 1, i0, 1]
-                                  + w110 * vol4[k0, j0 + 1, i0 + 1, 1]
-                                  + w001 * vol4[k0 + 1, j0, i0, 1]
-                                  + w101 * vol4[k0 + 1, j0, i0 + 1, 1]
-                                  + w011 * vol4[k0 + 1, j0 + 1, i0, 1]
-                                  + w111 * vol4[k0 + 1, j0 + 1, i0 + 1, 1])
-                            gy = (w000 * vol4[k0, j0, i0, 2] + w100 * vol4[k0, j0, i0 + 1, 2]
-                                  + w010 * vol4[k0, j0 + 1, i0, 2]
-                                  + w110 * vol4[k0, j0 + 1, i0 + 1, 2]
-                                  + w001 * vol4[k0 + 1, j0, i0, 2]
-                                  + w101 * vol4[k0 + 1, j0, i0 + 1, 2]
-                                  + w011 * vol4[k0 + 1, j0 + 1, i0, 2]
-                                  + w111 * vol4[k0 + 1, j0 + 1, i0 + 1, 2])
-                            gz = (w000 * vol4[k0, j0, i0, 3] + w100 * vol4[k0, j0, i0 + 1, 3]
-                                  + w010 * vol4[k0, j0 + 1, i0, 3]
-                                  + w110 * vol4[k0, j0 + 1, i0 + 1, 3]
-                                  + w001 * vol4[k0 + 1, j0, i0, 3]
-                                  + w101 * vol4[k0 + 1, j0, i0 + 1, 3]
-                                  + w011 * vol4[k0 + 1, j0 + 1, i0, 3]
-                                  + w111 * vol4[k0 + 1, j0 + 1, i0 + 1, 3])
-                            g2 = gx * gx + gy * gy + gz * gz
-                            if g2 <= fg2:
-                                sr = sr * amb
-                                sg = sg * amb
-                                sb = sb * amb
-                            else:
-                                inv = f1 / np.float32(math.sqrt(g2))
-                                nxn = gx * inv
-                                nyn = gy * inv
-                                nzn = gz * inv
-                                if nxn * vx + nyn * vy + nzn * vz < f0:
-                                    nxn = -nxn
-                                    nyn = -nyn
-                                    nzn = -nzn
-                                dr = amb
-                                dg = amb
-                                db = amb
-                                pr = f0
-                                pg = f0
-                                pb = f0
-                                for li_ in range(nlights):
-                                    ndl = (nxn * light_dirs[li_, 0] + nyn * light_dirs[li_, 1]
-                                           + nzn * light_dirs[li_, 2])
-                                    if ndl > f0:
-                                        dr += fkd * ndl * light_cols[li_, 0]
-                                        dg += fkd * ndl * light_cols[li_, 1]
-                                        db += fkd * ndl * light_cols[li_, 2]
-                                    ndh = (nxn * hv[li_, 0] + nyn * hv[li_, 1]
-                                           + nzn * hv[li_, 2])
-                                    if ndh > f0 and fks > f0:
-                                        s = fks * ndh ** fns
-                                        pr += s * light_cols[li_, 0]
-                                        pg += s * light_cols[li_, 1]
-                                        pb += s * light_cols[li_, 2]
-                                sr = sr * dr + pr
-                                sg = sg * dg + pg
-                                sb = sb * db + pb
-                        w = (f1 - ca) * a
-                        cr += w * sr
-                        cg += w * sg
-                        cb += w * sb
-                        ca += w
-                        if ca >= fterm:
-                            n_term += 1
-                            break
-                    k += 1
-            image[row, col, 0] = cr
-            image[row, col, 1] = cg
-            image[row, col, 2] = cb
-            image[row, col, 3] = ca
-        counters[row, C_SAMPLES] = n_samples
-        counters[row, C_VISIBLE] = n_visible
-        counters[row, C_TERMINATED] = n_term
-        counters[row, C_BRICKS_SKIPPED] = n_skip
-        counters[row, C_RAYS_HIT] = n_hit
-        counters[row, C_RAYS_MARCHED] = n_marched
-        counters[row, C_CELLS_SKIPPED] = n_cskip
+                            v = (w000 * vol4[k0, j0, i0, 0] + w100 * vol4[k0, j0, i0 + 1, 0]
+                                 + w010 * vol4[k0, j0 + 1, i0, 0]
+                                 + w110 * vol4[k0, j0 + 1, i0 + 1, 0]
+                                 + w001 * vol4[k0 + 1, j0, i0, 0]
+                                 + w101 * vol4[k0 + 1, j0, i0 + 1, 0]
+                                 + w011 * vol4[k0 + 1, j0 + 1, i0, 0]
+                                 + w111 * vol4[k0 + 1, j0 + 1, i0 + 1, 0])
+                        else:
+                            v = (w000 * dens[k0, j0, i0] + w100 * dens[k0, j0, i0 + 1]
+                                 + w010 * dens[k0, j0 + 1, i0] + w110 * dens[k0, j0 + 1, i0 + 1]
+                                 + w001 * dens[k0 + 1, j0, i0] + w101 * dens[k0 + 1, j0, i0 + 1]
+                                 + w011 * dens[k0 + 1, j0 + 1, i0]
+                                 + w111 * dens[k0 + 1, j0 + 1, i0 + 1])
+                        n_samples += 1
+                        u = (v - flo) * fscale
+                        if u < f0:
+                            u = f0
+                        if u > ulut_max:
+                            u = ulut_max
+                        li = min(int(u), nlut - 2)
+                        lf = u - np.float32(li)
+                        a0 = lut[li, 3]
+                        a = a0 + lf * (lut[li + 1, 3] - a0)
+                        if a > f0:
+                            n_visible += 1
+                            if correct:
+                                a = f1 - (f1 - a) ** fexp
+                            r0 = lut[li, 0]
+                            g0 = lut[li, 1]
+                            b0 = lut[li, 2]
+                            sr = r0 + lf * (lut[li + 1, 0] - r0)
+                            sg = g0 + lf * (lut[li + 1, 1] - g0)
+                            sb = b0 + lf * (lut[li + 1, 2] - b0)
+                            if shaded:
+                                gx = (w000 * vol4[k0, j0, i0, 1] + w100 * vol4[k0, j0, i0 + 1, 1]
+                                      + w010 * vol4[k0, j0 + 1, i0, 1]
+                                      + w110 * vol4[k0, j0 + 1, i0 + 1, 1]
+                                      + w001 * vol4[k0 + 1, j0, i0, 1]
+                                      + w101 * vol4[k0 + 1, j0, i0 + 1, 1]
+                                      + w011 * vol4[k0 + 1, j0 + 1, i0, 1]
+                                      + w111 * vol4[k0 + 1, j0 + 1, i0 + 1, 1])
+                                gy = (w000 * vol4[k0, j0, i0, 2] + w100 * vol4[k0, j0, i0 + 1, 2]
+                                      + w010 * vol4[k0, j0 + 1, i0, 2]
+                                      + w110 * vol4[k0, j0 + 1, i0 + 1, 2]
+                                      + w001 * vol4[k0 + 1, j0, i0, 2]
+                                      + w101 * vol4[k0 + 1, j0, i0 + 1, 2]
+                                      + w011 * vol4[k0 + 1, j0 + 1, i0, 2]
+                                      + w111 * vol4[k0 + 1, j0 + 1, i0 + 1, 2])
+                                gz = (w000 * vol4[k0, j0, i0, 3] + w100 * vol4[k0, j0, i0 + 1, 3]
+                                      + w010 * vol4[k0, j0 + 1, i0, 3]
+                                      + w110 * vol4[k0, j0 + 1, i0 + 1, 3]
+                                      + w001 * vol4[k0 + 1, j0, i0, 3]
+                                      + w101 * vol4[k0 + 1, j0, i0 + 1, 3]
+                                      + w011 * vol4[k0 + 1, j0 + 1, i0, 3]
+                                      + w111 * vol4[k0 + 1, j0 + 1, i0 + 1, 3])
+                                g2 = gx * gx + gy * gy + gz * gz
+                                if g2 <= fg2:
+                                    sr = sr * amb
+                                    sg = sg * amb
+                                    sb = sb * amb
+                                else:
+                                    inv = f1 / np.float32(math.sqrt(g2))
+                                    nxn = gx * inv
+                                    nyn = gy * inv
+                                    nzn = gz * inv
+                                    if nxn * vx + nyn * vy + nzn * vz < f0:
+                                        nxn = -nxn
+                                        nyn = -nyn
+                                        nzn = -nzn
+                                    dr = amb
+                                    dg = amb
+                                    db = amb
+                                    pr = f0
+                                    pg = f0
+                                    pb = f0
+                                    for li_ in range(nlights):
+                                        ndl = (nxn * light_dirs[li_, 0] + nyn * light_dirs[li_, 1]
+                                               + nzn * light_dirs[li_, 2])
+                                        if ndl > f0:
+                                            dr += fkd * ndl * light_cols[li_, 0]
+                                            dg += fkd * ndl * light_cols[li_, 1]
+                                            db += fkd * ndl * light_cols[li_, 2]
+                                        ndh = (nxn * hv[li_, 0] + nyn * hv[li_, 1]
+                                               + nzn * hv[li_, 2])
+                                        if ndh > f0 and fks > f0:
+                                            s = fks * ndh ** fns
+                                            pr += s * light_cols[li_, 0]
+                                            pg += s * light_cols[li_, 1]
+                                            pb += s * light_cols[li_, 2]
+                                    sr = sr * dr + pr
+                                    sg = sg * dg + pg
+                                    sb = sb * db + pb
+                            w = (f1 - ca) * a
+                            cr += w * sr
+                            cg += w * sg
+                            cb += w * sb
+                            ca += w
+                            if ca >= fterm:
+                                n_term += 1
+                                break
+                        k += 1
+                image[row, col, 0] = cr
+                image[row, col, 1] = cg
+                image[row, col, 2] = cb
+                image[row, col, 3] = ca
+            counters[row, C_SAMPLES] = n_samples
+            counters[row, C_VISIBLE] = n_visible
+            counters[row, C_TERMINATED] = n_term
+            counters[row, C_BRICKS_SKIPPED] = n_skip
+            counters[row, C_RAYS_HIT] = n_hit
+            counters[row, C_RAYS_MARCHED] = n_marched
+            counters[row, C_CELLS_SKIPPED] = n_cskip

@@ -38,7 +38,11 @@ from pydantic import Field
 
 from vrbench.renderer import Renderer, RendererParams, RendererTraits, RenderOutput
 
-BRICK = 8  # cells per min-max brick along each axis
+BLOCK = 4  # cells per min-max block (empty-space leaping) along each axis
+MAX_BOUND_BOXES = 16384  # depth bounds: the finest bricks (1, 2, 4 blocks) with at most this
+#                          many border bricks (projecting and scattering them costs per view)
+DISTANCE_CAP = 32  # largest block distance stored (leaps of up to 124 cells)
+BAND = 4  # image rows per parallel work item (each computes its own depth bounds)
 
 
 class RaycastParams(RendererParams):
@@ -70,14 +74,17 @@ class RaycastPrepared:
     gradient : ndarray or None
         float32 ``(nz, ny, nx, 4)``: value and world-unit gradient packed for memory locality;
         ``None`` for unshaded scenes (no gradients are computed).
-    empty : ndarray
-        uint8 empty-brick flags ``(nbz, nby, nbx)`` (a dummy when skipping is off).
+    distance : ndarray
+        uint8 ``(nbz, nby, nbx)``: per block of ``BLOCK`` cells, 0 when its value range has
+        non-zero opacity, else the L-infinity distance in blocks to the nearest such block
+        (capped; ``_raycast_kernels.block_distance``). A dummy when skipping is off.
     cells : ndarray
         uint8 bit mask of the occupied cells (``_raycast_kernels.occupied_cell_bits``; a dummy
         when skipping is off).
     boxes : ndarray
-        float64 ``(M, 6)`` index-space boxes of the non-empty bricks (projected per view to
-        bound each ray's depth range).
+        float64 ``(M, 6)`` index-space boxes of the bricks (1, 2 or 4 blocks across, see
+        ``MAX_BOUND_BOXES``) on the border of the non-empty blocks (projected per view to bound
+        each ray's depth range).
     """
 
     volume: Any
@@ -86,7 +93,7 @@ class RaycastPrepared:
     data: np.ndarray
     gradient: np.ndarray | None
     lut: Any
-    empty: np.ndarray
+    distance: np.ndarray
     cells: np.ndarray
     boxes: np.ndarray
     gradient_tolerance: float
@@ -120,25 +127,30 @@ class RaycastRenderer(Renderer):
             sx, sy, sz = volume.spacing
             gradient = ck.value_gradient_volume(data, sx, sy, sz)
         if params.skip_empty:
-            minmax = ck.brick_min_max(data, BRICK)
-            empty = rk.empty_bricks_from_lut(minmax, np.ascontiguousarray(lut.rgba[:, 3]),
-                                             lut.lo, lut.scale)
-            cells = rk.occupied_cell_bits(data, np.ascontiguousarray(lut.rgba[:, 3]), lut.lo,
-                                          lut.scale)
-            boxes = rk.occupied_brick_boxes(empty, BRICK, volume.dims[0], volume.dims[1],
-                                            volume.dims[2])
+            alpha = np.ascontiguousarray(lut.rgba[:, 3])
+            minmax = ck.brick_min_max(data, BLOCK)
+            empty = rk.empty_bricks_from_lut(minmax, alpha, lut.lo, lut.scale)
+            distance = rk.block_distance(empty, DISTANCE_CAP)
+            cells = rk.occupied_cell_bits(data, alpha, lut.lo, lut.scale)
+            nx, ny, nz = volume.dims
+            for group in (1, 2, 4):
+                boxes = rk.occupied_brick_boxes(empty, group, BLOCK, nx, ny, nz)
+                if boxes.shape[0] <= MAX_BOUND_BOXES:
+                    break
         else:
-            empty = np.zeros((1, 1, 1), dtype=np.uint8)
+            distance = np.zeros((1, 1, 1), dtype=np.uint8)
             cells = np.zeros((1, 1, 1), dtype=np.uint8)
             boxes = np.zeros((0, 6), dtype=np.float64)
         span = max(abs(volume.value_range[1] - volume.value_range[0]),
                    float(np.abs(data).max()), 1e-30)
         gtol = 1e-12 * span / volume.voxel
-        return RaycastPrepared(volume, scenario, params, data, gradient, lut, empty, cells,
+        return RaycastPrepared(volume, scenario, params, data, gradient, lut, distance, cells,
                                boxes, gtol)
 
     def render(self, prepared: RaycastPrepared, camera, width, height) -> RenderOutput:
         """Render one view; returns the image and the work counters."""
+        from numba import parallel_chunksize
+
         from vrbench.camera import Camera, world_to_index_transform
         from vrbench.classification import shading_arrays
         from vrbench_renderers import _raycast_kernels as rk
@@ -172,26 +184,23 @@ class RaycastRenderer(Renderer):
         else:
             jitter = np.zeros(n)
         bounded = bool(prm.skip_empty and prm.view_bounds)
-        if bounded:
-            tmin = np.empty((height, width), dtype=np.float64)
-            tmax = np.empty((height, width), dtype=np.float64)
-            spacing = np.asarray(vol.spacing, dtype=np.float64)
-            rk.view_depth_bounds(prepared.boxes, spacing, offset, cam, half, persp, width,
-                                 height, float(min(width, height)), 1e-3 * ds, tmin, tmax)
-        else:
-            tmin = tmax = np.zeros((1, 1), dtype=np.float64)
+        boxes = prepared.boxes if bounded else np.zeros((0, 6), dtype=np.float64)
+        rect, trange, start, members = rk.project_boxes(
+            boxes, np.asarray(vol.spacing, dtype=np.float64), offset, cam, half, persp, width,
+            height, float(min(width, height)), 1e-3 * ds, BAND)
         image = np.empty((height, width, 4), dtype=np.float32)
         counters = np.zeros((height, rk.N_COUNTERS), dtype=np.int64)
-        rk.render_view(dens, vol4, int(sh.shaded), nx, ny, nz, ucols, vrows, cam, half, persp,
-                       np.ascontiguousarray(scale, dtype=np.float64),
-                       np.ascontiguousarray(offset, dtype=np.float64), jitter, float(ds),
-                       prepared.lut.rgba, float(prepared.lut.lo), float(prepared.lut.scale),
-                       float(ds / prepared.lut.unit_distance), float(prm.termination),
-                       prepared.empty, BRICK, int(prm.skip_empty), prepared.cells,
-                       int(bounded), tmin, tmax,
-                       float(sh.ka), float(sh.kd), float(sh.ks), float(sh.ns), float(sh.ambient),
-                       ldirs, ldirs64, lcols, float(prepared.gradient_tolerance ** 2),
-                       _row_order(height), image, counters)
+        lighting = (float(sh.ka), float(sh.kd), float(sh.ks), float(sh.ns), float(sh.ambient))
+        with parallel_chunksize(1):  # dynamic scheduling: balanced, robust to a busy core
+            rk.render_view(dens, vol4, int(sh.shaded), nx, ny, nz, ucols, vrows, cam, half, persp,
+                           np.ascontiguousarray(scale, dtype=np.float64),
+                           np.ascontiguousarray(offset, dtype=np.float64), jitter, float(ds),
+                           prepared.lut.rgba, float(prepared.lut.lo), float(prepared.lut.scale),
+                           float(ds / prepared.lut.unit_distance), float(prm.termination),
+                           prepared.distance, BLOCK, int(prm.skip_empty), prepared.cells,
+                           int(bounded), BAND, rect, trange, start, members, *lighting,
+                           ldirs, ldirs64, lcols, float(prepared.gradient_tolerance ** 2),
+                           image, counters)
         total = counters.sum(axis=0)
         return RenderOutput(image=image, counters={
             "rays": float(n),
@@ -204,8 +213,3 @@ class RaycastRenderer(Renderer):
             "cells_skipped": float(total[rk.C_CELLS_SKIPPED]),
         })
 
-
-def _row_order(height: int, stride: int = 16) -> np.ndarray:
-    """Rows in an interleaved order, so that the contiguous chunks of ``prange`` each cover the
-    whole image height (balances the threads when the object fills only part of the image)."""
-    return np.concatenate([np.arange(s, height, stride) for s in range(min(stride, height))])
