@@ -90,6 +90,7 @@ def test_analytic_gradient_matches_finite_differences():
 def test_params_and_traits():
     assert ReferenceRenderer.traits.reference and ReferenceRenderer.traits.precision == "float64"
     p = ReferenceRenderer.make_params()
-    assert p.step == 1 / 16 and p.supersampling == 4 and p.termination == 0.999
+    assert p.step <= 0.25 and p.supersampling >= 2 and p.termination == 0.999
+    assert p.skip_empty and p.depth_bounds
     with pytest.raises(ValueError):
         ReferenceRenderer.make_params({"steps": 1})

@@ -10,6 +10,7 @@ from __future__ import annotations
 
 import math
 
+import numpy as np
 from numba import njit, prange
 
 from vrbench_renderers._common_kernels import ray_box
@@ -108,22 +109,176 @@ def sample_field(mode, data, grad, shaded, x, y, z, fparams, hx, hy, hz, vscale,
     return vscale * v, vscale * dqx / hx, vscale * dqy / hy, vscale * dqz / hz
 
 
+@njit(cache=True)
+def tf_alpha(op_x, op_a, v):
+    """Opacity of the piecewise-linear transfer function at ``v``."""
+    return interp_pl(op_x, op_a, 0, v)
+
+
+@njit(cache=True)
+def tf_alpha_range(op_x, op_a, lo, hi):
+    """``max - min`` of the piecewise-linear opacity over the value interval ``[lo, hi]``."""
+    a0 = interp_pl(op_x, op_a, 0, lo)
+    a1 = interp_pl(op_x, op_a, 0, hi)
+    amin = min(a0, a1)
+    amax = max(a0, a1)
+    for i in range(op_x.shape[0]):
+        if lo < op_x[i] < hi:
+            amin = min(amin, op_a[i, 0])
+            amax = max(amax, op_a[i, 0])
+    return amax - amin
+
+
+@njit(cache=True)
+def shade_sample(sr, sg, sb, gx, gy, gz, vx, vy, vz, gtol, ka, kd, ks, ns, ambient,
+                 light_dirs, light_cols):
+    """Phong (paper eq. 9, two-sided, summed over lights) of the classified colour ``s``."""
+    g = math.sqrt(gx * gx + gy * gy + gz * gz)
+    amb = ka * ambient
+    if g <= gtol:
+        return sr * amb, sg * amb, sb * amb
+    nxn = gx / g
+    nyn = gy / g
+    nzn = gz / g
+    if nxn * vx + nyn * vy + nzn * vz < 0.0:
+        nxn = -nxn
+        nyn = -nyn
+        nzn = -nzn
+    dr = amb
+    dg = amb
+    db = amb
+    pr = 0.0
+    pg = 0.0
+    pb = 0.0
+    for li in range(light_dirs.shape[0]):
+        lx = light_dirs[li, 0]
+        ly = light_dirs[li, 1]
+        lz = light_dirs[li, 2]
+        ndl = max(nxn * lx + nyn * ly + nzn * lz, 0.0)
+        hxv = lx + vx
+        hyv = ly + vy
+        hzv = lz + vz
+        hn = math.sqrt(hxv * hxv + hyv * hyv + hzv * hzv)
+        ndh = 0.0
+        if hn > 0.0:
+            ndh = max((nxn * hxv + nyn * hyv + nzn * hzv) / hn, 0.0)
+        spec = ks * ndh ** ns if ndh > 0.0 else 0.0
+        dr += kd * ndl * light_cols[li, 0]
+        dg += kd * ndl * light_cols[li, 1]
+        db += kd * ndl * light_cols[li, 2]
+        pr += spec * light_cols[li, 0]
+        pg += spec * light_cols[li, 1]
+        pb += spec * light_cols[li, 2]
+    return sr * dr + pr, sg * dg + pg, sb * db + pb
+
+
+@njit(cache=True)
+def occupied_run(ox, oy, oz, dx, dy, dz, t, tend, occ, brick):
+    """First maximal run ``[s, e]`` of occupied bricks the ray meets in ``[t, tend]``.
+
+    3D DDA (Amanatides-Woo) over the brick grid ``occ`` (``brick`` cells per brick, index
+    space). Returns ``(inf, inf)`` when no occupied brick is met. The run is widened by a tiny
+    margin so that rounding at brick faces can never skip occupied space.
+    """
+    nbz, nby, nbx = occ.shape
+    if not t <= tend:
+        return math.inf, math.inf
+    x = ox + t * dx
+    y = oy + t * dy
+    z = oz + t * dz
+    bx = min(max(int(math.floor(x / brick)), 0), nbx - 1)
+    by = min(max(int(math.floor(y / brick)), 0), nby - 1)
+    bz = min(max(int(math.floor(z / brick)), 0), nbz - 1)
+    stx = 0
+    sty = 0
+    stz = 0
+    nxt = math.inf
+    nyt = math.inf
+    nzt = math.inf
+    dlx = math.inf
+    dly = math.inf
+    dlz = math.inf
+    if dx > 0.0:
+        stx = 1
+        nxt = ((bx + 1) * brick - ox) / dx
+        dlx = brick / dx
+    elif dx < 0.0:
+        stx = -1
+        nxt = (bx * brick - ox) / dx
+        dlx = -brick / dx
+    if dy > 0.0:
+        sty = 1
+        nyt = ((by + 1) * brick - oy) / dy
+        dly = brick / dy
+    elif dy < 0.0:
+        sty = -1
+        nyt = (by * brick - oy) / dy
+        dly = -brick / dy
+    if dz > 0.0:
+        stz = 1
+        nzt = ((bz + 1) * brick - oz) / dz
+        dlz = brick / dz
+    elif dz < 0.0:
+        stz = -1
+        nzt = (bz * brick - oz) / dz
+        dlz = -brick / dz
+    eps = 1e-7 * (1.0 + abs(t) + abs(tend))
+    tcur = t
+    s = math.inf
+    inrun = False
+    while tcur <= tend:
+        if occ[bz, by, bx]:
+            if not inrun:
+                s = tcur
+                inrun = True
+        elif inrun:
+            return s - eps, tcur + eps
+        # advance to the next brick
+        if nxt <= nyt and nxt <= nzt:
+            tcur = nxt
+            bx += stx
+            nxt += dlx
+            if bx < 0 or bx >= nbx:
+                break
+        elif nyt <= nzt:
+            tcur = nyt
+            by += sty
+            nyt += dly
+            if by < 0 or by >= nby:
+                break
+        else:
+            tcur = nzt
+            bz += stz
+            nzt += dlz
+            if bz < 0 or bz >= nbz:
+                break
+    if inrun:
+        return s - eps, tend + eps
+    return math.inf, math.inf
+
+
 @njit(cache=True, parallel=True)
 def render_rays(mode, data, grad, shaded, fparams, hx, hy, hz, vscale, sx, sy, sz,
-                po, pd, ds, op_x, op_a, col_x, col_rgb, unit_distance, termination,
-                empty, brick, skip, ka, kd, ks, ns, ambient, light_dirs, light_cols, gtol,
-                order, out, counters):
-    """Integrate every ray with midpoint quadrature over segments of length ``ds``.
+                po, pd, tlo, thi, ds, max_depth, alpha_tol, op_x, op_a, col_x, col_rgb,
+                unit_distance, termination, occ, brick, skip, ka, kd, ks, ns, ambient,
+                light_dirs, light_cols, gtol, order, out, counters):
+    """Integrate every ray: midpoint quadrature, adaptive in depth, exact empty-space skipping.
 
-    Segments start at the ray's entry into the voxel-centre box; the last one ends at the exit
-    (its opacity is corrected for its true length). ``po``/``pd`` are index-space origins and
-    directions with ``t`` in world units; ``out`` receives premultiplied RGBA per ray and
-    ``counters`` the number of samples taken per ray.
+    Segments of length ``ds`` start at the ray's entry into the voxel-centre box (the last one
+    ends at the exit). A piece (first the segment) is halved, recursively, at most
+    ``max_depth`` times, while it would add more than ``alpha_tol`` to the ray's opacity or
+    the transfer-function opacity varies by more than ``alpha_tol`` over the range of the
+    field values at its ends and midpoint (a ramp crossed between samples). Every accepted
+    piece is represented by its
+    midpoint, with its opacity corrected for its length.
+
+    Only segments meeting an occupied brick of ``occ`` (when ``skip``) and the per-ray
+    parameter range ``[tlo, thi]`` (depth bounds from occupied bricks) are integrated;
+    everything else has exactly zero opacity, so the image does not depend on either.
+    ``po``/``pd`` are index-space origins and directions with ``t`` in world units; ``out``
+    receives premultiplied RGBA per ray and ``counters`` the samples taken per ray.
     """
     nz, ny, nx = data.shape
-    nbz, nby, nbx = empty.shape[0], empty.shape[1], empty.shape[2]
-    nlights = light_dirs.shape[0]
-    # world length of a unit index step along each axis: |d_world| = 1, d_index = d_world/s
     for r in prange(order.shape[0]):
         p = order[r]
         ox = po[p, 0]
@@ -132,7 +287,6 @@ def render_rays(mode, data, grad, shaded, fparams, hx, hy, hz, vscale, sx, sy, s
         dx = pd[p, 0]
         dy = pd[p, 1]
         dz = pd[p, 2]
-        # unit world direction towards the eye
         vx = -dx * sx
         vy = -dy * sy
         vz = -dz * sz
@@ -141,101 +295,140 @@ def render_rays(mode, data, grad, shaded, fparams, hx, hy, hz, vscale, sx, sy, s
         cb = 0.0
         ca = 0.0
         n_samples = 0
-        t0, t1 = ray_box(ox, oy, oz, dx, dy, dz, nx, ny, nz)
-        if t1 > t0:
-            nseg = int(math.ceil((t1 - t0) / ds))
-            k = 0
+        # explicit stack of pieces (a, b, f(a), f(b), depth), the front piece on top
+        sa = np.empty(max_depth + 2)
+        sb_ = np.empty(max_depth + 2)
+        sfa = np.empty(max_depth + 2)
+        sfb = np.empty(max_depth + 2)
+        sd = np.empty(max_depth + 2, dtype=np.int64)
+        tb0, tb1 = ray_box(ox, oy, oz, dx, dy, dz, nx, ny, nz)
+        ta_ = max(tb0, tlo[p])
+        te_ = min(tb1, thi[p])
+        done = not (tb1 > tb0 and te_ >= ta_)
+        nseg = int(math.ceil((tb1 - tb0) / ds)) if not done else 0
+        k = 0
+        tcur = ta_
+        t_prev = math.nan
+        f_prev = 0.0
+        while not done:
+            if skip:
+                rs, re = occupied_run(ox, oy, oz, dx, dy, dz, tcur, te_, occ, brick)
+                if rs == math.inf:
+                    break
+            else:
+                rs = tcur
+                re = te_
+            k = max(k, int(math.floor((max(rs, tb0) - tb0) / ds)))
             while k < nseg:
-                ta = t0 + k * ds
-                tb = min(ta + ds, t1)
-                tm = 0.5 * (ta + tb)
-                x = ox + tm * dx
-                y = oy + tm * dy
-                z = oz + tm * dz
-                if skip:
-                    bx = min(max(int(x) // brick, 0), nbx - 1)
-                    by = min(max(int(y) // brick, 0), nby - 1)
-                    bz = min(max(int(z) // brick, 0), nbz - 1)
-                    if empty[bz, by, bx]:
-                        te = math.inf
-                        if dx > 0.0:
-                            te = min(te, ((bx + 1) * brick - ox) / dx)
-                        elif dx < 0.0:
-                            te = min(te, (bx * brick - ox) / dx)
-                        if dy > 0.0:
-                            te = min(te, ((by + 1) * brick - oy) / dy)
-                        elif dy < 0.0:
-                            te = min(te, (by * brick - oy) / dy)
-                        if dz > 0.0:
-                            te = min(te, ((bz + 1) * brick - oz) / dz)
-                        elif dz < 0.0:
-                            te = min(te, (bz * brick - oz) / dz)
-                        # first segment whose midpoint may lie past the brick (conservative)
-                        kn = int(math.ceil((te - t0) / ds - 0.5 - 1e-6))
-                        k = max(k + 1, kn)
-                        continue
-                v, gx, gy, gz = sample_field(mode, data, grad, shaded, x, y, z, fparams,
-                                             hx, hy, hz, vscale, sx, sy, sz)
-                n_samples += 1
-                a = interp_pl(op_x, op_a, 0, v)
-                if a > 0.0:
-                    a = 1.0 - (1.0 - a) ** ((tb - ta) / unit_distance)
-                    sr = interp_pl(col_x, col_rgb, 0, v)
-                    sg = interp_pl(col_x, col_rgb, 1, v)
-                    sb = interp_pl(col_x, col_rgb, 2, v)
-                    if shaded:
-                        g = math.sqrt(gx * gx + gy * gy + gz * gz)
-                        amb = ka * ambient
-                        if g <= gtol:
-                            sr *= amb
-                            sg *= amb
-                            sb *= amb
-                        else:
-                            nxn = gx / g
-                            nyn = gy / g
-                            nzn = gz / g
-                            if nxn * vx + nyn * vy + nzn * vz < 0.0:
-                                nxn = -nxn
-                                nyn = -nyn
-                                nzn = -nzn
-                            dr = amb
-                            dg = amb
-                            db = amb
-                            pr = 0.0
-                            pg = 0.0
-                            pb = 0.0
-                            for li in range(nlights):
-                                lx = light_dirs[li, 0]
-                                ly = light_dirs[li, 1]
-                                lz = light_dirs[li, 2]
-                                ndl = max(nxn * lx + nyn * ly + nzn * lz, 0.0)
-                                hxv = lx + vx
-                                hyv = ly + vy
-                                hzv = lz + vz
-                                hn = math.sqrt(hxv * hxv + hyv * hyv + hzv * hzv)
-                                ndh = 0.0
-                                if hn > 0.0:
-                                    ndh = max((nxn * hxv + nyn * hyv + nzn * hzv) / hn, 0.0)
-                                spec = ks * ndh ** ns if ndh > 0.0 else 0.0
-                                dr += kd * ndl * light_cols[li, 0]
-                                dg += kd * ndl * light_cols[li, 1]
-                                db += kd * ndl * light_cols[li, 2]
-                                pr += spec * light_cols[li, 0]
-                                pg += spec * light_cols[li, 1]
-                                pb += spec * light_cols[li, 2]
-                            sr = sr * dr + pr
-                            sg = sg * dg + pg
-                            sb = sb * db + pb
-                    w = (1.0 - ca) * a
-                    cr += w * sr
-                    cg += w * sg
-                    cb += w * sb
-                    ca += w
-                    if ca >= termination:
-                        break
+                ta = tb0 + k * ds
+                if ta > re:
+                    break
+                tb = min(ta + ds, tb1)
+                # field values at the segment ends (the start is shared with the previous one)
+                if ta == t_prev:
+                    fa = f_prev
+                else:
+                    fa = sample_field(mode, data, grad, 0, ox + ta * dx, oy + ta * dy,
+                                      oz + ta * dz, fparams, hx, hy, hz, vscale, sx, sy, sz)[0]
+                fb = sample_field(mode, data, grad, 0, ox + tb * dx, oy + tb * dy, oz + tb * dz,
+                                  fparams, hx, hy, hz, vscale, sx, sy, sz)[0]
+                t_prev = tb
+                f_prev = fb
+                top = 0
+                sa[0] = ta
+                sb_[0] = tb
+                sfa[0] = fa
+                sfb[0] = fb
+                sd[0] = 0
+                while top >= 0:
+                    a = sa[top]
+                    b = sb_[top]
+                    fa_ = sfa[top]
+                    fb_ = sfb[top]
+                    d = sd[top]
+                    top -= 1
+                    m = 0.5 * (a + b)
+                    xm = ox + m * dx
+                    ym = oy + m * dy
+                    zm = oz + m * dz
+                    fm = sample_field(mode, data, grad, 0, xm, ym, zm, fparams, hx, hy, hz,
+                                      vscale, sx, sy, sz)[0]
+                    n_samples += 1
+                    am = tf_alpha(op_x, op_a, fm)
+                    if d < max_depth:
+                        # the piece is halved while it would add much to the ray's opacity
+                        # (an opaque region's colour is that at its front, not deeper) or
+                        # the opacity varies over the values seen at its ends and midpoint
+                        heavy = False
+                        if am > 0.0:
+                            heavy = (1.0 - ca) * (1.0 - (1.0 - am) ** ((b - a) / unit_distance)) \
+                                > alpha_tol
+                        if heavy or tf_alpha_range(op_x, op_a, min(fa_, fm, fb_),
+                                                   max(fa_, fm, fb_)) > alpha_tol:
+                            top += 1
+                            sa[top] = m
+                            sb_[top] = b
+                            sfa[top] = fm
+                            sfb[top] = fb_
+                            sd[top] = d + 1
+                            top += 1
+                            sa[top] = a
+                            sb_[top] = m
+                            sfa[top] = fa_
+                            sfb[top] = fm
+                            sd[top] = d + 1
+                            continue
+                    if am > 0.0:
+                        a_ = 1.0 - (1.0 - am) ** ((b - a) / unit_distance)
+                        rr = interp_pl(col_x, col_rgb, 0, fm)
+                        gg = interp_pl(col_x, col_rgb, 1, fm)
+                        bb = interp_pl(col_x, col_rgb, 2, fm)
+                        if shaded:
+                            _, gx, gy, gz = sample_field(mode, data, grad, 1, xm, ym, zm,
+                                                         fparams, hx, hy, hz, vscale,
+                                                         sx, sy, sz)
+                            rr, gg, bb = shade_sample(rr, gg, bb, gx, gy, gz, vx, vy, vz, gtol,
+                                                      ka, kd, ks, ns, ambient, light_dirs,
+                                                      light_cols)
+                        w = (1.0 - ca) * a_
+                        cr += w * rr
+                        cg += w * gg
+                        cb += w * bb
+                        ca += w
+                        if ca >= termination:
+                            done = True
+                            break
                 k += 1
+                if done:
+                    break
+            if k >= nseg:
+                break
+            tcur = max(re, tb0 + k * ds)
+            if tcur > te_:
+                break
         out[p, 0] = cr
         out[p, 1] = cg
         out[p, 2] = cb
         out[p, 3] = ca
         counters[p] = n_samples
+
+
+@njit(cache=True)
+def splat_depth_bounds(rects, trange, tlo, thi):
+    """Per-pixel parameter bounds from the screen rectangles of occupied bricks.
+
+    ``rects[i] = (col0, col1, row0, row1)`` (inclusive, already clipped to the image) is a
+    conservative footprint of brick ``i`` and ``trange[i] = (t0, t1)`` the ray parameters
+    (world units) at which any ray through that footprint can be inside the brick. ``tlo``
+    and ``thi`` (H, W) are lowered/raised in place to the union over the bricks covering each
+    pixel; pixels no brick covers keep ``(inf, -inf)``.
+    """
+    for i in range(rects.shape[0]):
+        t0 = trange[i, 0]
+        t1 = trange[i, 1]
+        for row in range(rects[i, 2], rects[i, 3] + 1):
+            for col in range(rects[i, 0], rects[i, 1] + 1):
+                if t0 < tlo[row, col]:
+                    tlo[row, col] = t0
+                if t1 > thi[row, col]:
+                    thi[row, col] = t1

@@ -56,22 +56,30 @@ from vrbench.renderer import Renderer, RendererParams, RendererTraits, RenderOut
 #: Bound on :func:`convergence_error` at the default parameters (RMSE, linear [0, 1] units).
 REFERENCE_TOLERANCE = 1e-2
 
-BRICK = 8
+BRICK = 8  # bricks of the per-view depth bounds (cells per side)
+FINE_BRICK = 2  # bricks of the empty-space skipping along each ray
 ANALYTIC_KINDS = {"marschner_lobb": 1, "sphere_shell": 2}
 
 
 class ReferenceParams(RendererParams):
     """Parameters of the ``reference`` renderer."""
 
-    step: float = Field(1.0 / 16.0, gt=0, description="Segment length along the ray in voxels "
-                        "(multiples of the smallest spacing).")
-    supersampling: int = Field(4, ge=1, le=64, description="n: n x n stratified sub-pixel rays "
+    step: float = Field(0.25, gt=0, le=4, description="Base segment length along the ray in voxels "
+                        "(multiples of the smallest spacing); segments crossing a transfer-"
+                        "function ramp are subdivided (see ramp_tolerance).")
+    supersampling: int = Field(3, ge=1, le=64, description="n: n x n stratified sub-pixel rays "
                                "per pixel, averaged.")
+    ramp_tolerance: float = Field(1.0 / 32.0, gt=0, description="Halve a segment (recursively, "
+                                  "at most max_depth times) while the transfer-function opacity "
+                                  "changes by more than this between its ends and midpoint.")
+    max_depth: int = Field(10, ge=0, le=30, description="Most halvings of one segment.")
     termination: float = Field(0.999, gt=0, le=1, description="Stop a ray once its opacity "
                                "reaches this value (1 = integrate through the whole volume).")
     analytic: bool = Field(True, description="Sample the volume's continuous field and its "
                            "analytic gradient when it has a known one (else: the grid).")
     skip_empty: bool = Field(True, description="Skip bricks with exactly zero opacity (exact).")
+    depth_bounds: bool = Field(True, description="Start and end each ray at the occupied bricks "
+                               "its pixel can meet (per-view bounds; exact).")
     refine_threshold: float = Field(0.05, gt=0, description="Trace a pixel again with 2n x 2n "
                                     "rays and half the step when its sub-pixel rays differ by "
                                     "more than this in any channel (1 or more: never).")
@@ -90,6 +98,7 @@ class ReferencePrepared:
     value_scale: float
     gradient: np.ndarray | None
     empty: np.ndarray
+    occupied: np.ndarray
     gradient_tolerance: float
 
 
@@ -101,27 +110,27 @@ def _tf_zero_over(xs, alphas, lo, hi) -> bool:
     return not np.any(alphas[inside] != 0)
 
 
-def _brick_index_boxes(shape_zyx, spacing):
+def _brick_index_boxes(shape_zyx, spacing, brick=BRICK):
     """World-space [lo, hi] of every brick along each axis: lists of arrays (x, y, z)."""
     nz, ny, nx = shape_zyx
     out = []
     for n, s in zip((nx, ny, nz), spacing, strict=True):
-        nb = max(1, -(-(n - 1) // BRICK))
+        nb = max(1, -(-(n - 1) // brick))
         b = np.arange(nb)
-        lo = b * BRICK
-        hi = np.minimum((b + 1) * BRICK, n - 1)
+        lo = b * brick
+        hi = np.minimum((b + 1) * brick, n - 1)
         c = 0.5 * (n - 1)
         out.append(((lo - c) * s, (hi - c) * s))
     return out
 
 
-def _brick_bounds(volume, mode, fparams, half, vscale) -> np.ndarray:
-    """Conservative value bounds per brick, shape (nbz, nby, nbx, 2)."""
+def _brick_bounds(volume, mode, fparams, half, vscale, brick=BRICK) -> np.ndarray:
+    """Conservative value bounds per brick of ``brick`` cells, shape (nbz, nby, nbx, 2)."""
     from vrbench_renderers import _common_kernels as ck
 
     if mode == 0:
-        return ck.brick_min_max(volume.data, BRICK)
-    (xl, xh), (yl, yh), (zl, zh) = _brick_index_boxes(volume.shape, volume.spacing)
+        return ck.brick_min_max(volume.data, brick)
+    (xl, xh), (yl, yh), (zl, zh) = _brick_index_boxes(volume.shape, volume.spacing, brick)
     qx = (xl / half[0], xh / half[0])
     qy = (yl / half[1], yh / half[1])
     qz = (zl / half[2], zh / half[2])
@@ -193,23 +202,85 @@ class ReferenceRenderer(Renderer):
             gz, gy, gx = np.gradient(volume.data.astype(np.float64), sz_, sy_, sx_)
             gradient = np.ascontiguousarray(np.stack([gx, gy, gz], axis=-1))
             del gx, gy, gz
-        if params.skip_empty:
-            tf = scenario.classification
-            xs = np.array([p[0] for p in tf.opacity], dtype=np.float64)
-            al = np.array([p[1] for p in tf.opacity], dtype=np.float64)
-            bounds = _brick_bounds(volume, mode, fparams, half, vscale)
-            margin = 1e-9 * max(abs(volume.value_range[1] - volume.value_range[0]), 1.0)
-            flat = bounds.reshape(-1, 2)
-            empty = np.array([_tf_zero_over(xs, al, lo - margin, hi + margin) for lo, hi in flat],
-                             dtype=np.uint8).reshape(bounds.shape[:3])
-        else:
-            empty = np.zeros((1, 1, 1), dtype=np.uint8)
+        tf = scenario.classification
+        xs = np.array([p[0] for p in tf.opacity], dtype=np.float64)
+        al = np.array([p[1] for p in tf.opacity], dtype=np.float64)
+        margin = 1e-9 * max(abs(volume.value_range[1] - volume.value_range[0]), 1.0)
+
+        def empty_bricks(brick):
+            flat = _brick_bounds(volume, mode, fparams, half, vscale, brick)
+            shape = flat.shape[:3]
+            flat = flat.reshape(-1, 2)
+            return np.array([_tf_zero_over(xs, al, lo - margin, hi + margin) for lo, hi in flat],
+                            dtype=np.uint8).reshape(shape)
+
+        empty = empty_bricks(BRICK) if params.depth_bounds else np.zeros((1, 1, 1), np.uint8)
+        occupied = (1 - empty_bricks(FINE_BRICK) if params.skip_empty
+                    else np.ones((1, 1, 1), np.uint8)).astype(np.uint8)
         span = max(abs(volume.value_range[1] - volume.value_range[0]),
                    float(np.abs(volume.data).max()), 1e-30)
         return ReferencePrepared(volume, scenario, params, mode, fparams, half, vscale, gradient,
-                                 empty, 1e-12 * span / volume.voxel)
+                                 empty, np.ascontiguousarray(occupied),
+                                 1e-12 * span / volume.voxel)
 
-    def _trace(self, prepared: ReferencePrepared, camera, width, height, pixels, n, step):
+    def depth_bounds(self, prepared: ReferencePrepared, camera, width, height):
+        """Per-pixel ray-parameter bounds ``(tlo, thi)`` (H, W) from the occupied bricks.
+
+        Every occupied brick (``BRICK`` cells; one whose value bounds the transfer function
+        does not map to exactly zero opacity) is projected conservatively: the screen
+        rectangle of its eight corners grown by one pixel, and the parameter range of its
+        corners (orthographic) or centre distance +- half diagonal (perspective). A ray through
+        a pixel can only meet non-zero opacity inside ``[tlo, thi]`` of that pixel; pixels no
+        brick covers get ``(inf, -inf)`` and cost nothing. With ``depth_bounds`` off, or an
+        eye inside a brick's reach, the bounds are ``(-inf, inf)``.
+        """
+        from vrbench_renderers import _reference_kernels as rk
+
+        tlo = np.full((height, width), np.inf)
+        thi = np.full((height, width), -np.inf)
+        if not prepared.params.depth_bounds:
+            return tlo * -1.0, thi * -1.0
+        vol = prepared.volume
+        (xl, xh), (yl, yh), (zl, zh) = _brick_index_boxes(vol.shape, vol.spacing, BRICK)
+        bz, by, bx = np.nonzero(prepared.empty == 0)
+        if bz.size == 0:
+            return tlo, thi
+        corners = np.stack([np.stack([(xl, xh)[i][bx], (yl, yh)[j][by], (zl, zh)[k][bz]], -1)
+                            for i in (0, 1) for j in (0, 1) for k in (0, 1)], axis=1)
+        q = corners - camera.eye  # (nb, 8, 3)
+        cu = q @ camera.right
+        cv = q @ camera.up
+        cz = q @ camera.forward
+        h = camera.half_extent
+        big = 1e-6 * camera.radius + 1e-9
+        if camera.projection == "perspective":
+            if np.any(cz <= big):
+                return tlo * -1.0, thi * -1.0
+            u = cu / (cz * h)
+            v = cv / (cz * h)
+            centre = corners.mean(axis=1)
+            dist = np.linalg.norm(centre - camera.eye, axis=1)
+            rad = 0.5 * np.linalg.norm(corners[:, 7] - corners[:, 0], axis=1)
+            trange = np.stack([np.maximum(dist - rad, 0.0), dist + rad], -1)
+        else:
+            u = cu / h
+            v = cv / h
+            trange = np.stack([cz.min(axis=1), cz.max(axis=1)], -1)
+        trange = trange + np.array([-big, big])
+        short = min(width, height)
+        c0 = np.floor((u.min(axis=1) * short + width) / 2) - 1
+        c1 = np.floor((u.max(axis=1) * short + width) / 2) + 1
+        r0 = np.floor((height - v.max(axis=1) * short) / 2) - 1
+        r1 = np.floor((height - v.min(axis=1) * short) / 2) + 1
+        keep = (c1 >= 0) & (c0 <= width - 1) & (r1 >= 0) & (r0 <= height - 1)
+        rects = np.stack([np.clip(c0, 0, width - 1), np.clip(c1, 0, width - 1),
+                          np.clip(r0, 0, height - 1), np.clip(r1, 0, height - 1)], -1)
+        rk.splat_depth_bounds(np.ascontiguousarray(rects[keep].astype(np.int64)),
+                              np.ascontiguousarray(trange[keep]), tlo, thi)
+        return tlo, thi
+
+    def _trace(self, prepared: ReferencePrepared, camera, width, height, pixels, n, step,
+               bounds):
         """Integrate n x n stratified sub-pixel rays for the flat pixel indices ``pixels``.
 
         Returns ``(len(pixels), n * n, 4)`` float64 RGBA and the number of samples taken.
@@ -221,6 +292,15 @@ class ReferenceRenderer(Renderer):
         vol, sc, prm = prepared.volume, prepared.scenario, prepared.params
         short = min(width, height)
         sub = (np.arange(n) + 0.5) / n
+        live = bounds[0].ravel()[pixels] <= bounds[1].ravel()[pixels]
+        out = np.zeros((pixels.size, n * n, 4), dtype=np.float64)
+        if not live.all():  # rays that meet no occupied brick cost nothing
+            if live.any():
+                sub_, cnt = self._trace(prepared, camera, width, height, pixels[live], n, step,
+                                        bounds)
+                out[live] = sub_
+                return out, cnt
+            return out, 0
         rows, cols = np.divmod(pixels, width)
         u = (2.0 * (cols[:, None, None] + sub[None, None, :]) - width) / short
         v = (height - 2.0 * (rows[:, None, None] + sub[None, :, None])) / short
@@ -243,13 +323,17 @@ class ReferenceRenderer(Renderer):
         grad = prepared.gradient if prepared.gradient is not None else np.zeros((1, 1, 1, 3))
         out = np.empty((nrays, 4), dtype=np.float64)
         counters = np.zeros(nrays, dtype=np.int64)
+        tlo = np.repeat(bounds[0].ravel()[pixels], n * n)
+        thi = np.repeat(bounds[1].ravel()[pixels], n * n)
         sx, sy, sz = vol.spacing
         hx, hy, hz = prepared.half_extent
         rk.render_rays(prepared.mode, vol.data, grad, int(sh.shaded), prepared.fparams,
-                       hx, hy, hz, prepared.value_scale, sx, sy, sz, po, pd,
-                       float(step * vol.voxel), op_x, op_a, col_x, col_rgb,
+                       hx, hy, hz, prepared.value_scale, sx, sy, sz, po, pd, tlo, thi,
+                       float(step * vol.voxel), int(prm.max_depth),
+                       float(prm.ramp_tolerance * step / prm.step),
+                       op_x, op_a, col_x, col_rgb,
                        float(tf.unit_distance), float(prm.termination),
-                       prepared.empty, BRICK, int(prm.skip_empty),
+                       prepared.occupied, FINE_BRICK, int(prm.skip_empty),
                        float(sh.ka), float(sh.kd), float(sh.ks), float(sh.ns), float(sh.ambient),
                        np.ascontiguousarray(sh.light_dirs, dtype=np.float64),
                        np.ascontiguousarray(sh.light_colors, dtype=np.float64),
@@ -266,13 +350,14 @@ class ReferenceRenderer(Renderer):
         prm = prepared.params
         n = prm.supersampling
         pixels = np.arange(width * height)
-        sub, samples = self._trace(prepared, camera, width, height, pixels, n, prm.step)
+        bounds = self.depth_bounds(prepared, camera, width, height)
+        sub, samples = self._trace(prepared, camera, width, height, pixels, n, prm.step, bounds)
         image = sub.mean(axis=1)
         refine = np.flatnonzero((sub.max(axis=1) - sub.min(axis=1)).max(axis=1)
                                 > prm.refine_threshold)
         if refine.size:
             fine, more = self._trace(prepared, camera, width, height, refine, 2 * n,
-                                     prm.step / 2)
+                                     prm.step / 2, bounds)
             image[refine] = fine.mean(axis=1)
             samples += more
         return image.reshape(height, width, 4), {
@@ -311,7 +396,8 @@ def convergence_error(volume, scenario, camera, width, height, params=None, *,
     if not isinstance(params, ReferenceParams):
         params = r.make_params(params or {})
     finer = params.model_copy(update={"step": params.step / 2,
-                                      "supersampling": params.supersampling * 2})
+                                      "supersampling": params.supersampling * 2,
+                                      "ramp_tolerance": params.ramp_tolerance / 2})
     a, _ = r.render_float64(r.prepare(volume, scenario, params), camera, width, height)
     b, _ = r.render_float64(r.prepare(volume, scenario, finer), camera, width, height)
     err = float(np.sqrt(np.mean((a - b) ** 2)))
