@@ -194,3 +194,101 @@ def test_params_and_traits():
         RaycastRenderer.make_params({"stpe": 1.0})
     with pytest.raises(ValueError):
         RaycastRenderer.make_params({"step": 0})
+
+
+def _shell_cases():
+    shell = sphere_shell(40)
+    aniso = Volume("aniso_shell", shell.data[3:37, :, 5:31], spacing=(1.3, 0.8, 1.1))
+    return [shell, aniso]
+
+
+@pytest.mark.parametrize("projection", ["orthographic", "perspective"])
+def test_view_bounds_do_not_change_the_image(projection):
+    # opacity only in the shell's upper values: most bricks are empty, so the bounds bite
+    sc = _scenario([[0.6, 0.0], [0.8, 0.0], [1.0, 0.9]], shaded=True, projection=projection)
+    views = [(0.3, -0.8, 0.5), (1.0, 0.0, 0.0), (-0.2, 0.1, -0.9), (0.6, 0.6, 0.6)]
+    marched_less = 0
+    for vol in _shell_cases():
+        for view, mag in zip(views, (1.0, 1.7, 0.7, 2.5), strict=True):
+            cam = _camera(vol, view=view, projection=projection, magnification=mag)
+            on = _render(vol, sc, cam, 30, 26, jitter=True, seed=3)
+            off = _render(vol, sc, cam, 30, 26, jitter=True, seed=3, view_bounds=False)
+            assert on.image[..., 3].max() > 0.5, (vol.name, view)
+            assert on.image.tobytes() == off.image.tobytes(), (vol.name, view, mag)
+            assert on.counters["samples"] == off.counters["samples"]
+            assert on.counters["rays_hit"] == off.counters["rays_hit"]
+            assert on.counters["rays_marched"] <= off.counters["rays_marched"]
+            marched_less += on.counters["rays_marched"] < off.counters["rays_marched"]
+            plain = _render(vol, sc, cam, 30, 26, jitter=True, seed=3, skip_empty=False)
+            assert on.image.tobytes() == plain.image.tobytes(), (vol.name, view, mag)
+    assert marched_less >= 4  # the bounds do spare rays
+
+
+@pytest.mark.parametrize("projection", ["orthographic", "perspective"])
+def test_kernel_rays_are_the_camera_rays_bit_for_bit(projection):
+    from vrbench_renderers import _raycast_kernels as rk
+
+    shape, spacing = (9, 12, 7), (0.9, 1.0, 1.4)
+    for view in [(0.3, -0.8, 0.5), (0.0, 0.0, 1.0), (-1.0, 2.0, 0.1)]:
+        cam = Camera.looking_at_volume(view, shape, spacing, magnification=1.3,
+                                       projection=projection,
+                                       fov_deg=40.0 if projection == "perspective" else None)
+        w, h = 11, 7
+        u, v = Camera.ndc(w, h)
+        scale, offset = world_to_index_transform(shape, spacing)
+        packed = np.concatenate([cam.eye, cam.right, cam.up, cam.forward])
+        o, d = rk.view_rays(np.ascontiguousarray(u[0]), np.ascontiguousarray(v[:, 0]), packed,
+                            cam.half_extent, int(projection == "perspective"), scale, offset)
+        origins, dirs = cam.pixel_rays(w, h)
+        assert (o == origins * scale + offset).all()
+        assert (d == dirs).all()
+
+
+def test_block_distance_is_the_chebyshev_distance():
+    from vrbench_renderers import _raycast_kernels as rk
+
+    rng = np.random.default_rng(7)
+    empty = (rng.random((7, 9, 11)) > 0.03).astype(np.uint8)
+    empty[3, 4, 5] = 0
+    got = rk.block_distance(empty, 5)
+    occ = np.argwhere(empty == 0)
+    grid = np.indices(empty.shape).reshape(3, -1).T
+    cheb = np.abs(grid[:, None, :] - occ[None, :, :]).max(axis=-1).min(axis=1)
+    np.testing.assert_array_equal(got.ravel(), np.minimum(cheb, 5))
+
+
+def test_depth_bounds_contain_every_occupied_sample():
+    """Brute force: every lattice point inside an occupied block lies within its pixel's
+    bounds, and pixels whose rays meet no occupied block are unbounded-empty."""
+    from vrbench_renderers import _raycast_kernels as rk
+    from vrbench_renderers.raycast import BLOCK
+
+    vol = sphere_shell(24)
+    sc = _scenario([[0.6, 0.0], [0.8, 0.0], [1.0, 0.9]], projection="perspective")
+    r = RaycastRenderer()
+    prep = r.prepare(vol, sc, r.make_params())
+    occupied = prep.distance == 0
+    for projection in ("orthographic", "perspective"):
+        cam = _camera(vol, view=(0.4, 0.2, -0.7), projection=projection, magnification=1.2)
+        w = h = 20
+        scale, offset = world_to_index_transform(vol.shape, vol.spacing)
+        tmin, tmax = rk.view_depth_bounds(
+            prep.boxes, np.asarray(vol.spacing, dtype=float), offset,
+            np.concatenate([cam.eye, cam.right, cam.up, cam.forward]), cam.half_extent,
+            int(projection == "perspective"), w, h, float(min(w, h)), 1e-3 * vol.voxel)
+        origins, dirs = cam.pixel_rays(w, h)
+        t = np.arange(0.0, 4 * cam.eye_distance, 0.05)
+        n = np.array(vol.dims)
+        inside_any = 0
+        for row in range(h):
+            for col in range(w):
+                p = (origins[row, col] + t[:, None] * dirs[row, col]) * scale + offset
+                ok = np.all((p >= 0) & (p <= n - 1), axis=1)
+                b = np.minimum(p[ok].astype(int) // BLOCK, np.array(occupied.shape[::-1]) - 1)
+                hit = occupied[b[:, 2], b[:, 1], b[:, 0]]
+                ts = t[ok][hit]
+                if ts.size:
+                    inside_any += 1
+                    assert tmin[row, col] <= ts.min() and ts.max() <= tmax[row, col]
+        assert inside_any > 50
+        assert np.isinf(tmin).sum() > 20  # some pixels are skipped entirely
