@@ -1,15 +1,13 @@
 """``raycast``: a post-classified CPU raycaster (numba), the paper's raycasting column.
 
-One ray per pixel centre (``camera.pixel_rays``), in float32 per-sample state:
+One ray per pixel centre (the rays of ``camera.pixel_rays``), in float32 per-sample state:
 
 - **Sample lattice.** Samples lie at ``t = (k + j) * ds`` along the ray, ``t`` measured in world
   units from the ray's origin (the eye for perspective; for orthographic the origin plane ``R``
   in front of the volume centre, so samples form view-aligned planes). ``ds = step * voxel``
   and ``j`` is the per-ray jitter in ``[0, 1)`` (0 unless ``jitter`` is on). The first sample is
   the first lattice point at or after the ray's entry into the voxel-centre box, the last one
-  the last lattice point before its exit: samples outside the box contribute nothing. Skipping
-  an empty brick jumps to the first lattice point past the brick, so the lattice, and hence the
-  image, is the same with and without ``skip_empty``.
+  the last lattice point before its exit: samples outside the box contribute nothing.
 - **Reconstruction.** Trilinear value; when the scene is shaded, the central-difference
   gradient at grid points (world units, one-sided at the borders), computed once in
   :meth:`RaycastRenderer.prepare` and interpolated trilinearly. Unshaded scenes compute no
@@ -20,12 +18,33 @@ One ray per pixel centre (``camera.pixel_rays``), in float32 per-sample state:
   (``|g| <= 1e-12 * value span / voxel``) gives ambient only.
 - **Compositing.** Front to back, premultiplied; the ray stops once its opacity reaches
   ``termination`` (early ray termination).
-- **Empty-space skipping.** Min-max bricks of 8 cells (with the one-voxel overlap trilinear
-  reads); a brick is empty when the interpolated table's opacity is 0 over its whole range.
+- **Empty-space skipping** (``skip_empty``; none of it changes the image, the tests check it
+  bit for bit). A value range is *empty* when the interpolated table's opacity is 0 over all
+  of it (one table entry of margin on each side), so samples there contribute exactly nothing:
 
-Counters: ``rays`` (pixels), ``rays_hit`` (rays entering the box), ``samples`` (samples
-reconstructed, classified and composited), ``samples_visible`` (those with opacity > 0),
-``rays_terminated_early`` and ``bricks_skipped``.
+  1. *Blocks*: min-max blocks of 4 cells (with the one-voxel overlap trilinear reads) store the
+     L-infinity distance, in blocks, to the nearest non-empty block. From a sample in an empty
+     block the ray leaps to the block's exit or, further, past every point within that
+     distance, landing on the first lattice point after it.
+  2. *Cells*: a bit per cell (min-max of its eight corners); a sample in an empty cell is not
+     reconstructed.
+  3. *Per-view depth bounds* (``view_bounds``): the bricks (1, 2 or 4 blocks across) on the
+     border of the non-empty blocks are projected exactly onto the image (convex hull of the
+     corners); each pixel gets the union of the depth ranges of the bricks covering it. A ray
+     meets such a brick before its first and after its last non-empty sample, so it marches
+     only over that range, and not at all where no brick covers its pixel.
+
+  Skips always land on the same lattice ``t = (k + j) * ds``, so the samples that matter, and
+  their arithmetic, are the same as without skipping.
+- **Rays** are generated inside the kernel with the camera's own floating-point operations
+  (bit for bit :meth:`vrbench.camera.Camera.pixel_rays`); the image is processed in bands of
+  rows, dynamically scheduled over the threads.
+
+Counters: ``rays`` (pixels), ``rays_hit`` (rays entering the box), ``rays_marched`` (those
+whose depth bounds are not empty), ``samples`` (samples reconstructed, classified and
+composited), ``samples_visible`` (those with opacity > 0), ``rays_terminated_early``,
+``bricks_skipped`` (leaps over empty blocks) and ``cells_skipped`` (lattice points in empty
+cells, not reconstructed).
 """
 
 from __future__ import annotations
@@ -56,8 +75,9 @@ class RaycastParams(RendererParams):
     jitter: bool = Field(False, description="Offset each ray's sample lattice by a random "
                          "fraction of a step (trades wood-grain artefacts for noise).")
     seed: int = Field(0, description="Seed of the jitter offsets (the image is deterministic).")
-    skip_empty: bool = Field(True, description="Skip min-max bricks whose values the transfer "
-                             "function maps to zero opacity (does not change the image).")
+    skip_empty: bool = Field(True, description="Skip min-max blocks and cells whose values the "
+                             "transfer function maps to zero opacity (does not change the "
+                             "image).")
     view_bounds: bool = Field(True, description="With skip_empty: per view, project the "
                               "non-empty bricks onto the image and march each ray only over "
                               "the depth range they cover (does not change the image).")
@@ -101,13 +121,15 @@ class RaycastPrepared:
 
 class RaycastRenderer(Renderer):
     """Post-classified raycaster with trilinear interpolation, Phong shading, early ray
-    termination and min-max-brick empty-space skipping (numba, float32)."""
+    termination and exact empty-space skipping (numba, float32)."""
 
     name = "raycast"
-    summary = "Post-classified CPU raycaster (numba, float32, early termination, min-max bricks)"
+    summary = ("Post-classified CPU raycaster (numba, float32, early termination, exact "
+               "empty-space skipping)")
     traits = RendererTraits(algorithm="raycasting", classification="post", opacity_weighted=True,
                             kernel="trilinear",
-                            acceleration="early ray termination + min-max bricks",
+                            acceleration="early ray termination + min-max blocks with "
+                            "distance leaping + empty cells + per-view depth bounds",
                             precision="float32")
     Params = RaycastParams
 
