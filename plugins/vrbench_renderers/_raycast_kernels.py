@@ -328,11 +328,11 @@ def band_depth_bounds(q, band, width, rect, trange, start, members, tmin, tmax):
         t0 = trange[b, 0]
         t1 = trange[b, 1]
         for r in range(max(rect[b, 2], ra), min(rect[b, 3], rb) + 1):
-            for c in range(rect[b, 0], rect[b, 1] + 1):
-                if t0 < tmin[r - ra, c]:
-                    tmin[r - ra, c] = t0
-                if t1 > tmax[r - ra, c]:
-                    tmax[r - ra, c] = t1
+            lo = tmin[r - ra]
+            hi = tmax[r - ra]
+            for c in range(rect[b, 0], rect[b, 1] + 1):  # branch-free: vectorises
+                lo[c] = min(lo[c], t0)
+                hi[c] = max(hi[c], t1)
 
 
 @njit(cache=True)
@@ -475,6 +475,10 @@ def render_view(dens, vol4, shaded, nx, ny, nz, ucols, vrows, cam, half, persp, 
         tmax = np.empty((band, width))
         if bounded:
             band_depth_bounds(q, band, width, rect, trange, start, members, tmin, tmax)
+        ready = False
+        vx = vy = vz = f0
+        idx = idy = idz = leap = 0.0
+        sxo = syo = szo = 0
         for row in range(q * band, min(q * band + band, height)):
             n_samples = 0
             n_visible = 0
@@ -505,27 +509,31 @@ def render_view(dens, vol4, shaded, nx, ny, nz, ucols, vrows, cam, half, persp, 
                     jit = jitter[p]
                     k = int(math.ceil(t0 / ds - jit))
                     kend = int(math.floor(t1 / ds - jit))
-                    vx = np.float32(-d0)
-                    vy = np.float32(-d1)
-                    vz = np.float32(-d2)
-                    if shaded:
-                        for li_ in range(nlights):
-                            h0 = light_dirs64[li_, 0] - d0
-                            h1 = light_dirs64[li_, 1] - d1
-                            h2 = light_dirs64[li_, 2] - d2
-                            hn = max(math.sqrt(h0 * h0 + h1 * h1 + h2 * h2), 1e-300)
-                            hv[li_, 0] = np.float32(h0 / hn)
-                            hv[li_, 1] = np.float32(h1 / hn)
-                            hv[li_, 2] = np.float32(h2 / hn)
-                    # per-ray constants of the block walk
-                    idx = 1.0 / dx if dx != 0.0 else 0.0
-                    idy = 1.0 / dy if dy != 0.0 else 0.0
-                    idz = 1.0 / dz if dz != 0.0 else 0.0
-                    sxo = 1 if dx > 0.0 else 0
-                    syo = 1 if dy > 0.0 else 0
-                    szo = 1 if dz > 0.0 else 0
-                    # t per cell of L-infinity index distance
-                    leap = block / max(abs(dx), abs(dy), abs(dz))
+                    # per-ray constants; orthographic rays share one direction, so one
+                    # computation per band serves them all (the same bits)
+                    if persp or not ready:
+                        vx = np.float32(-d0)
+                        vy = np.float32(-d1)
+                        vz = np.float32(-d2)
+                        if shaded:
+                            for li_ in range(nlights):
+                                h0 = light_dirs64[li_, 0] - d0
+                                h1 = light_dirs64[li_, 1] - d1
+                                h2 = light_dirs64[li_, 2] - d2
+                                hn = max(math.sqrt(h0 * h0 + h1 * h1 + h2 * h2), 1e-300)
+                                hv[li_, 0] = np.float32(h0 / hn)
+                                hv[li_, 1] = np.float32(h1 / hn)
+                                hv[li_, 2] = np.float32(h2 / hn)
+                        # constants of the block walk
+                        idx = 1.0 / dx if dx != 0.0 else 0.0
+                        idy = 1.0 / dy if dy != 0.0 else 0.0
+                        idz = 1.0 / dz if dz != 0.0 else 0.0
+                        sxo = 1 if dx > 0.0 else 0
+                        syo = 1 if dy > 0.0 else 0
+                        szo = 1 if dz > 0.0 else 0
+                        # t per cell of L-infinity index distance
+                        leap = block / max(abs(dx), abs(dy), abs(dz))
+                        ready = True
                     while k <= kend:
                         t = (k + jit) * ds
                         x = ox + t * dx
