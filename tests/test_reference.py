@@ -22,7 +22,7 @@ def _ml_case():
         "name": "ml", "data": {"dataset": "marschner_lobb"},
         "classification": {"opacity": [[0.45, 0.0], [0.5, 1.0]], "color": [[0.0, 1, 0.8, 0.6]]},
         "shading": {"model": "phong"}})
-    return vol, sc, 32
+    return vol, sc, 48
 
 
 def _shell_case():
@@ -49,19 +49,50 @@ def test_converged_and_ten_times_better_than_raycast(case):
     assert 10 * err <= ray_err
 
 
-def test_exact_skipping_and_determinism():
+@pytest.mark.parametrize("projection", ["orthographic", "perspective"])
+def test_exact_skipping_depth_bounds_and_determinism(projection):
     rr = ReferenceRenderer()
     for vol, sc, _ in (_shell_case(), _ml_case()):
         cam = Camera.looking_at_volume((0.6, 0.2, -0.7), vol.shape, vol.spacing,
-                                       projection="orthographic")
-        prm = {"supersampling": 1, "step": 0.25}
+                                       projection=projection, fov_deg=40.0,
+                                       magnification=1.5)
+        prm = {"supersampling": 1, "step": 0.5}
         on_p = rr.prepare(vol, sc, rr.make_params(prm))
         on = rr.render(on_p, cam, 16, 16)
-        off = rr.render(rr.prepare(vol, sc, rr.make_params({**prm, "skip_empty": False})),
-                        cam, 16, 16)
         assert on.image.dtype == np.float32 and np.isfinite(on.image).all()
-        assert np.abs(on.image - off.image).max() <= 1e-9
+        assert on.image[..., 3].max() > 0.2
+        for off in ({"skip_empty": False}, {"depth_bounds": False},
+                    {"skip_empty": False, "depth_bounds": False}):
+            other = rr.render(rr.prepare(vol, sc, rr.make_params({**prm, **off})), cam, 16, 16)
+            assert np.abs(on.image - other.image).max() <= 1e-9, off
+            # skipping and bounds only ever save work
+            assert other.counters["samples"] >= on.counters["samples"]
         assert on.image.tobytes() == rr.render(on_p, cam, 16, 16).image.tobytes()
+
+
+def test_depth_bounds_cover_every_occupied_brick():
+    """Bounds are conservative: a ray's occupied bricks all lie inside its pixel's [tlo, thi]."""
+    from vrbench_renderers import _reference_kernels as rk
+
+    rr = ReferenceRenderer()
+    vol, sc, _ = _shell_case()
+    prep = rr.prepare(vol, sc, rr.make_params({"supersampling": 1}))
+    cam = Camera.looking_at_volume((0.2, 0.9, 0.4), vol.shape, vol.spacing)
+    tlo, thi = rr.depth_bounds(prep, cam, 12, 12)
+    assert np.isinf(tlo).any() and np.isfinite(tlo).any()  # some pixels cost nothing
+    from vrbench.camera import world_to_index_transform
+
+    o, d = cam.pixel_rays(12, 12)
+    scale, offset = world_to_index_transform(vol.shape, vol.spacing)
+    occ = (1 - prep.empty).astype(np.uint8)
+    for r in range(12):
+        for c in range(12):
+            po = o[r, c] * scale + offset
+            pd = d[r, c] * scale
+            t0, t1 = rk.ray_box(*po, *pd, *vol.shape[::-1])
+            s, e = rk.occupied_run(*po, *pd, t0, t1, occ, 8)
+            if np.isfinite(s):
+                assert tlo[r, c] <= s + 1e-6 and e - 1e-6 <= thi[r, c]
 
 
 def test_analytic_gradient_matches_finite_differences():

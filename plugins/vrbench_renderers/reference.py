@@ -10,37 +10,47 @@ It renders the ideal a scenario declares, as closely as a discrete sum can:
   exact opacity correction ``a' = 1 - (1 - a)^(l / unit_distance)`` for every segment length
   ``l``.
 - **Quadrature.** Each ray is cut, from its entry into the voxel-centre box, into segments of
-  ``step`` voxels (default 1/16); each segment is represented by its midpoint and the last one
-  is shortened to end at the exit. Phong shading as in the paper's eq. 9 (two-sided, zero
-  gradient = ambient), front-to-back compositing until the opacity reaches ``termination``
-  (0.999; what is cut off is at most 1e-3 of a pixel's light).
-- **Pixels.** ``supersampling`` n gives n x n stratified sub-pixel centres per pixel
-  (deterministic), averaged.
-- **Empty space.** Bricks of 8 cells whose value bounds the transfer function maps to exactly
-  zero opacity are skipped; the bounds are exact (grid min-max with the trilinear overlap; the
-  exact range of the sphere shell; a conservative one for Marschner-Lobb), so skipping changes
-  nothing.
+  ``step`` voxels (default 1/4; the last one ends at the exit). A segment is halved,
+  recursively (at most ``max_depth`` = 10 times), while the transfer-function opacity varies
+  by more than ``ramp_tolerance`` (1/32) over the field values at its ends and midpoint (an
+  iso ramp crossed between samples) or while it would add more than that to the ray's
+  opacity (an opaque region's colour is the one at its front). Each accepted piece is
+  represented by its midpoint with exact opacity correction for its length. Phong shading as
+  in the paper's eq. 9 (two-sided, zero gradient = ambient), front-to-back compositing until
+  the opacity reaches ``termination`` (0.999).
+- **Pixels.** ``supersampling`` n (default 3) gives n x n stratified sub-pixel centres per
+  pixel (deterministic), averaged; pixels whose sub-rays differ by more than
+  ``refine_threshold`` are traced again with 2n x 2n rays and half the step.
+- **Empty space (exact).** Bricks whose value bounds the transfer function maps to exactly
+  zero opacity are skipped: along each ray by a DDA over bricks of 2 cells, and per view by
+  depth bounds from the occupied 8-cell bricks (each projected conservatively: its corners'
+  screen rectangle grown by a pixel, its depth range), so rays whose pixel meets no occupied
+  brick cost nothing and the others start at the first one. The bounds are exact (grid
+  min-max including the trilinear overlap; the exact range of the sphere shell; a
+  conservative one for Marschner-Lobb), so neither changes the image (tested).
 
-Accuracy, proven by :func:`convergence_error` (RMSE of RGBA between ``(step, n)`` and
-``(step/2, 2n)``, both with adaptive refinement) in ``tests/test_reference.py``, default
-parameters, view (0.3, -0.8, 0.5), orthographic, magnification 1:
+**Self-check.** :func:`convergence_error` renders the case again with every resolution
+parameter refined by 2 (half ``step``, twice ``supersampling``, half ``ramp_tolerance``) and
+returns the RMSE of RGBA. ``python benchmarks/reference_convergence.py --out
+runs/reference_convergence.json`` measures it on every paper scenario (256 x 256, view 0 of
+the 24 random views, magnification 1, defaults, 2 threads on the 2-core Xeon):
 
-================================================  ====================  ===================
-case                                              reference self-error  raycast, step 1
-================================================  ====================  ===================
-Marschner-Lobb 41^3, iso 0.5 (ramp 0.45-0.5),     7.4e-3                1.04e-1
-Phong, 32 x 32
-sphere shell 16^3, semi-transparent (0.2-1 to     8.6e-5                9.96e-3
-0.3 opacity), unshaded, 24 x 24
-================================================  ====================  ===================
+==============  ==========  ==========  ==================  =====
+scenario        s / frame   self-check  raycast step 1      ratio
+==============  ==========  ==========  ==================  =====
+aneurism        4.3         2.38e-3     3.73e-2             15.7
+skull (cthead)  6.0         1.52e-3     2.14e-2             14.1
+marschner_lobb  2.1         4.55e-3     1.23e-1             27.0
+fuel            2.3         1.39e-4     6.95e-3             50.1
+neghip          6.8         1.90e-4     3.48e-3             18.3
+shockwave       1.8         5.33e-5     1.65e-3             30.9
+==============  ==========  ==========  ==================  =====
 
-(the last column is the RMSE of ``raycast`` at step 1 against this reference). The tolerance
-:data:`REFERENCE_TOLERANCE` bounds the self-error of both cases, and each case's self-error
-is at least 10x below the raycaster's error on it. Nearly all of the remaining error of an
-opaque iso-surface sits in silhouette pixels and grazing hits (hence the refinement).
-
-Time per 256 x 256 frame at the defaults, 2 threads (2-core Xeon): cthead 256x256x113 bone
-iso-surface, shaded, 57 s (1.6 M rays, 0.79 G samples, 8788 pixels refined).
+(raycast step 1 = RMSE of ``raycast`` at step 1 against this reference.) Every self-check is
+within :data:`REFERENCE_TOLERANCE` and at least 10x below the raycaster's error. The former
+uniform scheme (step 1/16, 4 x 4) took 57 s for the cthead frame; a 256 x 256 frame now
+takes 2-7 s. ``tests/test_reference.py`` checks the same on small cases (Marschner-Lobb 48^2,
+self-check 7.5e-3 vs raycast 1.3e-1; sphere shell 24^2, 1.8e-4 vs 1.0e-2).
 """
 
 from __future__ import annotations
@@ -53,7 +63,9 @@ from pydantic import Field
 
 from vrbench.renderer import Renderer, RendererParams, RendererTraits, RenderOutput
 
-#: Bound on :func:`convergence_error` at the default parameters (RMSE, linear [0, 1] units).
+#: Bound on :func:`convergence_error` at the default parameters (RMSE, linear [0, 1] units)
+#: for images of 48^2 pixels and more: the measured worst cases are 4.6e-3 (paper scenarios,
+#: 256^2) and 7.5e-3 (Marschner-Lobb at 48^2, the test case).
 REFERENCE_TOLERANCE = 1e-2
 
 BRICK = 8  # bricks of the per-view depth bounds (cells per side)
@@ -168,11 +180,12 @@ class ReferenceRenderer(Renderer):
     """Converged float64 raycaster for reference images (analytic fields where known)."""
 
     name = "reference"
-    summary = ("Reference images: float64, exact TF, 1/16-voxel steps, 4x4 supersampling, "
-               "analytic fields where known")
+    summary = ("Reference images: float64, exact TF, depth-adaptive steps (1/4 voxel, halved "
+               "across ramps), 3x3 supersampling, analytic fields where known")
     traits = RendererTraits(algorithm="raycasting", classification="post", opacity_weighted=True,
                             kernel="trilinear (analytic field where known)",
-                            acceleration="exact empty-space skipping, termination 0.999",
+                            acceleration="exact empty-space skipping and depth bounds, "
+                            "termination 0.999",
                             precision="float64", reference=True)
     Params = ReferenceParams
 
