@@ -14,9 +14,9 @@ one process: ``prepare``; then for each of ``--views`` fixed random views one un
 render and ``--repeats`` timed renders at ``--size`` pixels square, step ``--step`` voxels,
 ``--threads`` threads. Reported: the median frame time of each renderer, the ratio
 vtk-fixedpoint / raycast, each renderer's RMSE and SSIM against the ``reference`` renderer
-(rendered once per view at step 1/8 voxel and 2 x 2 supersampling, or ``--reference-param``;
-view 0 is also rendered at half the step and twice the supersampling to show the reference has
-converged), and raycast's nanoseconds per
+(rendered once per view at the renderer's defaults, or ``--reference-param``; view 0 is also
+rendered at half the step and ramp tolerance and twice the supersampling to show the reference
+has converged), and raycast's nanoseconds per
 composited sample per core (``frame time * threads / counters['samples']``). Finally raycast's
 JIT compile time is measured in fresh subprocesses: *cold* (empty temporary ``NUMBA_CACHE_DIR``)
 and *warm* (the same cache directory again, a cache hit).
@@ -77,9 +77,9 @@ BUILTIN_SCENES = {
     },
 }
 
-# The reduced but converged reference setting (the renderer's defaults are step 1/16 voxel and
-# 4 x 4 supersampling: about 4x the time). Checked per scene against (1/16, 4) on view 0.
-REFERENCE_PARAMS = {"step": 0.125, "supersampling": 2}
+# The reference renderer's own defaults (adaptive in depth; see its module docstring), checked
+# per scene on view 0 against half the step and ramp tolerance and twice the supersampling.
+REFERENCE_PARAMS: dict = {}
 
 # Which paper2000 file (stem) stands for which scene, first match wins.
 PAPER_FILES = {"aneurism": ("aneurism", "blood", "blood_vessel", "vessel"),
@@ -99,12 +99,11 @@ def _parse_args(argv):
     p.add_argument("--threads", type=int, default=2, help="threads per renderer (2)")
     p.add_argument("--reference-param", action="append", default=[], metavar="KEY=VALUE",
                    help="parameter of the reference renderer (repeatable; values are JSON); "
-                   "default: step=0.125 supersampling=2 (reduced from the renderer's defaults "
-                   "1/16 and 4; the convergence check measures what that costs)")
+                   "default: the renderer's defaults; the convergence check measures them)")
     p.add_argument("--no-reference", action="store_true", help="skip the error columns")
     p.add_argument("--no-convergence-check", action="store_true",
                    help="skip rendering view 0 with the reference at half the step and twice "
-                   "the supersampling (the check that the reduced setting has converged)")
+                   "the supersampling (the check that the reference has converged)")
     p.add_argument("--no-compile", action="store_true", help="skip the compile-time runs")
     p.add_argument("--save-images", type=Path, default=None, metavar="DIR",
                    help="write PNG previews of view 0 (each renderer and the reference) here")
@@ -204,7 +203,7 @@ def measure_compile(threads: int) -> dict:
 
 
 def _convergence(cls, ref, volume, scenario, params, camera, size, image) -> dict:
-    """The reference at ``(step / 2, 2 x supersampling)`` against ``image`` (one view)."""
+    """The reference at half the step and ramp tolerance, twice the supersampling, vs ``image``."""
     from vrbench.metrics import compare_images
 
     fields = type(params).model_fields
@@ -213,6 +212,8 @@ def _convergence(cls, ref, volume, scenario, params, camera, size, image) -> dic
         update["step"] = params.step / 2
     if "supersampling" in fields:
         update["supersampling"] = params.supersampling * 2
+    if "ramp_tolerance" in fields:
+        update["ramp_tolerance"] = params.ramp_tolerance / 2
     finer = cls.make_params({**params.model_dump(), **update})
     t0 = time.perf_counter()
     fine = ref.render(ref.prepare(volume, scenario, finer), camera, size, size).image
