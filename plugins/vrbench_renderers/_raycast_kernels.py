@@ -85,7 +85,7 @@ def occupied_cell_bits(data, alpha, lut_lo, lut_scale):
     return out
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True)
 def block_distance(empty, cap):
     """Chebyshev (L-infinity) distance, in blocks, from each block to the nearest occupied one.
 
@@ -93,15 +93,16 @@ def block_distance(empty, cap):
     ``min(cap, distance)`` (``cap`` <= 255; blocks outside the grid count as empty). Every block
     closer than ``distance`` is empty, which is what lets a ray leap. Computed separably, one
     axis after the other: ``d'(i) = min_s max(|s|, d(i + s))``. Returns uint8, same shape.
+    Serial: the block grid is small, and parallel loops cost compile time.
     """
     nbz, nby, nbx = empty.shape[0], empty.shape[1], empty.shape[2]
     d = np.empty((nbz, nby, nbx), dtype=np.int32)
-    for z in prange(nbz):
+    for z in range(nbz):
         for y in range(nby):
             for x in range(nbx):
                 d[z, y, x] = cap if empty[z, y, x] else 0
     e = np.empty_like(d)
-    for z in prange(nbz):  # along x
+    for z in range(nbz):  # along x
         for y in range(nby):
             for x in range(nbx):
                 best = d[z, y, x]
@@ -113,7 +114,7 @@ def block_distance(empty, cap):
                         best = min(best, max(s, d[z, y, x + s]))
                     s += 1
                 e[z, y, x] = best
-    for z in prange(nbz):  # along y
+    for z in range(nbz):  # along y
         for y in range(nby):
             for x in range(nbx):
                 best = e[z, y, x]
@@ -126,7 +127,7 @@ def block_distance(empty, cap):
                     s += 1
                 d[z, y, x] = best
     out = np.empty((nbz, nby, nbx), dtype=np.uint8)
-    for z in prange(nbz):  # along z
+    for z in range(nbz):  # along z
         for y in range(nby):
             for x in range(nbx):
                 best = d[z, y, x]
