@@ -133,8 +133,9 @@ def test_never_nan_constant_volume_and_axis_views(projection):
     np.testing.assert_allclose(rgb, np.broadcast_to(0.1 * clut, rgb.shape), atol=1e-5)
 
 
+@pytest.mark.parametrize("antialias", ["none", "adaptive"])
 @pytest.mark.parametrize("shaded", [False, True])
-def test_rotated_data_with_rotated_view_gives_the_same_image(shaded):
+def test_rotated_data_with_rotated_view_gives_the_same_image(shaded, antialias):
     base = sphere_shell(14).data
     rng = np.random.default_rng(3)
     data = base[:, 1:13, :] + 0.1 * rng.random(base[:, 1:13, :].shape).astype(np.float32)
@@ -146,10 +147,13 @@ def test_rotated_data_with_rotated_view_gives_the_same_image(shaded):
     # eye-frame lights turn with the camera (a world-frame light would not be rotated)
     sc = _scenario(SEMI, shaded, lights=[{"direction": [0, 0, 1]},
                                          {"direction": [0.5, 0.3, 1], "color": [1, 0.5, 0.5]}])
-    a = _render(vol, sc, _camera(vol, view=view), 20, 16).image
-    b = _render(rot, sc, _camera(rot, view=view_rot), 20, 16).image
-    assert a[..., 3].max() > 0.5
-    np.testing.assert_allclose(a, b, atol=1e-5, rtol=0)
+    a = _render(vol, sc, _camera(vol, view=view), 20, 16, antialias=antialias,
+                aa_threshold=0.05)
+    b = _render(rot, sc, _camera(rot, view=view_rot), 20, 16, antialias=antialias,
+                aa_threshold=0.05)
+    assert a.image[..., 3].max() > 0.5
+    assert (a.counters["rays_antialiased"] > 10) == (antialias == "adaptive")
+    np.testing.assert_allclose(a.image, b.image, atol=1e-5, rtol=0)
 
 
 @pytest.mark.parametrize("projection", ["orthographic", "perspective"])
@@ -292,3 +296,91 @@ def test_depth_bounds_contain_every_occupied_sample():
                     assert tmin[row, col] <= ts.min() and ts.max() <= tmax[row, col]
         assert inside_any > 50
         assert np.isinf(tmin).sum() > 20  # some pixels are skipped entirely
+
+
+# --- adaptive anti-aliasing -------------------------------------------------------------------
+
+AA = {"antialias": "adaptive", "aa_threshold": 0.05}
+
+
+def test_adaptive_antialiasing_lowers_the_error_against_the_area_averaged_reference():
+    from vrbench_renderers.reference import ReferenceRenderer
+
+    vol = sphere_shell(24)
+    sc = _scenario([[0.55, 0.0], [0.65, 1.0]], shaded=True)  # an opaque, shaded surface
+    cam = _camera(vol, magnification=1.2)
+    rr = ReferenceRenderer()
+    ref = rr.render(rr.prepare(vol, sc, rr.make_params({})), cam, 28, 28).image
+    plain = _render(vol, sc, cam, 28, 28)
+    errors = {}
+    for n in (2, 3):
+        aa = _render(vol, sc, cam, 28, 28, aa_samples=n, **AA)
+        flagged = aa.counters["rays_antialiased"]
+        assert 0 < flagged < 28 * 28 / 2
+        assert aa.counters["subrays"] == flagged * n * n
+        changed = np.any(aa.image != plain.image, axis=-1)
+        assert 0 < changed.sum() <= flagged  # only re-traced pixels change
+        errors[n] = float(np.sqrt(np.mean((aa.image - ref) ** 2)))
+    e0 = float(np.sqrt(np.mean((plain.image - ref) ** 2)))
+    assert errors[2] < 0.9 * e0 and errors[3] < 0.9 * e0, (e0, errors)
+
+
+def test_flagged_pixels_lie_next_to_a_contrast_edge():
+    vol = sphere_shell(20)
+    sc = _scenario([[0.55, 0.0], [0.65, 1.0]])  # unshaded, opaque: edges are silhouettes
+    cam = _camera(vol)
+    w = h = 24
+    plain = _render(vol, sc, cam, w, h).image
+    aa = _render(vol, sc, cam, w, h, antialias="adaptive", aa_threshold=0.5)
+    flagged = np.any(aa.image != plain, axis=-1)
+    # silhouette pixels: alpha jumps by more than the threshold to an 8-neighbour
+    a = np.pad(plain[..., 3], 1, mode="edge")
+    jump = np.zeros((h, w), dtype=bool)
+    for dr in (-1, 0, 1):
+        for dc in (-1, 0, 1):
+            jump |= np.abs(plain[..., 3] - a[1 + dr:1 + dr + h, 1 + dc:1 + dc + w]) > 0.5
+    assert flagged.sum() > 10
+    assert np.all(jump[flagged])  # unshaded, constant colour: only alpha has edges
+    assert aa.counters["rays_antialiased"] == jump.sum()  # and every silhouette pixel is flagged
+    four = _render(vol, sc, cam, w, h, antialias="adaptive", aa_threshold=0.5, aa_neighbours=4)
+    assert 0 < four.counters["rays_antialiased"] < aa.counters["rays_antialiased"]
+
+
+def test_an_image_without_edges_retraces_nothing():
+    # a uniform slab seen face-on fills the whole image with the same colour
+    vol = Volume("slab", np.full((6, 12, 12), 0.7, dtype=np.float32))
+    sc = _scenario([[0.0, 0.3], [1.0, 0.3]], shaded=True)
+    cam = _camera(vol, view=(0.0, 0.0, 1.0), magnification=2.0)
+    plain = _render(vol, sc, cam, 10, 10)
+    aa = _render(vol, sc, cam, 10, 10, **AA)
+    assert plain.image[..., 3].min() > 0.3
+    assert aa.counters["rays_antialiased"] == 0 and aa.counters["subrays"] == 0
+    assert aa.image.tobytes() == plain.image.tobytes()
+
+
+@pytest.mark.parametrize("projection", ["orthographic", "perspective"])
+def test_adaptive_antialiasing_is_deterministic_and_exact_with_skipping(projection):
+    # sub-rays get depth bounds from boxes padded by half a pixel: the same image as without
+    vol = sphere_shell(40)
+    sc = _scenario([[0.6, 0.0], [0.8, 0.0], [1.0, 0.9]], shaded=True, projection=projection)
+    cam = _camera(vol, view=(-0.2, 0.1, -0.9), projection=projection, magnification=1.7)
+    on = _render(vol, sc, cam, 30, 26, jitter=True, seed=3, **AA)
+    again = _render(vol, sc, cam, 30, 26, jitter=True, seed=3, **AA)
+    off = _render(vol, sc, cam, 30, 26, jitter=True, seed=3, view_bounds=False, **AA)
+    plain = _render(vol, sc, cam, 30, 26, jitter=True, seed=3, skip_empty=False, **AA)
+    assert on.counters["rays_antialiased"] > 20
+    assert on.image.tobytes() == again.image.tobytes() == off.image.tobytes()
+    assert on.image.tobytes() == plain.image.tobytes()
+    assert on.counters["samples"] == off.counters["samples"] < plain.counters["samples"]
+    assert on.counters["rays_marched"] < off.counters["rays_marched"]
+
+
+def test_antialias_none_is_the_default_and_counts_nothing():
+    assert RaycastRenderer.make_params({}).antialias == "none"
+    vol = sphere_shell(12)
+    out = _render(vol, _scenario(SEMI, shaded=True), _camera(vol), 12, 12)
+    assert out.counters["rays_antialiased"] == 0 == out.counters["subrays"]
+    with pytest.raises(ValueError):
+        RaycastRenderer.make_params({"antialias": "msaa"})
+    with pytest.raises(ValueError):
+        RaycastRenderer.make_params({"aa_samples": 1})

@@ -202,7 +202,8 @@ def occupied_brick_boxes(empty, group, block, nx, ny, nz):
 
 
 @njit(cache=True)
-def _project_box(boxes, b, spacing, offset, cam, half, persp, width, height, short, margin):
+def _project_box(boxes, b, spacing, offset, cam, half, persp, width, height, short, margin,
+                 pad):
     """Pixel rectangle ``(c0, c1, r0, r1)`` (empty when ``c0 > c1`` or ``r0 > r1``) and
     ray-parameter range ``(t0, t1)`` of box ``b``; see :func:`view_depth_bounds`."""
     umin = math.inf
@@ -254,10 +255,10 @@ def _project_box(boxes, b, spacing, offset, cam, half, persp, width, height, sho
     if behind:
         return 0, width - 1, 0, height - 1, t0, t1
     # pixel (row, col) has u = (2 col + 1 - W) / short, v = (H - 2 row - 1) / short
-    cf0 = (umin * short + width) * 0.5 - 0.5 - 1e-3
-    cf1 = (umax * short + width) * 0.5 - 0.5 + 1e-3
-    rf0 = (height - vmax * short) * 0.5 - 0.5 - 1e-3
-    rf1 = (height - vmin * short) * 0.5 - 0.5 + 1e-3
+    cf0 = (umin * short + width) * 0.5 - 0.5 - pad
+    cf1 = (umax * short + width) * 0.5 - 0.5 + pad
+    rf0 = (height - vmax * short) * 0.5 - 0.5 - pad
+    rf1 = (height - vmin * short) * 0.5 - 0.5 + pad
     if cf1 < 0.0 or rf1 < 0.0 or cf0 > width - 1.0 or rf0 > height - 1.0:
         return 1, 0, 1, 0, t0, t1
     c0 = int(math.ceil(max(cf0, 0.0)))
@@ -268,11 +269,13 @@ def _project_box(boxes, b, spacing, offset, cam, half, persp, width, height, sho
 
 
 @njit(cache=True)
-def project_boxes(boxes, spacing, offset, cam, half, persp, width, height, short, margin, band):
+def project_boxes(boxes, spacing, offset, cam, half, persp, width, height, short, margin, band,
+                  pad):
     """Project the boxes of :func:`occupied_brick_boxes` for one view and bucket them by band.
 
     Each box is projected exactly (its eight corners; the projection of a box in front of the
-    eye is the convex hull of the projected corners) onto the image, padded by 1e-3 pixel; its
+    eye is the convex hull of the projected corners) onto the image, padded by ``pad`` pixels
+    (1e-3 for pixel-centre rays; 0.5 + 1e-3 covers every ray through a pixel's footprint); its
     ray-parameter range (orthographic: depth along ``forward`` from the origin plane;
     perspective: distance from the eye, from the nearest point of the box to the farthest
     corner) is padded by ``margin``. ``cam`` is ``(eye, right, up, forward)`` packed in 12
@@ -288,7 +291,7 @@ def project_boxes(boxes, spacing, offset, cam, half, persp, width, height, short
     trange = np.empty((m, 2), dtype=np.float64)
     for b in range(m):  # serial: a parallel region per view costs more than it saves
         c0, c1, r0, r1, t0, t1 = _project_box(boxes, b, spacing, offset, cam, half, persp,
-                                              width, height, short, margin)
+                                              width, height, short, margin, pad)
         rect[b, 0] = c0
         rect[b, 1] = c1
         rect[b, 2] = r0
@@ -337,11 +340,12 @@ def band_depth_bounds(q, band, width, rect, trange, start, members, tmin, tmax):
 
 
 @njit(cache=True)
-def view_depth_bounds(boxes, spacing, offset, cam, half, persp, width, height, short, margin):
+def view_depth_bounds(boxes, spacing, offset, cam, half, persp, width, height, short, margin,
+                      pad=1e-3):
     """The whole image's ``(tmin, tmax)``, float64 ``(height, width)`` each, from
     :func:`project_boxes` and :func:`band_depth_bounds` (for tests and inspection)."""
     rect, trange, start, members = project_boxes(boxes, spacing, offset, cam, half, persp,
-                                                 width, height, short, margin, 1)
+                                                 width, height, short, margin, 1, pad)
     tmin = np.empty((height, width))
     tmax = np.empty((height, width))
     for q in range(height):
@@ -392,12 +396,200 @@ def view_rays(ucols, vrows, cam, half, persp, scale, offset):
     return o, d
 
 
+@njit(cache=True)
+def march_ray(ox, oy, oz, dx, dy, dz, k, kend, jit, ds, ids, dens, vol4, shaded, nx, ny, nz,
+              lut, flo, fscale, fexp, correct, fterm, dist, block, shift, skip, cells, amb, fkd,
+              fks, fns, fg2, light_dirs, light_cols, hv, vx, vy, vz, idx, idy, idz, sxo, syo,
+              szo, leap):
+    """March one ray over the lattice points ``k .. kend`` (``t = (k + jit) * ds``) and composite.
+
+    The one marching and compositing code of :func:`render_view` (pixel rays and sub-pixel rays
+    alike); see there for the arrays. ``ox .. dz`` are the ray's index-space origin and
+    direction, ``hv .. leap`` its per-ray constants (half vectors, the eye direction ``v``, the
+    reciprocal direction, exit faces and leap length), the float32 scalars those of the
+    optical model. Returns ``(r, g, b, a, samples, visible, terminated, bricks_skipped,
+    cells_skipped)``.
+    """
+    f0 = np.float32(0.0)
+    f1 = np.float32(1.0)
+    nlut = lut.shape[0]
+    ulut_max = np.float32(nlut - 1)
+    nlights = light_dirs.shape[0]
+    nbz, nby, nbx = dist.shape[0], dist.shape[1], dist.shape[2]
+    cr = f0
+    cg = f0
+    cb = f0
+    ca = f0
+    n_samples = 0
+    n_visible = 0
+    n_term = 0
+    n_skip = 0
+    n_cskip = 0
+    while k <= kend:
+        t = (k + jit) * ds
+        x = ox + t * dx
+        y = oy + t * dy
+        z = oz + t * dz
+        if skip:
+            bx = min(max(int(x), 0) >> shift, nbx - 1)
+            by = min(max(int(y), 0) >> shift, nby - 1)
+            bz = min(max(int(z), 0) >> shift, nbz - 1)
+            dd = dist[bz, by, bx]
+            if dd:
+                te = math.inf
+                if dx != 0.0:
+                    te = min(te, ((bx + sxo) * block - ox) * idx)
+                if dy != 0.0:
+                    te = min(te, ((by + syo) * block - oy) * idy)
+                if dz != 0.0:
+                    te = min(te, ((bz + szo) * block - oz) * idz)
+                # first lattice point at or (by a hair) before the block's exit;
+                # one still inside is simply tested again, so nothing is missed
+                kn = int(math.ceil(te * ids - jit - 1e-4))
+                if dd > 1:
+                    # every point within L-inf (dd - 1) blocks is empty: the first
+                    # lattice point past t + leap * (dd - 1), or one a hair before
+                    tl = t + leap * (dd - 1)
+                    kl = int(math.floor(tl * ids - jit - 1e-4)) + 1
+                    kn = max(kn, kl)
+                k = max(k + 1, kn)
+                n_skip += 1
+                continue
+        i0 = min(max(int(x), 0), nx - 2)
+        j0 = min(max(int(y), 0), ny - 2)
+        k0 = min(max(int(z), 0), nz - 2)
+        if skip and not (cells[k0, j0, i0 >> 3] >> (i0 & 7)) & 1:
+            n_cskip += 1
+            k += 1
+            continue
+        fx = np.float32(x - i0)
+        fy = np.float32(y - j0)
+        fz = np.float32(z - k0)
+        gx_ = f1 - fx
+        gy_ = f1 - fy
+        gz_ = f1 - fz
+        w00 = gy_ * gz_
+        w10 = fy * gz_
+        w01 = gy_ * fz
+        w11 = fy * fz
+        w000 = gx_ * w00
+        w100 = fx * w00
+        w010 = gx_ * w10
+        w110 = fx * w10
+        w001 = gx_ * w01
+        w101 = fx * w01
+        w011 = gx_ * w11
+        w111 = fx * w11
+        if shaded:
+            v = (w000 * vol4[k0, j0, i0, 0] + w100 * vol4[k0, j0, i0 + 1, 0]
+                 + w010 * vol4[k0, j0 + 1, i0, 0]
+                 + w110 * vol4[k0, j0 + 1, i0 + 1, 0]
+                 + w001 * vol4[k0 + 1, j0, i0, 0]
+                 + w101 * vol4[k0 + 1, j0, i0 + 1, 0]
+                 + w011 * vol4[k0 + 1, j0 + 1, i0, 0]
+                 + w111 * vol4[k0 + 1, j0 + 1, i0 + 1, 0])
+        else:
+            v = (w000 * dens[k0, j0, i0] + w100 * dens[k0, j0, i0 + 1]
+                 + w010 * dens[k0, j0 + 1, i0] + w110 * dens[k0, j0 + 1, i0 + 1]
+                 + w001 * dens[k0 + 1, j0, i0] + w101 * dens[k0 + 1, j0, i0 + 1]
+                 + w011 * dens[k0 + 1, j0 + 1, i0]
+                 + w111 * dens[k0 + 1, j0 + 1, i0 + 1])
+        n_samples += 1
+        u = (v - flo) * fscale
+        if u < f0:
+            u = f0
+        if u > ulut_max:
+            u = ulut_max
+        li = min(int(u), nlut - 2)
+        lf = u - np.float32(li)
+        a0 = lut[li, 3]
+        a = a0 + lf * (lut[li + 1, 3] - a0)
+        if a > f0:
+            n_visible += 1
+            if correct:
+                a = f1 - (f1 - a) ** fexp
+            r0 = lut[li, 0]
+            g0 = lut[li, 1]
+            b0 = lut[li, 2]
+            sr = r0 + lf * (lut[li + 1, 0] - r0)
+            sg = g0 + lf * (lut[li + 1, 1] - g0)
+            sb = b0 + lf * (lut[li + 1, 2] - b0)
+            if shaded:
+                gx = (w000 * vol4[k0, j0, i0, 1] + w100 * vol4[k0, j0, i0 + 1, 1]
+                      + w010 * vol4[k0, j0 + 1, i0, 1]
+                      + w110 * vol4[k0, j0 + 1, i0 + 1, 1]
+                      + w001 * vol4[k0 + 1, j0, i0, 1]
+                      + w101 * vol4[k0 + 1, j0, i0 + 1, 1]
+                      + w011 * vol4[k0 + 1, j0 + 1, i0, 1]
+                      + w111 * vol4[k0 + 1, j0 + 1, i0 + 1, 1])
+                gy = (w000 * vol4[k0, j0, i0, 2] + w100 * vol4[k0, j0, i0 + 1, 2]
+                      + w010 * vol4[k0, j0 + 1, i0, 2]
+                      + w110 * vol4[k0, j0 + 1, i0 + 1, 2]
+                      + w001 * vol4[k0 + 1, j0, i0, 2]
+                      + w101 * vol4[k0 + 1, j0, i0 + 1, 2]
+                      + w011 * vol4[k0 + 1, j0 + 1, i0, 2]
+                      + w111 * vol4[k0 + 1, j0 + 1, i0 + 1, 2])
+                gz = (w000 * vol4[k0, j0, i0, 3] + w100 * vol4[k0, j0, i0 + 1, 3]
+                      + w010 * vol4[k0, j0 + 1, i0, 3]
+                      + w110 * vol4[k0, j0 + 1, i0 + 1, 3]
+                      + w001 * vol4[k0 + 1, j0, i0, 3]
+                      + w101 * vol4[k0 + 1, j0, i0 + 1, 3]
+                      + w011 * vol4[k0 + 1, j0 + 1, i0, 3]
+                      + w111 * vol4[k0 + 1, j0 + 1, i0 + 1, 3])
+                g2 = gx * gx + gy * gy + gz * gz
+                if g2 <= fg2:
+                    sr = sr * amb
+                    sg = sg * amb
+                    sb = sb * amb
+                else:
+                    inv = f1 / np.float32(math.sqrt(g2))
+                    nxn = gx * inv
+                    nyn = gy * inv
+                    nzn = gz * inv
+                    if nxn * vx + nyn * vy + nzn * vz < f0:
+                        nxn = -nxn
+                        nyn = -nyn
+                        nzn = -nzn
+                    dr = amb
+                    dg = amb
+                    db = amb
+                    pr = f0
+                    pg = f0
+                    pb = f0
+                    for li_ in range(nlights):
+                        ndl = (nxn * light_dirs[li_, 0] + nyn * light_dirs[li_, 1]
+                               + nzn * light_dirs[li_, 2])
+                        if ndl > f0:
+                            dr += fkd * ndl * light_cols[li_, 0]
+                            dg += fkd * ndl * light_cols[li_, 1]
+                            db += fkd * ndl * light_cols[li_, 2]
+                        ndh = (nxn * hv[li_, 0] + nyn * hv[li_, 1]
+                               + nzn * hv[li_, 2])
+                        if ndh > f0 and fks > f0:
+                            s = fks * ndh ** fns
+                            pr += s * light_cols[li_, 0]
+                            pg += s * light_cols[li_, 1]
+                            pb += s * light_cols[li_, 2]
+                    sr = sr * dr + pr
+                    sg = sg * dg + pg
+                    sb = sb * db + pb
+            w = (f1 - ca) * a
+            cr += w * sr
+            cg += w * sg
+            cb += w * sb
+            ca += w
+            if ca >= fterm:
+                n_term = 1
+                break
+        k += 1
+    return cr, cg, cb, ca, n_samples, n_visible, n_term, n_skip, n_cskip
+
 @njit(cache=True, parallel=True)
 def render_view(dens, vol4, shaded, nx, ny, nz, ucols, vrows, cam, half, persp, scale, offset,
                 jitter, ds, lut, lut_lo, lut_scale, alpha_exp, termination,
                 dist, block, skip, cells, bounded, band, rect, trange, start, members,
                 ka, kd, ks, ns, ambient, light_dirs, light_dirs64, light_cols, gtol2,
-                image, counters):
+                nsub, short, threshold, neighbours, src, flags, image, counters):
     """Raycast every pixel of one view: post-classified, trilinear, Phong, front to back.
 
     The rays are those of :meth:`vrbench.camera.Camera.pixel_rays`, generated here with the
@@ -440,15 +632,23 @@ def render_view(dens, vol4, shaded, nx, ny, nz, ucols, vrows, cam, half, persp, 
         work items (schedule them dynamically, ``numba.parallel_chunksize(1)``).
     light_dirs, light_dirs64, light_cols : (L, 3)
         World directions towards the lights (float32 and float64) and ``colour * intensity``.
+    nsub, short, threshold, neighbours, src, flags
+        ``nsub`` 0: the pixel pass, one ray per pixel centre (``src``, ``flags``, ``short``,
+        ``threshold``, ``neighbours`` unused). ``nsub`` > 0: the anti-aliasing pass over the
+        pixel pass's image ``src`` (float32 (H, W, 4)): a pixel is flagged (``flags`` uint8
+        (H, W), output) when one of its RGBA channels differs from that of one of its
+        ``neighbours`` (4 or 8) neighbours by more than
+        ``threshold``; each flagged pixel is traced again with ``nsub`` x ``nsub`` rays at the
+        centres of its sub-pixels (NDC offsets ``(2 i + 1 - nsub) / (nsub * short)``, ``short``
+        = min(W, H)), each with the pixel's jitter, and gets their mean (an area average);
+        other pixels are not written. The depth bounds (``rect``) must then cover a pixel's
+        whole footprint (projected with half a pixel of padding). Counters count sub-rays.
     image : float32 (H, W, 4)
-        Output, premultiplied RGBA.
+        Output, premultiplied RGBA (in the anti-aliasing pass: a copy of ``src``, updated).
     counters : int64 (H, N_COUNTERS)
         Per-row work counters (see the ``C_*`` constants).
     """
     f0 = np.float32(0.0)
-    f1 = np.float32(1.0)
-    nlut = lut.shape[0]
-    ulut_max = np.float32(nlut - 1)
     flo = np.float32(lut_lo)
     fscale = np.float32(lut_scale)
     fexp = np.float32(alpha_exp)
@@ -462,7 +662,6 @@ def render_view(dens, vol4, shaded, nx, ny, nz, ucols, vrows, cam, half, persp, 
     fg2 = np.float32(gtol2)
     amb = fka * fia
     nlights = light_dirs.shape[0]
-    nbz, nby, nbx = dist.shape[0], dist.shape[1], dist.shape[2]
     shift = 0
     while (1 << shift) < block:
         shift += 1
@@ -470,7 +669,34 @@ def render_view(dens, vol4, shaded, nx, ny, nz, ucols, vrows, cam, half, persp, 
     height = vrows.shape[0]
     width = ucols.shape[0]
     nband = (height + band - 1) // band
+    nsr = max(nsub, 1)  # sub-rays per pixel along each axis
+    fnorm = np.float32(1.0 / (nsr * nsr))
+    thr = np.float32(threshold)
     for q in prange(nband):
+        r_a = q * band
+        r_b = min(r_a + band, height)
+        if nsub > 0:  # sub-ray pass: flag the band's pixels first; nothing to do if none
+            n_flagged = 0
+            for row in range(r_a, r_b):
+                for col in range(width):
+                    f = 0
+                    for nb in range(8 if neighbours == 8 else 4):
+                        if nb < 4:  # the 4-neighbours, then the diagonal ones
+                            rr = row + (nb - 1 if nb < 2 else 0)
+                            cc = col + (nb - 3 if nb >= 2 else 0)
+                        else:
+                            rr = row + (1 if nb & 1 else -1)
+                            cc = col + (1 if nb & 2 else -1)
+                        if 0 <= rr < height and 0 <= cc < width:
+                            for ch in range(4):
+                                if abs(src[row, col, ch] - src[rr, cc, ch]) > thr:
+                                    f = 1
+                            if f:
+                                break
+                    flags[row, col] = f
+                    n_flagged += f
+            if n_flagged == 0:
+                continue
         hv = np.empty((max(nlights, 1), 3), dtype=np.float32)
         tmin = np.empty((band, width))
         tmax = np.empty((band, width))
@@ -480,7 +706,7 @@ def render_view(dens, vol4, shaded, nx, ny, nz, ucols, vrows, cam, half, persp, 
         vx = vy = vz = f0
         idx = idy = idz = leap = 0.0
         sxo = syo = szo = 0
-        for row in range(q * band, min(q * band + band, height)):
+        for row in range(r_a, r_b):
             n_samples = 0
             n_visible = 0
             n_term = 0
@@ -488,210 +714,84 @@ def render_view(dens, vol4, shaded, nx, ny, nz, ucols, vrows, cam, half, persp, 
             n_hit = 0
             n_marched = 0
             n_cskip = 0
-            vv = vrows[row]
             for col in range(width):
+                if nsub > 0 and not flags[row, col]:
+                    continue
                 p = row * width + col
-                ox, oy, oz, d0, d1, d2 = pixel_ray(ucols[col], vv, cam, half, persp, scale, offset)
-                dx = d0 * scale[0]
-                dy = d1 * scale[1]
-                dz = d2 * scale[2]
-                cr = f0
-                cg = f0
-                cb = f0
-                ca = f0
-                t0, t1 = ray_box(ox, oy, oz, dx, dy, dz, nx, ny, nz)
-                if t0 <= t1:
-                    n_hit += 1
-                    if bounded:
-                        t0 = max(t0, tmin[row - q * band, col])
-                        t1 = min(t1, tmax[row - q * band, col])
-                if t0 <= t1:
-                    n_marched += 1
-                    jit = jitter[p]
-                    k = int(math.ceil(t0 / ds - jit))
-                    kend = int(math.floor(t1 / ds - jit))
-                    # per-ray constants; orthographic rays share one direction, so one
-                    # computation per band serves them all (the same bits)
-                    if persp or not ready:
-                        vx = np.float32(-d0)
-                        vy = np.float32(-d1)
-                        vz = np.float32(-d2)
-                        if shaded:
-                            for li_ in range(nlights):
-                                h0 = light_dirs64[li_, 0] - d0
-                                h1 = light_dirs64[li_, 1] - d1
-                                h2 = light_dirs64[li_, 2] - d2
-                                hn = max(math.sqrt(h0 * h0 + h1 * h1 + h2 * h2), 1e-300)
-                                hv[li_, 0] = np.float32(h0 / hn)
-                                hv[li_, 1] = np.float32(h1 / hn)
-                                hv[li_, 2] = np.float32(h2 / hn)
-                        # constants of the block walk
-                        idx = 1.0 / dx if dx != 0.0 else 0.0
-                        idy = 1.0 / dy if dy != 0.0 else 0.0
-                        idz = 1.0 / dz if dz != 0.0 else 0.0
-                        sxo = 1 if dx > 0.0 else 0
-                        syo = 1 if dy > 0.0 else 0
-                        szo = 1 if dz > 0.0 else 0
-                        # t per cell of L-infinity index distance
-                        leap = block / max(abs(dx), abs(dy), abs(dz))
-                        ready = True
-                    while k <= kend:
-                        t = (k + jit) * ds
-                        x = ox + t * dx
-                        y = oy + t * dy
-                        z = oz + t * dz
-                        if skip:
-                            bx = min(max(int(x), 0) >> shift, nbx - 1)
-                            by = min(max(int(y), 0) >> shift, nby - 1)
-                            bz = min(max(int(z), 0) >> shift, nbz - 1)
-                            dd = dist[bz, by, bx]
-                            if dd:
-                                te = math.inf
-                                if dx != 0.0:
-                                    te = min(te, ((bx + sxo) * block - ox) * idx)
-                                if dy != 0.0:
-                                    te = min(te, ((by + syo) * block - oy) * idy)
-                                if dz != 0.0:
-                                    te = min(te, ((bz + szo) * block - oz) * idz)
-                                # first lattice point at or (by a hair) before the block's exit;
-                                # one still inside is simply tested again, so nothing is missed
-                                kn = int(math.ceil(te * ids - jit - 1e-4))
-                                if dd > 1:
-                                    # every point within L-inf (dd - 1) blocks is empty: the first
-                                    # lattice point past t + leap * (dd - 1), or one a hair before
-                                    tl = t + leap * (dd - 1)
-                                    kl = int(math.floor(tl * ids - jit - 1e-4)) + 1
-                                    kn = max(kn, kl)
-                                k = max(k + 1, kn)
-                                n_skip += 1
-                                continue
-                        i0 = min(max(int(x), 0), nx - 2)
-                        j0 = min(max(int(y), 0), ny - 2)
-                        k0 = min(max(int(z), 0), nz - 2)
-                        if skip and not (cells[k0, j0, i0 >> 3] >> (i0 & 7)) & 1:
-                            n_cskip += 1
-                            k += 1
-                            continue
-                        fx = np.float32(x - i0)
-                        fy = np.float32(y - j0)
-                        fz = np.float32(z - k0)
-                        gx_ = f1 - fx
-                        gy_ = f1 - fy
-                        gz_ = f1 - fz
-                        w00 = gy_ * gz_
-                        w10 = fy * gz_
-                        w01 = gy_ * fz
-                        w11 = fy * fz
-                        w000 = gx_ * w00
-                        w100 = fx * w00
-                        w010 = gx_ * w10
-                        w110 = fx * w10
-                        w001 = gx_ * w01
-                        w101 = fx * w01
-                        w011 = gx_ * w11
-                        w111 = fx * w11
-                        if shaded:
-                            v = (w000 * vol4[k0, j0, i0, 0] + w100 * vol4[k0, j0, i0 + 1, 0]
-                                 + w010 * vol4[k0, j0 + 1, i0, 0]
-                                 + w110 * vol4[k0, j0 + 1, i0 + 1, 0]
-                                 + w001 * vol4[k0 + 1, j0, i0, 0]
-                                 + w101 * vol4[k0 + 1, j0, i0 + 1, 0]
-                                 + w011 * vol4[k0 + 1, j0 + 1, i0, 0]
-                                 + w111 * vol4[k0 + 1, j0 + 1, i0 + 1, 0])
-                        else:
-                            v = (w000 * dens[k0, j0, i0] + w100 * dens[k0, j0, i0 + 1]
-                                 + w010 * dens[k0, j0 + 1, i0] + w110 * dens[k0, j0 + 1, i0 + 1]
-                                 + w001 * dens[k0 + 1, j0, i0] + w101 * dens[k0 + 1, j0, i0 + 1]
-                                 + w011 * dens[k0 + 1, j0 + 1, i0]
-                                 + w111 * dens[k0 + 1, j0 + 1, i0 + 1])
-                        n_samples += 1
-                        u = (v - flo) * fscale
-                        if u < f0:
-                            u = f0
-                        if u > ulut_max:
-                            u = ulut_max
-                        li = min(int(u), nlut - 2)
-                        lf = u - np.float32(li)
-                        a0 = lut[li, 3]
-                        a = a0 + lf * (lut[li + 1, 3] - a0)
-                        if a > f0:
-                            n_visible += 1
-                            if correct:
-                                a = f1 - (f1 - a) ** fexp
-                            r0 = lut[li, 0]
-                            g0 = lut[li, 1]
-                            b0 = lut[li, 2]
-                            sr = r0 + lf * (lut[li + 1, 0] - r0)
-                            sg = g0 + lf * (lut[li + 1, 1] - g0)
-                            sb = b0 + lf * (lut[li + 1, 2] - b0)
+                jit = jitter[p]
+                sr_ = f0
+                sg_ = f0
+                sb_ = f0
+                sa_ = f0
+                for s in range(nsr * nsr):
+                    uu = ucols[col]
+                    vv = vrows[row]
+                    if nsub > 0:  # stratified: the centres of nsub x nsub sub-pixels
+                        uu = uu + (2 * (s % nsr) + 1 - nsr) / (nsr * short)
+                        vv = vv - (2 * (s // nsr) + 1 - nsr) / (nsr * short)
+                    ox, oy, oz, d0, d1, d2 = pixel_ray(uu, vv, cam, half, persp, scale, offset)
+                    dx = d0 * scale[0]
+                    dy = d1 * scale[1]
+                    dz = d2 * scale[2]
+                    cr = f0
+                    cg = f0
+                    cb = f0
+                    ca = f0
+                    t0, t1 = ray_box(ox, oy, oz, dx, dy, dz, nx, ny, nz)
+                    if t0 <= t1:
+                        n_hit += 1
+                        if bounded:
+                            t0 = max(t0, tmin[row - r_a, col])
+                            t1 = min(t1, tmax[row - r_a, col])
+                    if t0 <= t1:
+                        n_marched += 1
+                        k = int(math.ceil(t0 / ds - jit))
+                        kend = int(math.floor(t1 / ds - jit))
+                        # per-ray constants; orthographic rays share one direction, so one
+                        # computation per band serves them all (the same bits)
+                        if persp or not ready:
+                            vx = np.float32(-d0)
+                            vy = np.float32(-d1)
+                            vz = np.float32(-d2)
                             if shaded:
-                                gx = (w000 * vol4[k0, j0, i0, 1] + w100 * vol4[k0, j0, i0 + 1, 1]
-                                      + w010 * vol4[k0, j0 + 1, i0, 1]
-                                      + w110 * vol4[k0, j0 + 1, i0 + 1, 1]
-                                      + w001 * vol4[k0 + 1, j0, i0, 1]
-                                      + w101 * vol4[k0 + 1, j0, i0 + 1, 1]
-                                      + w011 * vol4[k0 + 1, j0 + 1, i0, 1]
-                                      + w111 * vol4[k0 + 1, j0 + 1, i0 + 1, 1])
-                                gy = (w000 * vol4[k0, j0, i0, 2] + w100 * vol4[k0, j0, i0 + 1, 2]
-                                      + w010 * vol4[k0, j0 + 1, i0, 2]
-                                      + w110 * vol4[k0, j0 + 1, i0 + 1, 2]
-                                      + w001 * vol4[k0 + 1, j0, i0, 2]
-                                      + w101 * vol4[k0 + 1, j0, i0 + 1, 2]
-                                      + w011 * vol4[k0 + 1, j0 + 1, i0, 2]
-                                      + w111 * vol4[k0 + 1, j0 + 1, i0 + 1, 2])
-                                gz = (w000 * vol4[k0, j0, i0, 3] + w100 * vol4[k0, j0, i0 + 1, 3]
-                                      + w010 * vol4[k0, j0 + 1, i0, 3]
-                                      + w110 * vol4[k0, j0 + 1, i0 + 1, 3]
-                                      + w001 * vol4[k0 + 1, j0, i0, 3]
-                                      + w101 * vol4[k0 + 1, j0, i0 + 1, 3]
-                                      + w011 * vol4[k0 + 1, j0 + 1, i0, 3]
-                                      + w111 * vol4[k0 + 1, j0 + 1, i0 + 1, 3])
-                                g2 = gx * gx + gy * gy + gz * gz
-                                if g2 <= fg2:
-                                    sr = sr * amb
-                                    sg = sg * amb
-                                    sb = sb * amb
-                                else:
-                                    inv = f1 / np.float32(math.sqrt(g2))
-                                    nxn = gx * inv
-                                    nyn = gy * inv
-                                    nzn = gz * inv
-                                    if nxn * vx + nyn * vy + nzn * vz < f0:
-                                        nxn = -nxn
-                                        nyn = -nyn
-                                        nzn = -nzn
-                                    dr = amb
-                                    dg = amb
-                                    db = amb
-                                    pr = f0
-                                    pg = f0
-                                    pb = f0
-                                    for li_ in range(nlights):
-                                        ndl = (nxn * light_dirs[li_, 0] + nyn * light_dirs[li_, 1]
-                                               + nzn * light_dirs[li_, 2])
-                                        if ndl > f0:
-                                            dr += fkd * ndl * light_cols[li_, 0]
-                                            dg += fkd * ndl * light_cols[li_, 1]
-                                            db += fkd * ndl * light_cols[li_, 2]
-                                        ndh = (nxn * hv[li_, 0] + nyn * hv[li_, 1]
-                                               + nzn * hv[li_, 2])
-                                        if ndh > f0 and fks > f0:
-                                            s = fks * ndh ** fns
-                                            pr += s * light_cols[li_, 0]
-                                            pg += s * light_cols[li_, 1]
-                                            pb += s * light_cols[li_, 2]
-                                    sr = sr * dr + pr
-                                    sg = sg * dg + pg
-                                    sb = sb * db + pb
-                            w = (f1 - ca) * a
-                            cr += w * sr
-                            cg += w * sg
-                            cb += w * sb
-                            ca += w
-                            if ca >= fterm:
-                                n_term += 1
-                                break
-                        k += 1
+                                for li_ in range(nlights):
+                                    h0 = light_dirs64[li_, 0] - d0
+                                    h1 = light_dirs64[li_, 1] - d1
+                                    h2 = light_dirs64[li_, 2] - d2
+                                    hn = max(math.sqrt(h0 * h0 + h1 * h1 + h2 * h2), 1e-300)
+                                    hv[li_, 0] = np.float32(h0 / hn)
+                                    hv[li_, 1] = np.float32(h1 / hn)
+                                    hv[li_, 2] = np.float32(h2 / hn)
+                            # constants of the block walk
+                            idx = 1.0 / dx if dx != 0.0 else 0.0
+                            idy = 1.0 / dy if dy != 0.0 else 0.0
+                            idz = 1.0 / dz if dz != 0.0 else 0.0
+                            sxo = 1 if dx > 0.0 else 0
+                            syo = 1 if dy > 0.0 else 0
+                            szo = 1 if dz > 0.0 else 0
+                            # t per cell of L-infinity index distance
+                            leap = block / max(abs(dx), abs(dy), abs(dz))
+                            ready = True
+                        (cr, cg, cb, ca, ns_, nv_, nt_, nsk_, ncs_) = march_ray(
+                            ox, oy, oz, dx, dy, dz, k, kend, jit, ds, ids, dens, vol4, shaded,
+                            nx, ny, nz, lut, flo, fscale, fexp, correct, fterm, dist, block,
+                            shift, skip, cells, amb, fkd, fks, fns, fg2, light_dirs, light_cols,
+                            hv, vx, vy, vz, idx, idy, idz, sxo, syo, szo, leap)
+                        n_samples += ns_
+                        n_visible += nv_
+                        n_term += nt_
+                        n_skip += nsk_
+                        n_cskip += ncs_
+                    if nsub > 0:
+                        sr_ += cr
+                        sg_ += cg
+                        sb_ += cb
+                        sa_ += ca
+                if nsub > 0:  # area average of the sub-rays
+                    cr = sr_ * fnorm
+                    cg = sg_ * fnorm
+                    cb = sb_ * fnorm
+                    ca = sa_ * fnorm
                 image[row, col, 0] = cr
                 image[row, col, 1] = cg
                 image[row, col, 2] = cb

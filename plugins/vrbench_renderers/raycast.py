@@ -50,7 +50,7 @@ cells, not reconstructed).
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Literal
 
 import numpy as np
 from pydantic import Field
@@ -81,6 +81,18 @@ class RaycastParams(RendererParams):
     view_bounds: bool = Field(True, description="With skip_empty: per view, project the "
                               "non-empty bricks onto the image and march each ray only over "
                               "the depth range they cover (does not change the image).")
+    antialias: Literal["none", "adaptive"] = Field(
+        "none", description="'none': one ray per pixel centre. 'adaptive': then re-trace every "
+        "pixel whose RGBA differs from one of its 8 neighbours by more than aa_threshold with "
+        "aa_samples x aa_samples stratified sub-pixel rays and keep their mean (the pixel's "
+        "area average, as the reference renderer computes it).")
+    aa_threshold: float = Field(0.1, ge=0, description="adaptive anti-aliasing: largest "
+                                "difference of premultiplied R, G, B or A to a neighbour that "
+                                "leaves a pixel as it is.")
+    aa_neighbours: Literal[4, 8] = Field(8, description="adaptive anti-aliasing: compare a "
+                                         "pixel with its 4 or its 8 neighbours.")
+    aa_samples: int = Field(2, ge=2, le=8, description="adaptive anti-aliasing: sub-pixel rays "
+                            "per axis of a re-traced pixel (2 = 2x2).")
 
 
 @dataclass
@@ -209,21 +221,44 @@ class RaycastRenderer(Renderer):
         boxes = prepared.boxes if bounded else np.zeros((0, 6), dtype=np.float64)
         rect, trange, start, members = rk.project_boxes(
             boxes, np.asarray(vol.spacing, dtype=np.float64), offset, cam, half, persp, width,
-            height, float(min(width, height)), 1e-3 * ds, BAND)
+            height, float(min(width, height)), 1e-3 * ds, BAND, 1e-3)
         image = np.empty((height, width, 4), dtype=np.float32)
         counters = np.zeros((height, rk.N_COUNTERS), dtype=np.int64)
         lighting = (float(sh.ka), float(sh.kd), float(sh.ks), float(sh.ns), float(sh.ambient))
-        with parallel_chunksize(1):  # dynamic scheduling: balanced, robust to a busy core
-            rk.render_view(dens, vol4, int(sh.shaded), nx, ny, nz, ucols, vrows, cam, half, persp,
-                           np.ascontiguousarray(scale, dtype=np.float64),
-                           np.ascontiguousarray(offset, dtype=np.float64), jitter, float(ds),
-                           prepared.lut.rgba, float(prepared.lut.lo), float(prepared.lut.scale),
-                           float(ds / prepared.lut.unit_distance), float(prm.termination),
-                           prepared.distance, BLOCK, int(prm.skip_empty), prepared.cells,
-                           int(bounded), BAND, rect, trange, start, members, *lighting,
-                           ldirs, ldirs64, lcols, float(prepared.gradient_tolerance ** 2),
-                           image, counters)
+        short = float(min(width, height))
+        flags = np.zeros((1, 1), dtype=np.uint8)
+
+        def trace(nsub, rect, src, out, counters):
+            with parallel_chunksize(1):  # dynamic scheduling: balanced, robust to a busy core
+                rk.render_view(dens, vol4, int(sh.shaded), nx, ny, nz, ucols, vrows, cam, half,
+                               persp, np.ascontiguousarray(scale, dtype=np.float64),
+                               np.ascontiguousarray(offset, dtype=np.float64), jitter, float(ds),
+                               prepared.lut.rgba, float(prepared.lut.lo),
+                               float(prepared.lut.scale), float(ds / prepared.lut.unit_distance),
+                               float(prm.termination), prepared.distance, BLOCK,
+                               int(prm.skip_empty), prepared.cells, int(bounded), BAND, *rect,
+                               *lighting, ldirs, ldirs64, lcols,
+                               float(prepared.gradient_tolerance ** 2), nsub, short,
+                               float(prm.aa_threshold), int(prm.aa_neighbours), src, flags,
+                               out, counters)
+
+        trace(0, (rect, trange, start, members), image, image, counters)
         total = counters.sum(axis=0)
+        aa = {"rays_antialiased": 0.0, "subrays": 0.0}
+        if prm.antialias == "adaptive":
+            # sub-rays lie within the pixel's footprint: bounds from boxes padded by half a pixel
+            sub_rect = rk.project_boxes(
+                boxes, np.asarray(vol.spacing, dtype=np.float64), offset, cam, half, persp,
+                width, height, short, 1e-3 * ds, BAND, 0.5 + 1e-3)
+            flags = np.zeros((height, width), dtype=np.uint8)
+            sub_counters = np.zeros((height, rk.N_COUNTERS), dtype=np.int64)
+            src, image = image, image.copy()
+            trace(int(prm.aa_samples), sub_rect, src, image, sub_counters)
+            sub = sub_counters.sum(axis=0)
+            total = total + sub
+            n_aa = int(flags.sum())
+            aa = {"rays_antialiased": float(n_aa),
+                  "subrays": float(n_aa * prm.aa_samples ** 2)}
         return RenderOutput(image=image, counters={
             "rays": float(n),
             "rays_hit": float(total[rk.C_RAYS_HIT]),
@@ -233,5 +268,6 @@ class RaycastRenderer(Renderer):
             "rays_terminated_early": float(total[rk.C_TERMINATED]),
             "bricks_skipped": float(total[rk.C_BRICKS_SKIPPED]),
             "cells_skipped": float(total[rk.C_CELLS_SKIPPED]),
+            **aa,
         })
 
