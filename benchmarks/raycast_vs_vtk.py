@@ -17,7 +17,8 @@ vtk-fixedpoint / raycast, each renderer's RMSE and SSIM against the ``reference`
 (rendered once per view at the renderer's defaults, or ``--reference-param``; view 0 is also
 rendered at half the step and ramp tolerance and twice the supersampling to show the reference
 has converged), and raycast's nanoseconds per
-composited sample per core (``frame time * threads / counters['samples']``). Finally raycast's
+composited sample per core (``frame time * threads / counters['samples']``); with
+``--raycast-param antialias=adaptive`` also the fraction of pixels re-traced. Finally raycast's
 JIT compile time is measured in fresh subprocesses: *cold* (empty temporary ``NUMBA_CACHE_DIR``)
 and *warm* (the same cache directory again, a cache hit).
 
@@ -100,6 +101,9 @@ def _parse_args(argv):
     p.add_argument("--reference-param", action="append", default=[], metavar="KEY=VALUE",
                    help="parameter of the reference renderer (repeatable; values are JSON); "
                    "default: the renderer's defaults; the convergence check measures them)")
+    p.add_argument("--raycast-param", action="append", default=[], metavar="KEY=VALUE",
+                   help="parameter of the raycast renderer (repeatable; values are JSON), e.g. "
+                   "antialias=adaptive aa_threshold=0.3")
     p.add_argument("--no-reference", action="store_true", help="skip the error columns")
     p.add_argument("--no-convergence-check", action="store_true",
                    help="skip rendering view 0 with the reference at half the step and twice "
@@ -113,12 +117,12 @@ def _parse_args(argv):
     return p.parse_args(argv)
 
 
-def _kv(items) -> dict:
+def _kv(items, option="--reference-param") -> dict:
     out = {}
     for item in items:
         key, sep, value = item.partition("=")
         if not sep:
-            raise SystemExit(f"--reference-param expects KEY=VALUE, got {item!r}")
+            raise SystemExit(f"{option} expects KEY=VALUE, got {item!r}")
         try:
             out[key] = json.loads(value)
         except json.JSONDecodeError:
@@ -252,7 +256,8 @@ def run_scene(scene, args, registry, reference_params) -> dict:
             entry["unavailable"] = reason
             print(f"  {name}: unavailable: {reason}", flush=True)
             continue
-        params, applied = renderer_params(cls, step=args.step, threads=args.threads)
+        extra = _kv(args.raycast_param, "--raycast-param") if name == "raycast" else None
+        params, applied = renderer_params(cls, step=args.step, threads=args.threads, extra=extra)
         timing = time_renderer(cls(), volume, scenario, params, cameras, args.size, args.size,
                                args.repeats)
         images[name] = timing.images
@@ -268,6 +273,9 @@ def run_scene(scene, args, registry, reference_params) -> dict:
             ns = [t * args.threads / s * 1e9 for t, s in zip(per_view, samples, strict=True)]
             entry["ns_per_sample_core"] = statistics.median(ns)
             entry["ns_per_sample_core_per_view"] = ns
+        if any(c.get("rays_antialiased") for c in timing.counters):
+            entry["fraction_antialiased_per_view"] = [
+                c["rays_antialiased"] / (args.size * args.size) for c in timing.counters]
         hits = [c.get("rays_hit") for c in timing.counters]
         if all(h for h in hits):
             entry["us_per_hit_ray_core"] = statistics.median(
@@ -334,18 +342,21 @@ def print_table(results: dict) -> None:
     """The per-scene table: frame times, ratio, errors, ns/sample/core."""
     head = (f"{'scene':16s} {'raycast ms':>10s} {'vtk ms':>8s} {'vtk/rc':>7s} "
             f"{'rc RMSE':>8s} {'rc SSIM':>7s} {'vtk RMSE':>8s} {'vtk SSIM':>8s} "
-            f"{'ns/smp/core':>11s} {'us/ray/core':>11s}")
+            f"{'ns/smp/core':>11s} {'us/ray/core':>11s} {'AA frac':>7s}")
     print("\n" + head + "\n" + "-" * len(head))
     for rec in results["scenes"]:
         rc = rec["renderers"].get("raycast", {})
         vt = rec["renderers"].get("vtk-fixedpoint", {})
+        frac = rc.get("fraction_antialiased_per_view")
+        aa_frac = statistics.mean(frac) if frac else None
         print(f"{rec['scene']:16s} {_fmt(rc.get('median_frame_s', 0) * 1e3 or None, '10.1f')} "
               f"{_fmt(vt.get('median_frame_s', 0) * 1e3 or None, '8.1f')} "
               f"{_fmt(rec.get('ratio_vtk_over_raycast'), '7.2f')} "
               f"{_fmt(rc.get('rmse'), '8.4f')} {_fmt(rc.get('ssim'), '7.4f')} "
               f"{_fmt(vt.get('rmse'), '8.4f')} {_fmt(vt.get('ssim'), '8.4f')} "
               f"{_fmt(rc.get('ns_per_sample_core'), '11.1f')} "
-              f"{_fmt(rc.get('us_per_hit_ray_core'), '11.2f')}")
+              f"{_fmt(rc.get('us_per_hit_ray_core'), '11.2f')} "
+              f"{_fmt(aa_frac, '7.3f')}")
     comp = results.get("compile")
     if comp:
         for label in ("cold", "warm"):
@@ -380,6 +391,7 @@ def main(argv=None) -> int:
         "settings": {"size": args.size, "views": args.views, "repeats": args.repeats,
                      "step_voxels": args.step, "threads": args.threads,
                      "reference_params": {**REFERENCE_PARAMS, **_kv(args.reference_param)},
+                     "raycast_params": _kv(args.raycast_param, "--raycast-param"),
                      "timing": "median over views x repeats, warm-up render excluded"},
         "scenes": [],
     }

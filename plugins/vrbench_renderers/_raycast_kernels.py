@@ -202,10 +202,10 @@ def occupied_brick_boxes(empty, group, block, nx, ny, nz):
 
 
 @njit(cache=True)
-def _project_box(boxes, b, spacing, offset, cam, half, persp, width, height, short, margin,
-                 pad):
-    """Pixel rectangle ``(c0, c1, r0, r1)`` (empty when ``c0 > c1`` or ``r0 > r1``) and
-    ray-parameter range ``(t0, t1)`` of box ``b``; see :func:`view_depth_bounds`."""
+def _project_box(boxes, b, spacing, offset, cam, half, persp, width, height, short, margin):
+    """Fractional pixel rectangle ``(c0, c1, r0, r1)`` (column and row coordinates of pixel
+    centres, unpadded; infinite when the box reaches behind the eye) and ray-parameter range
+    ``(t0, t1)`` of box ``b``; see :func:`project_boxes`."""
     umin = math.inf
     umax = -math.inf
     vmin = math.inf
@@ -253,24 +253,35 @@ def _project_box(boxes, b, spacing, offset, cam, half, persp, width, height, sho
         t0 = zmin - margin
         t1 = zmax + margin
     if behind:
-        return 0, width - 1, 0, height - 1, t0, t1
+        return -math.inf, math.inf, -math.inf, math.inf, t0, t1
     # pixel (row, col) has u = (2 col + 1 - W) / short, v = (H - 2 row - 1) / short
-    cf0 = (umin * short + width) * 0.5 - 0.5 - pad
-    cf1 = (umax * short + width) * 0.5 - 0.5 + pad
-    rf0 = (height - vmax * short) * 0.5 - 0.5 - pad
-    rf1 = (height - vmin * short) * 0.5 - 0.5 + pad
+    cf0 = (umin * short + width) * 0.5 - 0.5
+    cf1 = (umax * short + width) * 0.5 - 0.5
+    rf0 = (height - vmax * short) * 0.5 - 0.5
+    rf1 = (height - vmin * short) * 0.5 - 0.5
+    return cf0, cf1, rf0, rf1, t0, t1
+
+
+@njit(cache=True)
+def _pixel_rect(rect, b, cf0, cf1, rf0, rf1, pad, width, height):
+    """Row ``b`` of ``rect``: the pixels ``(c0, c1, r0, r1)`` whose centres lie within ``pad``
+    pixels of the fractional rectangle (``c0 > c1`` or ``r0 > r1`` when there are none)."""
+    cf0 = cf0 - pad
+    cf1 = cf1 + pad
+    rf0 = rf0 - pad
+    rf1 = rf1 + pad
     if cf1 < 0.0 or rf1 < 0.0 or cf0 > width - 1.0 or rf0 > height - 1.0:
-        return 1, 0, 1, 0, t0, t1
-    c0 = int(math.ceil(max(cf0, 0.0)))
-    c1 = int(math.floor(min(cf1, width - 1.0)))
-    r0 = int(math.ceil(max(rf0, 0.0)))
-    r1 = int(math.floor(min(rf1, height - 1.0)))
-    return c0, c1, r0, r1, t0, t1
+        rect[b, 0], rect[b, 1], rect[b, 2], rect[b, 3] = 1, 0, 1, 0
+    else:
+        rect[b, 0] = int(math.ceil(max(cf0, 0.0)))
+        rect[b, 1] = int(math.floor(min(cf1, width - 1.0)))
+        rect[b, 2] = int(math.ceil(max(rf0, 0.0)))
+        rect[b, 3] = int(math.floor(min(rf1, height - 1.0)))
 
 
 @njit(cache=True)
 def project_boxes(boxes, spacing, offset, cam, half, persp, width, height, short, margin, band,
-                  pad):
+                  pad, pad2):
     """Project the boxes of :func:`occupied_brick_boxes` for one view and bucket them by band.
 
     Each box is projected exactly (its eight corners; the projection of a box in front of the
@@ -282,22 +293,24 @@ def project_boxes(boxes, spacing, offset, cam, half, persp, width, height, short
     float64 (world frame), ``half`` the camera's ``half_extent``; ``spacing`` and ``offset`` map
     index to world coordinates ``p = (i - offset) * spacing``.
 
-    Returns ``rect`` int64 ``(M, 4)`` (``c0, c1, r0, r1`` inclusive), ``trange`` float64
-    ``(M, 2)`` and the boxes meeting each band of ``band`` image rows as ``members[start[q]:
-    start[q + 1]]`` (see :func:`band_depth_bounds`).
+    Returns ``rect`` int64 ``(M, 4)`` (``c0, c1, r0, r1`` inclusive), ``rect2`` the same
+    with padding ``max(pad, pad2)`` (for rays anywhere in the pixel's footprint), ``trange``
+    float64 ``(M, 2)`` and the boxes meeting each band of ``band`` image rows in ``rect2`` (a
+    superset of those in ``rect``) as ``members[start[q]: start[q + 1]]`` (see
+    :func:`band_depth_bounds`).
     """
     m = boxes.shape[0]
     rect = np.empty((m, 4), dtype=np.int64)
+    rect2 = np.empty((m, 4), dtype=np.int64)
     trange = np.empty((m, 2), dtype=np.float64)
     for b in range(m):  # serial: a parallel region per view costs more than it saves
-        c0, c1, r0, r1, t0, t1 = _project_box(boxes, b, spacing, offset, cam, half, persp,
-                                              width, height, short, margin, pad)
-        rect[b, 0] = c0
-        rect[b, 1] = c1
-        rect[b, 2] = r0
-        rect[b, 3] = r1
+        cf0, cf1, rf0, rf1, t0, t1 = _project_box(boxes, b, spacing, offset, cam, half, persp,
+                                                  width, height, short, margin)
+        _pixel_rect(rect, b, cf0, cf1, rf0, rf1, pad, width, height)
+        _pixel_rect(rect2, b, cf0, cf1, rf0, rf1, max(pad, pad2), width, height)
         trange[b, 0] = t0
         trange[b, 1] = t1
+    rect, rect2 = rect2, rect  # bucket by the padded rectangles
     nband = (height + band - 1) // band
     start = np.zeros(nband + 1, dtype=np.int64)
     for b in range(m):
@@ -313,7 +326,7 @@ def project_boxes(boxes, spacing, offset, cam, half, persp, width, height, short
             for q in range(rect[b, 2] // band, rect[b, 3] // band + 1):
                 members[fill[q]] = b
                 fill[q] += 1
-    return rect, trange, start, members
+    return rect2, rect, trange, start, members
 
 
 @njit(cache=True)
@@ -344,8 +357,8 @@ def view_depth_bounds(boxes, spacing, offset, cam, half, persp, width, height, s
                       pad=1e-3):
     """The whole image's ``(tmin, tmax)``, float64 ``(height, width)`` each, from
     :func:`project_boxes` and :func:`band_depth_bounds` (for tests and inspection)."""
-    rect, trange, start, members = project_boxes(boxes, spacing, offset, cam, half, persp,
-                                                 width, height, short, margin, 1, pad)
+    rect, _, trange, start, members = project_boxes(boxes, spacing, offset, cam, half, persp,
+                                                    width, height, short, margin, 1, pad, 0.0)
     tmin = np.empty((height, width))
     tmax = np.empty((height, width))
     for q in range(height):
@@ -395,194 +408,6 @@ def view_rays(ucols, vrows, cam, half, persp, scale, offset):
                 ucols[c], vrows[r], cam, half, persp, scale, offset)
     return o, d
 
-
-@njit(cache=True)
-def march_ray(ox, oy, oz, dx, dy, dz, k, kend, jit, ds, ids, dens, vol4, shaded, nx, ny, nz,
-              lut, flo, fscale, fexp, correct, fterm, dist, block, shift, skip, cells, amb, fkd,
-              fks, fns, fg2, light_dirs, light_cols, hv, vx, vy, vz, idx, idy, idz, sxo, syo,
-              szo, leap):
-    """March one ray over the lattice points ``k .. kend`` (``t = (k + jit) * ds``) and composite.
-
-    The one marching and compositing code of :func:`render_view` (pixel rays and sub-pixel rays
-    alike); see there for the arrays. ``ox .. dz`` are the ray's index-space origin and
-    direction, ``hv .. leap`` its per-ray constants (half vectors, the eye direction ``v``, the
-    reciprocal direction, exit faces and leap length), the float32 scalars those of the
-    optical model. Returns ``(r, g, b, a, samples, visible, terminated, bricks_skipped,
-    cells_skipped)``.
-    """
-    f0 = np.float32(0.0)
-    f1 = np.float32(1.0)
-    nlut = lut.shape[0]
-    ulut_max = np.float32(nlut - 1)
-    nlights = light_dirs.shape[0]
-    nbz, nby, nbx = dist.shape[0], dist.shape[1], dist.shape[2]
-    cr = f0
-    cg = f0
-    cb = f0
-    ca = f0
-    n_samples = 0
-    n_visible = 0
-    n_term = 0
-    n_skip = 0
-    n_cskip = 0
-    while k <= kend:
-        t = (k + jit) * ds
-        x = ox + t * dx
-        y = oy + t * dy
-        z = oz + t * dz
-        if skip:
-            bx = min(max(int(x), 0) >> shift, nbx - 1)
-            by = min(max(int(y), 0) >> shift, nby - 1)
-            bz = min(max(int(z), 0) >> shift, nbz - 1)
-            dd = dist[bz, by, bx]
-            if dd:
-                te = math.inf
-                if dx != 0.0:
-                    te = min(te, ((bx + sxo) * block - ox) * idx)
-                if dy != 0.0:
-                    te = min(te, ((by + syo) * block - oy) * idy)
-                if dz != 0.0:
-                    te = min(te, ((bz + szo) * block - oz) * idz)
-                # first lattice point at or (by a hair) before the block's exit;
-                # one still inside is simply tested again, so nothing is missed
-                kn = int(math.ceil(te * ids - jit - 1e-4))
-                if dd > 1:
-                    # every point within L-inf (dd - 1) blocks is empty: the first
-                    # lattice point past t + leap * (dd - 1), or one a hair before
-                    tl = t + leap * (dd - 1)
-                    kl = int(math.floor(tl * ids - jit - 1e-4)) + 1
-                    kn = max(kn, kl)
-                k = max(k + 1, kn)
-                n_skip += 1
-                continue
-        i0 = min(max(int(x), 0), nx - 2)
-        j0 = min(max(int(y), 0), ny - 2)
-        k0 = min(max(int(z), 0), nz - 2)
-        if skip and not (cells[k0, j0, i0 >> 3] >> (i0 & 7)) & 1:
-            n_cskip += 1
-            k += 1
-            continue
-        fx = np.float32(x - i0)
-        fy = np.float32(y - j0)
-        fz = np.float32(z - k0)
-        gx_ = f1 - fx
-        gy_ = f1 - fy
-        gz_ = f1 - fz
-        w00 = gy_ * gz_
-        w10 = fy * gz_
-        w01 = gy_ * fz
-        w11 = fy * fz
-        w000 = gx_ * w00
-        w100 = fx * w00
-        w010 = gx_ * w10
-        w110 = fx * w10
-        w001 = gx_ * w01
-        w101 = fx * w01
-        w011 = gx_ * w11
-        w111 = fx * w11
-        if shaded:
-            v = (w000 * vol4[k0, j0, i0, 0] + w100 * vol4[k0, j0, i0 + 1, 0]
-                 + w010 * vol4[k0, j0 + 1, i0, 0]
-                 + w110 * vol4[k0, j0 + 1, i0 + 1, 0]
-                 + w001 * vol4[k0 + 1, j0, i0, 0]
-                 + w101 * vol4[k0 + 1, j0, i0 + 1, 0]
-                 + w011 * vol4[k0 + 1, j0 + 1, i0, 0]
-                 + w111 * vol4[k0 + 1, j0 + 1, i0 + 1, 0])
-        else:
-            v = (w000 * dens[k0, j0, i0] + w100 * dens[k0, j0, i0 + 1]
-                 + w010 * dens[k0, j0 + 1, i0] + w110 * dens[k0, j0 + 1, i0 + 1]
-                 + w001 * dens[k0 + 1, j0, i0] + w101 * dens[k0 + 1, j0, i0 + 1]
-                 + w011 * dens[k0 + 1, j0 + 1, i0]
-                 + w111 * dens[k0 + 1, j0 + 1, i0 + 1])
-        n_samples += 1
-        u = (v - flo) * fscale
-        if u < f0:
-            u = f0
-        if u > ulut_max:
-            u = ulut_max
-        li = min(int(u), nlut - 2)
-        lf = u - np.float32(li)
-        a0 = lut[li, 3]
-        a = a0 + lf * (lut[li + 1, 3] - a0)
-        if a > f0:
-            n_visible += 1
-            if correct:
-                a = f1 - (f1 - a) ** fexp
-            r0 = lut[li, 0]
-            g0 = lut[li, 1]
-            b0 = lut[li, 2]
-            sr = r0 + lf * (lut[li + 1, 0] - r0)
-            sg = g0 + lf * (lut[li + 1, 1] - g0)
-            sb = b0 + lf * (lut[li + 1, 2] - b0)
-            if shaded:
-                gx = (w000 * vol4[k0, j0, i0, 1] + w100 * vol4[k0, j0, i0 + 1, 1]
-                      + w010 * vol4[k0, j0 + 1, i0, 1]
-                      + w110 * vol4[k0, j0 + 1, i0 + 1, 1]
-                      + w001 * vol4[k0 + 1, j0, i0, 1]
-                      + w101 * vol4[k0 + 1, j0, i0 + 1, 1]
-                      + w011 * vol4[k0 + 1, j0 + 1, i0, 1]
-                      + w111 * vol4[k0 + 1, j0 + 1, i0 + 1, 1])
-                gy = (w000 * vol4[k0, j0, i0, 2] + w100 * vol4[k0, j0, i0 + 1, 2]
-                      + w010 * vol4[k0, j0 + 1, i0, 2]
-                      + w110 * vol4[k0, j0 + 1, i0 + 1, 2]
-                      + w001 * vol4[k0 + 1, j0, i0, 2]
-                      + w101 * vol4[k0 + 1, j0, i0 + 1, 2]
-                      + w011 * vol4[k0 + 1, j0 + 1, i0, 2]
-                      + w111 * vol4[k0 + 1, j0 + 1, i0 + 1, 2])
-                gz = (w000 * vol4[k0, j0, i0, 3] + w100 * vol4[k0, j0, i0 + 1, 3]
-                      + w010 * vol4[k0, j0 + 1, i0, 3]
-                      + w110 * vol4[k0, j0 + 1, i0 + 1, 3]
-                      + w001 * vol4[k0 + 1, j0, i0, 3]
-                      + w101 * vol4[k0 + 1, j0, i0 + 1, 3]
-                      + w011 * vol4[k0 + 1, j0 + 1, i0, 3]
-                      + w111 * vol4[k0 + 1, j0 + 1, i0 + 1, 3])
-                g2 = gx * gx + gy * gy + gz * gz
-                if g2 <= fg2:
-                    sr = sr * amb
-                    sg = sg * amb
-                    sb = sb * amb
-                else:
-                    inv = f1 / np.float32(math.sqrt(g2))
-                    nxn = gx * inv
-                    nyn = gy * inv
-                    nzn = gz * inv
-                    if nxn * vx + nyn * vy + nzn * vz < f0:
-                        nxn = -nxn
-                        nyn = -nyn
-                        nzn = -nzn
-                    dr = amb
-                    dg = amb
-                    db = amb
-                    pr = f0
-                    pg = f0
-                    pb = f0
-                    for li_ in range(nlights):
-                        ndl = (nxn * light_dirs[li_, 0] + nyn * light_dirs[li_, 1]
-                               + nzn * light_dirs[li_, 2])
-                        if ndl > f0:
-                            dr += fkd * ndl * light_cols[li_, 0]
-                            dg += fkd * ndl * light_cols[li_, 1]
-                            db += fkd * ndl * light_cols[li_, 2]
-                        ndh = (nxn * hv[li_, 0] + nyn * hv[li_, 1]
-                               + nzn * hv[li_, 2])
-                        if ndh > f0 and fks > f0:
-                            s = fks * ndh ** fns
-                            pr += s * light_cols[li_, 0]
-                            pg += s * light_cols[li_, 1]
-                            pb += s * light_cols[li_, 2]
-                    sr = sr * dr + pr
-                    sg = sg * dg + pg
-                    sb = sb * db + pb
-            w = (f1 - ca) * a
-            cr += w * sr
-            cg += w * sg
-            cb += w * sb
-            ca += w
-            if ca >= fterm:
-                n_term = 1
-                break
-        k += 1
-    return cr, cg, cb, ca, n_samples, n_visible, n_term, n_skip, n_cskip
 
 @njit(cache=True, parallel=True)
 def render_view(dens, vol4, shaded, nx, ny, nz, ucols, vrows, cam, half, persp, scale, offset,
@@ -649,6 +474,9 @@ def render_view(dens, vol4, shaded, nx, ny, nz, ucols, vrows, cam, half, persp, 
         Per-row work counters (see the ``C_*`` constants).
     """
     f0 = np.float32(0.0)
+    f1 = np.float32(1.0)
+    nlut = lut.shape[0]
+    ulut_max = np.float32(nlut - 1)
     flo = np.float32(lut_lo)
     fscale = np.float32(lut_scale)
     fexp = np.float32(alpha_exp)
@@ -662,6 +490,7 @@ def render_view(dens, vol4, shaded, nx, ny, nz, ucols, vrows, cam, half, persp, 
     fg2 = np.float32(gtol2)
     amb = fka * fia
     nlights = light_dirs.shape[0]
+    nbz, nby, nbx = dist.shape[0], dist.shape[1], dist.shape[2]
     shift = 0
     while (1 << shift) < block:
         shift += 1
@@ -701,7 +530,32 @@ def render_view(dens, vol4, shaded, nx, ny, nz, ucols, vrows, cam, half, persp, 
         tmin = np.empty((band, width))
         tmax = np.empty((band, width))
         if bounded:
-            band_depth_bounds(q, band, width, rect, trange, start, members, tmin, tmax)
+            per_pixel = False
+            if nsub > 0:
+                # few flagged pixels: test each against the band's boxes rather than scatter
+                # every box over the band (the same minima and maxima either way)
+                area = 0
+                for i in range(start[q], start[q + 1]):
+                    bb = members[i]
+                    area += ((min(rect[bb, 3], r_b - 1) - max(rect[bb, 2], r_a) + 1)
+                             * (rect[bb, 1] - rect[bb, 0] + 1))
+                per_pixel = 2 * n_flagged * (start[q + 1] - start[q]) < area
+            if per_pixel:
+                for row in range(r_a, r_b):
+                    for col in range(width):
+                        if flags[row, col]:
+                            lo = math.inf
+                            hi = -math.inf
+                            for i in range(start[q], start[q + 1]):
+                                bb = members[i]
+                                if (rect[bb, 0] <= col <= rect[bb, 1]
+                                        and rect[bb, 2] <= row <= rect[bb, 3]):
+                                    lo = min(lo, trange[bb, 0])
+                                    hi = max(hi, trange[bb, 1])
+                            tmin[row - r_a, col] = lo
+                            tmax[row - r_a, col] = hi
+            else:
+                band_depth_bounds(q, band, width, rect, trange, start, members, tmin, tmax)
         ready = False
         vx = vy = vz = f0
         idx = idy = idz = leap = 0.0
@@ -772,16 +626,168 @@ def render_view(dens, vol4, shaded, nx, ny, nz, ucols, vrows, cam, half, persp, 
                             # t per cell of L-infinity index distance
                             leap = block / max(abs(dx), abs(dy), abs(dz))
                             ready = True
-                        (cr, cg, cb, ca, ns_, nv_, nt_, nsk_, ncs_) = march_ray(
-                            ox, oy, oz, dx, dy, dz, k, kend, jit, ds, ids, dens, vol4, shaded,
-                            nx, ny, nz, lut, flo, fscale, fexp, correct, fterm, dist, block,
-                            shift, skip, cells, amb, fkd, fks, fns, fg2, light_dirs, light_cols,
-                            hv, vx, vy, vz, idx, idy, idz, sxo, syo, szo, leap)
-                        n_samples += ns_
-                        n_visible += nv_
-                        n_term += nt_
-                        n_skip += nsk_
-                        n_cskip += ncs_
+                        while k <= kend:
+                            t = (k + jit) * ds
+                            x = ox + t * dx
+                            y = oy + t * dy
+                            z = oz + t * dz
+                            if skip:
+                                bx = min(max(int(x), 0) >> shift, nbx - 1)
+                                by = min(max(int(y), 0) >> shift, nby - 1)
+                                bz = min(max(int(z), 0) >> shift, nbz - 1)
+                                dd = dist[bz, by, bx]
+                                if dd:
+                                    te = math.inf
+                                    if dx != 0.0:
+                                        te = min(te, ((bx + sxo) * block - ox) * idx)
+                                    if dy != 0.0:
+                                        te = min(te, ((by + syo) * block - oy) * idy)
+                                    if dz != 0.0:
+                                        te = min(te, ((bz + szo) * block - oz) * idz)
+                                    # first lattice point at or (by a hair) before the block's exit;
+                                    # one still inside is simply tested again, so nothing is missed
+                                    kn = int(math.ceil(te * ids - jit - 1e-4))
+                                    if dd > 1:
+                                        # every point within L-inf (dd - 1) blocks is empty: the
+                                        # first lattice point past t + leap * (dd - 1), or one a
+                                        # hair before
+                                        tl = t + leap * (dd - 1)
+                                        kl = int(math.floor(tl * ids - jit - 1e-4)) + 1
+                                        kn = max(kn, kl)
+                                    k = max(k + 1, kn)
+                                    n_skip += 1
+                                    continue
+                            i0 = min(max(int(x), 0), nx - 2)
+                            j0 = min(max(int(y), 0), ny - 2)
+                            k0 = min(max(int(z), 0), nz - 2)
+                            if skip and not (cells[k0, j0, i0 >> 3] >> (i0 & 7)) & 1:
+                                n_cskip += 1
+                                k += 1
+                                continue
+                            fx = np.float32(x - i0)
+                            fy = np.float32(y - j0)
+                            fz = np.float32(z - k0)
+                            gx_ = f1 - fx
+                            gy_ = f1 - fy
+                            gz_ = f1 - fz
+                            w00 = gy_ * gz_
+                            w10 = fy * gz_
+                            w01 = gy_ * fz
+                            w11 = fy * fz
+                            w000 = gx_ * w00
+                            w100 = fx * w00
+                            w010 = gx_ * w10
+                            w110 = fx * w10
+                            w001 = gx_ * w01
+                            w101 = fx * w01
+                            w011 = gx_ * w11
+                            w111 = fx * w11
+                            if shaded:
+                                v = (w000 * vol4[k0, j0, i0, 0] + w100 * vol4[k0, j0, i0 + 1, 0]
+                                     + w010 * vol4[k0, j0 + 1, i0, 0]
+                                     + w110 * vol4[k0, j0 + 1, i0 + 1, 0]
+                                     + w001 * vol4[k0 + 1, j0, i0, 0]
+                                     + w101 * vol4[k0 + 1, j0, i0 + 1, 0]
+                                     + w011 * vol4[k0 + 1, j0 + 1, i0, 0]
+                                     + w111 * vol4[k0 + 1, j0 + 1, i0 + 1, 0])
+                            else:
+                                v = (w000 * dens[k0, j0, i0] + w100 * dens[k0, j0, i0 + 1]
+                                     + w010 * dens[k0, j0 + 1, i0] + w110 * dens[k0, j0 + 1, i0 + 1]
+                                     + w001 * dens[k0 + 1, j0, i0] + w101 * dens[k0 + 1, j0, i0 + 1]
+                                     + w011 * dens[k0 + 1, j0 + 1, i0]
+                                     + w111 * dens[k0 + 1, j0 + 1, i0 + 1])
+                            n_samples += 1
+                            u = (v - flo) * fscale
+                            if u < f0:
+                                u = f0
+                            if u > ulut_max:
+                                u = ulut_max
+                            li = min(int(u), nlut - 2)
+                            lf = u - np.float32(li)
+                            a0 = lut[li, 3]
+                            a = a0 + lf * (lut[li + 1, 3] - a0)
+                            if a > f0:
+                                n_visible += 1
+                                if correct:
+                                    a = f1 - (f1 - a) ** fexp
+                                r0 = lut[li, 0]
+                                g0 = lut[li, 1]
+                                b0 = lut[li, 2]
+                                sr = r0 + lf * (lut[li + 1, 0] - r0)
+                                sg = g0 + lf * (lut[li + 1, 1] - g0)
+                                sb = b0 + lf * (lut[li + 1, 2] - b0)
+                                if shaded:
+                                    gx = (w000 * vol4[k0, j0, i0, 1]
+                                          + w100 * vol4[k0, j0, i0 + 1, 1]
+                                          + w010 * vol4[k0, j0 + 1, i0, 1]
+                                          + w110 * vol4[k0, j0 + 1, i0 + 1, 1]
+                                          + w001 * vol4[k0 + 1, j0, i0, 1]
+                                          + w101 * vol4[k0 + 1, j0, i0 + 1, 1]
+                                          + w011 * vol4[k0 + 1, j0 + 1, i0, 1]
+                                          + w111 * vol4[k0 + 1, j0 + 1, i0 + 1, 1])
+                                    gy = (w000 * vol4[k0, j0, i0, 2]
+                                          + w100 * vol4[k0, j0, i0 + 1, 2]
+                                          + w010 * vol4[k0, j0 + 1, i0, 2]
+                                          + w110 * vol4[k0, j0 + 1, i0 + 1, 2]
+                                          + w001 * vol4[k0 + 1, j0, i0, 2]
+                                          + w101 * vol4[k0 + 1, j0, i0 + 1, 2]
+                                          + w011 * vol4[k0 + 1, j0 + 1, i0, 2]
+                                          + w111 * vol4[k0 + 1, j0 + 1, i0 + 1, 2])
+                                    gz = (w000 * vol4[k0, j0, i0, 3]
+                                          + w100 * vol4[k0, j0, i0 + 1, 3]
+                                          + w010 * vol4[k0, j0 + 1, i0, 3]
+                                          + w110 * vol4[k0, j0 + 1, i0 + 1, 3]
+                                          + w001 * vol4[k0 + 1, j0, i0, 3]
+                                          + w101 * vol4[k0 + 1, j0, i0 + 1, 3]
+                                          + w011 * vol4[k0 + 1, j0 + 1, i0, 3]
+                                          + w111 * vol4[k0 + 1, j0 + 1, i0 + 1, 3])
+                                    g2 = gx * gx + gy * gy + gz * gz
+                                    if g2 <= fg2:
+                                        sr = sr * amb
+                                        sg = sg * amb
+                                        sb = sb * amb
+                                    else:
+                                        inv = f1 / np.float32(math.sqrt(g2))
+                                        nxn = gx * inv
+                                        nyn = gy * inv
+                                        nzn = gz * inv
+                                        if nxn * vx + nyn * vy + nzn * vz < f0:
+                                            nxn = -nxn
+                                            nyn = -nyn
+                                            nzn = -nzn
+                                        dr = amb
+                                        dg = amb
+                                        db = amb
+                                        pr = f0
+                                        pg = f0
+                                        pb = f0
+                                        for li_ in range(nlights):
+                                            ndl = (nxn * light_dirs[li_, 0]
+                                                   + nyn * light_dirs[li_, 1]
+                                                   + nzn * light_dirs[li_, 2])
+                                            if ndl > f0:
+                                                dr += fkd * ndl * light_cols[li_, 0]
+                                                dg += fkd * ndl * light_cols[li_, 1]
+                                                db += fkd * ndl * light_cols[li_, 2]
+                                            ndh = (nxn * hv[li_, 0] + nyn * hv[li_, 1]
+                                                   + nzn * hv[li_, 2])
+                                            if ndh > f0 and fks > f0:
+                                                s = fks * ndh ** fns
+                                                pr += s * light_cols[li_, 0]
+                                                pg += s * light_cols[li_, 1]
+                                                pb += s * light_cols[li_, 2]
+                                        sr = sr * dr + pr
+                                        sg = sg * dg + pg
+                                        sb = sb * db + pb
+                                w = (f1 - ca) * a
+                                cr += w * sr
+                                cg += w * sg
+                                cb += w * sb
+                                ca += w
+                                if ca >= fterm:
+                                    n_term += 1
+                                    break
+                            k += 1
                     if nsub > 0:
                         sr_ += cr
                         sg_ += cg

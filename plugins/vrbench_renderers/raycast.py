@@ -40,11 +40,27 @@ One ray per pixel centre (the rays of ``camera.pixel_rays``), in float32 per-sam
   (bit for bit :meth:`vrbench.camera.Camera.pixel_rays`); the image is processed in bands of
   rows, dynamically scheduled over the threads.
 
+- **Adaptive anti-aliasing** (``antialias``). ``"none"`` (the default): one ray per pixel
+  centre. ``"adaptive"``: after that pass, a pixel whose premultiplied R, G, B or A differs
+  from that of one of its ``aa_neighbours`` (4 or 8) neighbours by more than
+  ``aa_threshold`` (silhouettes, sharp shading) is traced again with ``aa_samples`` x
+  ``aa_samples`` rays through the centres of its sub-pixels (each with the pixel's jitter)
+  and gets their mean, the area average the ``reference`` renderer computes with its
+  stratified sub-rays. Same kernel, marching code and lattice rules as the first pass; the
+  sub-rays' depth bounds come from the bricks projected with half a pixel of padding, so they
+  stay exact (the tests check skipping on/off bit for bit). Deterministic. The default stays
+  ``"none"`` because of the cost: on the 256^2 VTK comparison scenes the re-traced
+  silhouette pixels (1-10 %) march 4 x as many rays through the occupied bricks as the whole
+  first pass, so adaptive costs 1.5-2.5 x the frame time (see
+  ``benchmarks/raycast_vs_vtk.py --raycast-param antialias=adaptive``).
+
 Counters: ``rays`` (pixels), ``rays_hit`` (rays entering the box), ``rays_marched`` (those
 whose depth bounds are not empty), ``samples`` (samples reconstructed, classified and
 composited), ``samples_visible`` (those with opacity > 0), ``rays_terminated_early``,
 ``bricks_skipped`` (leaps over empty blocks) and ``cells_skipped`` (lattice points in empty
-cells, not reconstructed).
+cells, not reconstructed); with adaptive anti-aliasing these include the sub-rays, and
+``rays_antialiased`` (pixels re-traced) and ``subrays`` (their rays) count them (both 0 with
+``"none"``).
 """
 
 from __future__ import annotations
@@ -219,9 +235,12 @@ class RaycastRenderer(Renderer):
             jitter = np.zeros(n)
         bounded = bool(prm.skip_empty and prm.view_bounds)
         boxes = prepared.boxes if bounded else np.zeros((0, 6), dtype=np.float64)
-        rect, trange, start, members = rk.project_boxes(
+        adaptive = prm.antialias == "adaptive"
+        # sub-rays lie within the pixel's footprint: their bounds pad the boxes by half a pixel
+        rect, sub_rect, trange, start, members = rk.project_boxes(
             boxes, np.asarray(vol.spacing, dtype=np.float64), offset, cam, half, persp, width,
-            height, float(min(width, height)), 1e-3 * ds, BAND, 1e-3)
+            height, float(min(width, height)), 1e-3 * ds, BAND, 1e-3,
+            0.5 + 1e-3 if adaptive else 0.0)
         image = np.empty((height, width, 4), dtype=np.float32)
         counters = np.zeros((height, rk.N_COUNTERS), dtype=np.int64)
         lighting = (float(sh.ka), float(sh.kd), float(sh.ks), float(sh.ns), float(sh.ambient))
@@ -245,15 +264,12 @@ class RaycastRenderer(Renderer):
         trace(0, (rect, trange, start, members), image, image, counters)
         total = counters.sum(axis=0)
         aa = {"rays_antialiased": 0.0, "subrays": 0.0}
-        if prm.antialias == "adaptive":
-            # sub-rays lie within the pixel's footprint: bounds from boxes padded by half a pixel
-            sub_rect = rk.project_boxes(
-                boxes, np.asarray(vol.spacing, dtype=np.float64), offset, cam, half, persp,
-                width, height, short, 1e-3 * ds, BAND, 0.5 + 1e-3)
+        if adaptive:
             flags = np.zeros((height, width), dtype=np.uint8)
             sub_counters = np.zeros((height, rk.N_COUNTERS), dtype=np.int64)
             src, image = image, image.copy()
-            trace(int(prm.aa_samples), sub_rect, src, image, sub_counters)
+            trace(int(prm.aa_samples), (sub_rect, trange, start, members), src, image,
+                  sub_counters)
             sub = sub_counters.sum(axis=0)
             total = total + sub
             n_aa = int(flags.sum())
