@@ -307,7 +307,11 @@ def project_boxes(boxes, spacing, offset, cam, half, persp, width, height, short
         cf0, cf1, rf0, rf1, t0, t1 = _project_box(boxes, b, spacing, offset, cam, half, persp,
                                                   width, height, short, margin)
         _pixel_rect(rect, b, cf0, cf1, rf0, rf1, pad, width, height)
-        _pixel_rect(rect2, b, cf0, cf1, rf0, rf1, max(pad, pad2), width, height)
+        if pad2 > pad:
+            _pixel_rect(rect2, b, cf0, cf1, rf0, rf1, pad2, width, height)
+        else:
+            rect2[b, 0], rect2[b, 1], rect2[b, 2], rect2[b, 3] = (rect[b, 0], rect[b, 1],
+                                                                  rect[b, 2], rect[b, 3])
         trange[b, 0] = t0
         trange[b, 1] = t1
     rect, rect2 = rect2, rect  # bucket by the padded rectangles
@@ -350,6 +354,54 @@ def band_depth_bounds(q, band, width, rect, trange, start, members, tmin, tmax):
             for c in range(rect[b, 0], rect[b, 1] + 1):  # branch-free: vectorises
                 lo[c] = min(lo[c], t0)
                 hi[c] = max(hi[c], t1)
+
+
+@njit(cache=True)
+def flag_edges(src, r_a, r_b, threshold, neighbours, flags):
+    """Flag rows ``r_a .. r_b - 1`` of ``flags`` (uint8 (H, W)): 1 where one of the pixel's
+    RGBA channels in ``src`` differs from that of one of its ``neighbours`` (4 or 8)
+    neighbours by more than ``threshold``. Returns the number flagged."""
+    height, width = src.shape[0], src.shape[1]
+    n_flagged = 0
+    for row in range(r_a, r_b):
+        for col in range(width):
+            f = 0
+            for nb in range(8 if neighbours == 8 else 4):
+                if nb < 4:  # the 4-neighbours, then the diagonal ones
+                    rr = row + (nb - 1 if nb < 2 else 0)
+                    cc = col + (nb - 3 if nb >= 2 else 0)
+                else:
+                    rr = row + (1 if nb & 1 else -1)
+                    cc = col + (1 if nb & 2 else -1)
+                if 0 <= rr < height and 0 <= cc < width:
+                    for ch in range(4):
+                        if abs(src[row, col, ch] - src[rr, cc, ch]) > threshold:
+                            f = 1
+                    if f:
+                        break
+            flags[row, col] = f
+            n_flagged += f
+    return n_flagged
+
+
+@njit(cache=True)
+def pixel_depth_bounds(q, band, flags, rect, trange, start, members, tmin, tmax):
+    """:func:`band_depth_bounds` for the flagged pixels of band ``q`` only (each tested
+    against the band's boxes: the same minima and maxima, cheaper when few are flagged)."""
+    width = flags.shape[1]
+    r_a = q * band
+    for row in range(r_a, min(r_a + band, flags.shape[0])):
+        for col in range(width):
+            if flags[row, col]:
+                lo = math.inf
+                hi = -math.inf
+                for i in range(start[q], start[q + 1]):
+                    bb = members[i]
+                    if rect[bb, 0] <= col <= rect[bb, 1] and rect[bb, 2] <= row <= rect[bb, 3]:
+                        lo = min(lo, trange[bb, 0])
+                        hi = max(hi, trange[bb, 1])
+                tmin[row - r_a, col] = lo
+                tmax[row - r_a, col] = hi
 
 
 @njit(cache=True)
@@ -501,29 +553,17 @@ def render_view(dens, vol4, shaded, nx, ny, nz, ucols, vrows, cam, half, persp, 
     nsr = max(nsub, 1)  # sub-rays per pixel along each axis
     fnorm = np.float32(1.0 / (nsr * nsr))
     thr = np.float32(threshold)
+    sub_u = np.zeros(nsr * nsr)  # NDC offsets of the sub-pixel centres (0 for one ray)
+    sub_v = np.zeros(nsr * nsr)
+    if nsub > 0:
+        for s in range(nsr * nsr):
+            sub_u[s] = (2 * (s % nsr) + 1 - nsr) / (nsr * short)
+            sub_v[s] = (2 * (s // nsr) + 1 - nsr) / (nsr * short)
     for q in prange(nband):
         r_a = q * band
         r_b = min(r_a + band, height)
         if nsub > 0:  # sub-ray pass: flag the band's pixels first; nothing to do if none
-            n_flagged = 0
-            for row in range(r_a, r_b):
-                for col in range(width):
-                    f = 0
-                    for nb in range(8 if neighbours == 8 else 4):
-                        if nb < 4:  # the 4-neighbours, then the diagonal ones
-                            rr = row + (nb - 1 if nb < 2 else 0)
-                            cc = col + (nb - 3 if nb >= 2 else 0)
-                        else:
-                            rr = row + (1 if nb & 1 else -1)
-                            cc = col + (1 if nb & 2 else -1)
-                        if 0 <= rr < height and 0 <= cc < width:
-                            for ch in range(4):
-                                if abs(src[row, col, ch] - src[rr, cc, ch]) > thr:
-                                    f = 1
-                            if f:
-                                break
-                    flags[row, col] = f
-                    n_flagged += f
+            n_flagged = flag_edges(src, r_a, r_b, thr, neighbours, flags)
             if n_flagged == 0:
                 continue
         hv = np.empty((max(nlights, 1), 3), dtype=np.float32)
@@ -541,19 +581,7 @@ def render_view(dens, vol4, shaded, nx, ny, nz, ucols, vrows, cam, half, persp, 
                              * (rect[bb, 1] - rect[bb, 0] + 1))
                 per_pixel = 2 * n_flagged * (start[q + 1] - start[q]) < area
             if per_pixel:
-                for row in range(r_a, r_b):
-                    for col in range(width):
-                        if flags[row, col]:
-                            lo = math.inf
-                            hi = -math.inf
-                            for i in range(start[q], start[q + 1]):
-                                bb = members[i]
-                                if (rect[bb, 0] <= col <= rect[bb, 1]
-                                        and rect[bb, 2] <= row <= rect[bb, 3]):
-                                    lo = min(lo, trange[bb, 0])
-                                    hi = max(hi, trange[bb, 1])
-                            tmin[row - r_a, col] = lo
-                            tmax[row - r_a, col] = hi
+                pixel_depth_bounds(q, band, flags, rect, trange, start, members, tmin, tmax)
             else:
                 band_depth_bounds(q, band, width, rect, trange, start, members, tmin, tmax)
         ready = False
@@ -577,13 +605,9 @@ def render_view(dens, vol4, shaded, nx, ny, nz, ucols, vrows, cam, half, persp, 
                 sg_ = f0
                 sb_ = f0
                 sa_ = f0
-                for s in range(nsr * nsr):
-                    uu = ucols[col]
-                    vv = vrows[row]
-                    if nsub > 0:  # stratified: the centres of nsub x nsub sub-pixels
-                        uu = uu + (2 * (s % nsr) + 1 - nsr) / (nsr * short)
-                        vv = vv - (2 * (s // nsr) + 1 - nsr) / (nsr * short)
-                    ox, oy, oz, d0, d1, d2 = pixel_ray(uu, vv, cam, half, persp, scale, offset)
+                for s in range(nsr * nsr):  # stratified: the centres of the sub-pixels
+                    ox, oy, oz, d0, d1, d2 = pixel_ray(ucols[col] + sub_u[s], vrows[row] - sub_v[s],
+                                                       cam, half, persp, scale, offset)
                     dx = d0 * scale[0]
                     dy = d1 * scale[1]
                     dz = d2 * scale[2]
@@ -788,20 +812,15 @@ def render_view(dens, vol4, shaded, nx, ny, nz, ucols, vrows, cam, half, persp, 
                                     n_term += 1
                                     break
                             k += 1
-                    if nsub > 0:
-                        sr_ += cr
-                        sg_ += cg
-                        sb_ += cb
-                        sa_ += ca
-                if nsub > 0:  # area average of the sub-rays
-                    cr = sr_ * fnorm
-                    cg = sg_ * fnorm
-                    cb = sb_ * fnorm
-                    ca = sa_ * fnorm
-                image[row, col, 0] = cr
-                image[row, col, 1] = cg
-                image[row, col, 2] = cb
-                image[row, col, 3] = ca
+                    sr_ += cr
+                    sg_ += cg
+                    sb_ += cb
+                    sa_ += ca
+                # area average of the sub-rays (one ray: exactly its value, 0 + x = x)
+                image[row, col, 0] = sr_ * fnorm
+                image[row, col, 1] = sg_ * fnorm
+                image[row, col, 2] = sb_ * fnorm
+                image[row, col, 3] = sa_ * fnorm
             counters[row, C_SAMPLES] = n_samples
             counters[row, C_VISIBLE] = n_visible
             counters[row, C_TERMINATED] = n_term
