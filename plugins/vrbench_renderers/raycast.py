@@ -49,10 +49,15 @@ One ray per pixel centre (the rays of ``camera.pixel_rays``), in float32 per-sam
   stratified sub-rays. Same kernel, marching code and lattice rules as the first pass; the
   sub-rays' depth bounds come from the bricks projected with half a pixel of padding, so they
   stay exact (the tests check skipping on/off bit for bit). Deterministic. The default stays
-  ``"none"`` because of the cost: on the 256^2 VTK comparison scenes the re-traced
-  silhouette pixels (1-10 %) march 4 x as many rays through the occupied bricks as the whole
-  first pass, so adaptive costs 1.5-2.5 x the frame time (see
-  ``benchmarks/raycast_vs_vtk.py --raycast-param antialias=adaptive``).
+  ``"none"`` because of the cost. Measured with ``benchmarks/raycast_vs_vtk.py
+  --raycast-param antialias=adaptive`` (256^2, step 1, 2 threads, 3 views, median): the
+  re-traced pixels are silhouettes whose sub-rays march through occupied bricks, so 4-10 %
+  of the pixels cost 1-2 x the first pass. Frame time, RMSE against the reference:
+  aneurism 4.7 ms 0.0198 (none), 15.5 ms 0.0127 (threshold 0.3, 8 neighbours), 11.7 ms
+  0.0160 (0.5, 4); cthead 5.6 ms 0.0199, 13.0 ms 0.0133, 9.2 ms 0.0179; Marschner-Lobb
+  4.7 ms 0.0584, 10.3 ms 0.0528, 7.2 ms 0.0565 (its error is interior shading, not
+  silhouettes); vtk-fixedpoint 0.0169, 0.0188, 0.0510 at 14-22 ms. The default threshold
+  0.3 is the cheapest that keeps most of the gain on the silhouettes.
 
 Counters: ``rays`` (pixels), ``rays_hit`` (rays entering the box), ``rays_marched`` (those
 whose depth bounds are not empty), ``samples`` (samples reconstructed, classified and
@@ -102,7 +107,7 @@ class RaycastParams(RendererParams):
         "pixel whose RGBA differs from one of its 8 neighbours by more than aa_threshold with "
         "aa_samples x aa_samples stratified sub-pixel rays and keep their mean (the pixel's "
         "area average, as the reference renderer computes it).")
-    aa_threshold: float = Field(0.1, ge=0, description="adaptive anti-aliasing: largest "
+    aa_threshold: float = Field(0.3, ge=0, description="adaptive anti-aliasing: largest "
                                 "difference of premultiplied R, G, B or A to a neighbour that "
                                 "leaves a pixel as it is.")
     aa_neighbours: Literal[4, 8] = Field(8, description="adaptive anti-aliasing: compare a "
