@@ -193,7 +193,11 @@ TITLES = {
 
 
 def speed_error_plot(df: pd.DataFrame, path) -> Path | None:
-    """Scatter of median frame time (log axis) against RMSE, one colour per renderer."""
+    """Scatter of median frame time against RMSE (log axes), one colour per renderer.
+
+    The RMSE axis is logarithmic too when every error is positive: errors across scenes span
+    two decades or more.
+    """
     ok = _ok(df)
     ok = ok[ok["rmse"].notna() & (ok["time_median_s"] > 0)]
     if not len(ok):
@@ -203,7 +207,7 @@ def speed_error_plot(df: pd.DataFrame, path) -> Path | None:
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, ax = plt.subplots(figsize=(7, 4.5), dpi=110)
+    fig, ax = plt.subplots(figsize=(9, 5), dpi=110)
     markers = "osD^v<>pP*Xh"
     scen = sorted(ok["scenario"].unique())
     for label, sub in ok.groupby("label"):
@@ -218,13 +222,19 @@ def speed_error_plot(df: pd.DataFrame, path) -> Path | None:
             color = h.get_facecolor()[0]
     ax.set_xscale("log")
     ax.set_xlabel("median frame time (s, log scale)")
-    ax.set_ylabel("RMSE against the reference (linear RGB)")
+    if (ok["rmse"] > 0).all():
+        ax.set_yscale("log")
+        ax.set_ylabel("RMSE against the reference (linear RGB, log scale)")
+    else:
+        ax.set_ylabel("RMSE against the reference (linear RGB)")
     ax.grid(True, which="both", alpha=0.3)
-    leg = ax.legend(title="renderer", fontsize=8, loc="upper right")
+    # legends beside the axes, so that they hide no points
+    leg = ax.legend(title="renderer", fontsize=8, loc="upper left", bbox_to_anchor=(1.01, 1.0))
     ax.add_artist(leg)
     handles = [plt.Line2D([], [], marker=markers[i % len(markers)], linestyle="", color="gray",
                           label=s) for i, s in enumerate(scen)]
-    ax.legend(handles=handles, title="scenario", fontsize=7, loc="lower left")
+    ax.legend(handles=handles, title="scenario", fontsize=7, loc="lower left",
+              bbox_to_anchor=(1.01, 0.0))
     ax.set_title("Speed vs error")
     fig.tight_layout()
     path = Path(path)
