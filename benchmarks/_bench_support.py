@@ -7,6 +7,7 @@ includes any JIT compile) and then the timed renders.
 
 from __future__ import annotations
 
+import json
 import os
 import statistics
 import time
@@ -22,6 +23,20 @@ SCENARIO_DIR = REPO / "scenarios" / "paper2000"
 # Parameter names renderers use for the same idea; the first one a Params model has is set.
 STEP_NAMES = ("step", "step_voxels", "sample_step", "sample_distance", "dt")
 THREAD_NAMES = ("threads", "n_threads", "num_threads", "nthreads")
+
+
+def parse_key_values(items, option: str) -> dict[str, Any]:
+    """``KEY=VALUE`` command-line items as a dict; values are JSON when they parse as JSON."""
+    out: dict[str, Any] = {}
+    for item in items:
+        key, sep, value = item.partition("=")
+        if not sep:
+            raise SystemExit(f"{option} expects KEY=VALUE, got {item!r}")
+        try:
+            out[key] = json.loads(value)
+        except json.JSONDecodeError:
+            out[key] = value
+    return out
 
 
 def default_data_dir() -> Path:

@@ -118,16 +118,9 @@ def _parse_args(argv):
 
 
 def _kv(items, option="--reference-param") -> dict:
-    out = {}
-    for item in items:
-        key, sep, value = item.partition("=")
-        if not sep:
-            raise SystemExit(f"{option} expects KEY=VALUE, got {item!r}")
-        try:
-            out[key] = json.loads(value)
-        except json.JSONDecodeError:
-            out[key] = value
-    return out
+    from _bench_support import parse_key_values
+
+    return parse_key_values(items, option)
 
 
 def _scene_scenario(scene: str, scenario_dir: Path):
