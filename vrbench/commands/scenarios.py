@@ -9,6 +9,7 @@ and parameter grids against the renderer plugins, and ``data.file`` paths for ex
 from __future__ import annotations
 
 import difflib
+import functools
 import json
 import sys
 from dataclasses import dataclass, field
@@ -48,39 +49,23 @@ def is_sweep(raw: dict[str, Any]) -> bool:
 
 
 class _Registries:
-    """Dataset and renderer registries, built on first use; None when unavailable."""
+    """Dataset and renderer registries, built on first use (validating imports no plugin)."""
 
     def __init__(self, data_dir=None):
         self.data_dir = data_dir
-        self._datasets: Any = False
-        self._renderers: Any = False
         self.notes: list[str] = []
 
-    @property
+    @functools.cached_property
     def datasets(self):
-        if self._datasets is False:
-            try:
-                from vrbench.datasets import default_dataset_registry
-            except ImportError as exc:
-                self._datasets = None
-                self.notes.append(f"dataset ids and params not checked: the dataset registry is "
-                                  f"unavailable ({exc})")
-            else:
-                self._datasets = default_dataset_registry()
-        return self._datasets
+        from vrbench.datasets import default_dataset_registry
 
-    @property
+        return default_dataset_registry()
+
+    @functools.cached_property
     def renderers(self):
-        if self._renderers is False:
-            try:
-                from vrbench.plugins import RendererRegistry
-            except ImportError as exc:
-                self._renderers = None
-                self.notes.append(f"renderer names and params not checked: the plugin registry "
-                                  f"is unavailable ({exc})")
-            else:
-                self._renderers = RendererRegistry()
-        return self._renderers
+        from vrbench.plugins import RendererRegistry
+
+        return RendererRegistry()
 
 
 _INTEGER_RANGES = {"uint8": (0, 255), "uint16": (0, 65535), "int16": (-32768, 32767),
@@ -125,8 +110,9 @@ def _check_dataset(raw: dict[str, Any], check: FileCheck, regs: _Registries) -> 
             check.problems.append(f"data.file: no such file {file} (paths are relative to the "
                                   "scenario file)")
         return
-    if not isinstance(dataset, str) or (reg := regs.datasets) is None:
+    if not isinstance(dataset, str):
         return
+    reg = regs.datasets
     try:
         spec = reg.get(dataset)
     except Exception as exc:  # UnknownDatasetError: the message has a did-you-mean
@@ -174,8 +160,6 @@ def check_scenario_file(path: Path, regs: _Registries | None = None) -> FileChec
 def _check_renderer(where: str, name: str, grid: list[dict], check: FileCheck,
                     regs: _Registries) -> None:
     reg = regs.renderers
-    if reg is None:
-        return
     if name not in reg:
         known = ", ".join(reg.names()) or "none installed"
         close = difflib.get_close_matches(name, reg.names(), n=1)
