@@ -36,6 +36,9 @@ def _camera(vol, view=VIEW, projection="orthographic", magnification=1.0):
 
 
 def _render(vol, sc, cam, w, h, **params):
+    """Render with raycast; the film filter is off unless asked for, because these tests check
+    the ray integrator's point samples (the filter has its own tests in test_film.py)."""
+    params.setdefault("pixel_filter", "none")
     r = RaycastRenderer()
     return r.render(r.prepare(vol, sc, r.make_params(params)), cam, w, h)
 

@@ -40,6 +40,15 @@ One ray per pixel centre (the rays of ``camera.pixel_rays``), in float32 per-sam
   (bit for bit :meth:`vrbench.camera.Camera.pixel_rays`); the image is processed in bands of
   rows, dynamically scheduled over the threads.
 
+- **Film** (``pixel_filter``). The ray through a pixel centre is a point sample; the pixel
+  is the weighted mean of the samples under the film's reconstruction filter, by default
+  pbrt-v4's Gaussian (sigma 0.5 px, radius 1.5 px; ``_film.py``), ``"none"`` keeps the point
+  samples. The reference renderer area-averages each pixel, and point samples alias against
+  that at silhouettes and in sub-pixel shading. Measured with ``benchmarks/raycast_vs_vtk.py
+  --repeats 9`` (256^2, step 1, 2 threads, median of 3 views), RMSE against the reference
+  without / with the filter: aneurism 0.0198 / 0.0164, cthead 0.0199 / 0.0145,
+  Marschner-Lobb 0.0584 / 0.0518; SSIM and FLIP improve on every one of the 9 views too. The
+  filter costs about 0.26 ms of a 256^2 frame at 2 threads.
 - **Adaptive anti-aliasing** (``antialias``). ``"none"`` (the default): one ray per pixel
   centre. ``"adaptive"``: after that pass, a pixel whose premultiplied R, G, B or A differs
   from that of one of its ``aa_neighbours`` (4 or 8) neighbours by more than
@@ -114,6 +123,15 @@ class RaycastParams(RendererParams):
                                          "pixel with its 4 or its 8 neighbours.")
     aa_samples: int = Field(2, ge=2, le=8, description="adaptive anti-aliasing: sub-pixel rays "
                             "per axis of a re-traced pixel (2 = 2x2).")
+    pixel_filter: Literal["gaussian", "none"] = Field(
+        "gaussian", description="Reconstruction filter of the film, applied to the ray samples "
+        "(see _film.py): 'gaussian' is pbrt-v4's default (sigma filter_sigma, radius "
+        "filter_radius pixels, renormalised at the border); 'none' returns the point samples "
+        "at the pixel centres.")
+    filter_sigma: float = Field(0.5, gt=0, le=4, description="pixel_filter 'gaussian': standard "
+                                "deviation in pixels.")
+    filter_radius: float = Field(1.5, gt=0, le=8, description="pixel_filter 'gaussian': radius in "
+                                 "pixels beyond which the weight is zero.")
 
 
 @dataclass
@@ -280,6 +298,10 @@ class RaycastRenderer(Renderer):
             n_aa = int(flags.sum())
             aa = {"rays_antialiased": float(n_aa),
                   "subrays": float(n_aa * prm.aa_samples ** 2)}
+        if prm.pixel_filter == "gaussian":
+            from vrbench_renderers._film import filter_image, gaussian_taps
+
+            image = filter_image(image, gaussian_taps(prm.filter_sigma, prm.filter_radius))
         return RenderOutput(image=image, counters={
             "rays": float(n),
             "rays_hit": float(total[rk.C_RAYS_HIT]),
