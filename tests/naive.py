@@ -55,8 +55,16 @@ def box_interval(o: np.ndarray, d: np.ndarray, n: np.ndarray) -> tuple[float, fl
     return t0, t1
 
 
-def render_naive(volume, scenario, camera, width, height, *, step=1.0, termination=0.98):
-    """Render like ``raycast`` (no jitter, no skipping); returns float64 (H, W, 4)."""
+def render_naive(volume, scenario, camera, width, height, *, step=1.0, termination=0.98,
+                 refine=1, refine_threshold=0.1):
+    """Render like ``raycast`` (no jitter, no skipping, no film filter); float64 (H, W, 4).
+
+    ``refine``: where the table's opacity changes by more than ``refine_threshold`` between
+    consecutive lattice points (the points before the first and after the last one in the box
+    count as opacity 0), the ``refine - 1`` points between them (those inside the box) are
+    sampled too, and every sample of that interval, the later lattice point included, stands
+    for a step of ``ds / refine``.
+    """
     lut = build_lookup_table(scenario.classification, volume)
     table = lut.rgba.astype(np.float64)
     index = np.arange(table.shape[0], dtype=np.float64)
@@ -72,6 +80,13 @@ def render_naive(volume, scenario, camera, width, height, *, step=1.0, terminati
     exponent = ds / lut.unit_distance
     origins, dirs = camera.pixel_rays(width, height)
     image = np.zeros((height, width, 4))
+
+    def classify(o, d, t):
+        x, y, z = (o[a] + t * d[a] for a in range(3))
+        v = trilinear(data, x, y, z)
+        u = np.clip((v - lut.lo) * lut.scale, 0, table.shape[0] - 1)
+        return np.stack([np.interp(u, index, table[:, c]) for c in range(4)], axis=-1), (x, y, z)
+
     for row in range(height):
         for col in range(width):
             o = origins[row, col] * scale + offset
@@ -82,12 +97,26 @@ def render_naive(volume, scenario, camera, width, height, *, step=1.0, terminati
             ks = np.arange(int(np.ceil(t0 / ds)), int(np.floor(t1 / ds)) + 1)
             if ks.size == 0:
                 continue
-            t = ks * ds
-            x, y, z = (o[a] + t * d[a] for a in range(3))
-            v = trilinear(data, x, y, z)
-            u = np.clip((v - lut.lo) * lut.scale, 0, table.shape[0] - 1)
-            rgba = np.stack([np.interp(u, index, table[:, c]) for c in range(4)], axis=-1)
-            alpha = 1.0 - (1.0 - rgba[:, 3]) ** exponent
+            lattice_alpha = classify(o, d, ks * ds)[0][:, 3]
+            t_list, exp_list = [], []
+            for i, k in enumerate(ks):  # the interval (k - 1, k], then the point k
+                before = lattice_alpha[i - 1] if i else 0.0
+                fine = refine > 1 and abs(lattice_alpha[i] - before) > refine_threshold
+                if fine:
+                    ts = (k - 1 + np.arange(1, refine) / refine) * ds
+                    ts = ts[(ts >= t0) & (ts <= t1)]
+                    t_list += list(ts)
+                    exp_list += [exponent / refine] * ts.size
+                t_list.append(k * ds)
+                exp_list.append(exponent / refine if fine else exponent)
+            if refine > 1 and lattice_alpha[-1] > refine_threshold:  # past the last point
+                ts = (ks[-1] + np.arange(1, refine) / refine) * ds
+                ts = ts[(ts >= t0) & (ts <= t1)]
+                t_list += list(ts)
+                exp_list += [exponent / refine] * ts.size
+            t = np.array(t_list)
+            rgba, (x, y, z) = classify(o, d, t)
+            alpha = 1.0 - (1.0 - rgba[:, 3]) ** np.array(exp_list)
             color = rgba[:, :3]
             if sh.shaded:
                 g = trilinear(grad, x, y, z)

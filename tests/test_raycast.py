@@ -44,29 +44,35 @@ def _render(vol, sc, cam, w, h, **params):
 
 
 SEMI = [[0.3, 0.0], [1.0, 0.6]]
+STEEP = [[0.5, 0.0], [0.6, 0.9], [1.0, 0.3]]  # a ramp raycast refines, in and out
 
 
 @pytest.mark.parametrize("shaded", [False, True])
 @pytest.mark.parametrize("projection", ["orthographic", "perspective"])
 @pytest.mark.parametrize("step", [0.5, 1.0])
-def test_matches_numpy_oracle(shaded, projection, step):
+@pytest.mark.parametrize("refine", [1, 4])
+def test_matches_numpy_oracle(shaded, projection, step, refine):
     vol = sphere_shell(14)
-    sc = _scenario(SEMI, shaded, projection)
+    sc = _scenario(STEEP if refine > 1 else SEMI, shaded, projection)
     cam = _camera(vol, projection=projection)
-    out = _render(vol, sc, cam, 18, 14, step=step)
-    ref = render_naive(vol, sc, cam, 18, 14, step=step)
+    out = _render(vol, sc, cam, 18, 14, step=step, refine=refine)
+    ref = render_naive(vol, sc, cam, 18, 14, step=step, refine=refine)
     assert out.image.dtype == np.float32 and out.image.shape == (14, 18, 4)
     assert ref[..., 3].max() > 0.5  # the case is not trivially empty
+    # refinement happens (or not) where it should: many rays cross the steep ramp
+    assert (out.counters["samples_refined"] > 100) == (refine > 1), out.counters
     np.testing.assert_allclose(out.image, ref, atol=1e-5, rtol=0)
 
 
 def test_anisotropic_spacing_matches_oracle():
     base = sphere_shell(12)
     vol = Volume("aniso", base.data[:, :, 2:11], spacing=(1.0, 0.7, 1.6))
-    sc = _scenario(SEMI, shaded=True)
+    sc = _scenario(STEEP, shaded=True)
     cam = _camera(vol)
     out = _render(vol, sc, cam, 16, 16, step=1.0)
-    np.testing.assert_allclose(out.image, render_naive(vol, sc, cam, 16, 16), atol=1e-5, rtol=0)
+    assert out.counters["samples_refined"] > 0
+    np.testing.assert_allclose(out.image, render_naive(vol, sc, cam, 16, 16, refine=4),
+                               atol=1e-5, rtol=0)
 
 
 def test_error_against_reference_falls_with_step():
@@ -169,6 +175,7 @@ def test_skip_empty_does_not_change_the_image(projection):
     assert on.counters["bricks_skipped"] > 0 and off.counters["bricks_skipped"] == 0
     assert on.counters["samples"] < off.counters["samples"]
     assert np.abs(on.image - off.image).max() <= 1e-6
+    assert on.counters["samples_refined"] == off.counters["samples_refined"] > 0
     jon = _render(vol, sc, cam, 32, 32, skip_empty=True, jitter=True, seed=5)
     joff = _render(vol, sc, cam, 32, 32, skip_empty=False, jitter=True, seed=5)
     assert np.abs(jon.image - joff.image).max() <= 1e-6
@@ -223,6 +230,7 @@ def test_view_bounds_do_not_change_the_image(projection):
             assert on.image[..., 3].max() > 0.5, (vol.name, view)
             assert on.image.tobytes() == off.image.tobytes(), (vol.name, view, mag)
             assert on.counters["samples"] == off.counters["samples"]
+            assert on.counters["samples_refined"] == off.counters["samples_refined"] > 0
             assert on.counters["rays_hit"] == off.counters["rays_hit"]
             assert on.counters["rays_marched"] <= off.counters["rays_marched"]
             marched_less += on.counters["rays_marched"] < off.counters["rays_marched"]

@@ -16,8 +16,8 @@ from vrbench_renderers._common_kernels import ray_box
 
 #: Columns of the per-row counter array filled by :func:`render_rays`.
 C_SAMPLES, C_VISIBLE, C_TERMINATED, C_BRICKS_SKIPPED, C_RAYS_HIT, C_RAYS_MARCHED = 0, 1, 2, 3, 4, 5
-C_CELLS_SKIPPED = 6
-N_COUNTERS = 7
+C_CELLS_SKIPPED, C_REFINED = 6, 7
+N_COUNTERS = 8
 
 
 @njit(cache=True)
@@ -279,7 +279,7 @@ def _pixel_rect(rect, b, cf0, cf1, rf0, rf1, pad, width, height):
         rect[b, 3] = int(math.floor(min(rf1, height - 1.0)))
 
 
-@njit(cache=True)
+@njit(cache=True, parallel=True)
 def project_boxes(boxes, spacing, offset, cam, half, persp, width, height, short, margin, band,
                   pad, pad2):
     """Project the boxes of :func:`occupied_brick_boxes` for one view and bucket them by band.
@@ -303,7 +303,7 @@ def project_boxes(boxes, spacing, offset, cam, half, persp, width, height, short
     rect = np.empty((m, 4), dtype=np.int64)
     rect2 = np.empty((m, 4), dtype=np.int64)
     trange = np.empty((m, 2), dtype=np.float64)
-    for b in range(m):  # serial: a parallel region per view costs more than it saves
+    for b in prange(m):
         cf0, cf1, rf0, rf1, t0, t1 = _project_box(boxes, b, spacing, offset, cam, half, persp,
                                                   width, height, short, margin)
         _pixel_rect(rect, b, cf0, cf1, rf0, rf1, pad, width, height)
@@ -461,10 +461,138 @@ def view_rays(ucols, vrows, cam, half, persp, scale, offset):
     return o, d
 
 
+@njit(cache=True, inline="always")
+def _sample(x, y, z, i0, j0, k0, dens, vol4, shaded, lut, nlut, ulut_max, flo, fscale, amb,
+            fkd, fks, fns, fg2, nlights, light_dirs, light_cols, hv, vx, vy, vz):
+    """Reconstruct, classify and shade the point ``(x, y, z)`` (index space) of cell
+    ``(i0, j0, k0)``: trilinear value, the interpolated LUT, and when ``shaded`` the
+    interpolated gradient and two-sided Phong (eq. 9) with the half vectors ``hv`` and the
+    view vector ``(vx, vy, vz)``. Returns ``(a, r, g, b)``: the opacity before the step's
+    correction and the colour (0 where ``a`` is 0; not opacity-weighted)."""
+    f0 = np.float32(0.0)
+    f1 = np.float32(1.0)
+    fx = np.float32(x - i0)
+    fy = np.float32(y - j0)
+    fz = np.float32(z - k0)
+    gx_ = f1 - fx
+    gy_ = f1 - fy
+    gz_ = f1 - fz
+    w00 = gy_ * gz_
+    w10 = fy * gz_
+    w01 = gy_ * fz
+    w11 = fy * fz
+    w000 = gx_ * w00
+    w100 = fx * w00
+    w010 = gx_ * w10
+    w110 = fx * w10
+    w001 = gx_ * w01
+    w101 = fx * w01
+    w011 = gx_ * w11
+    w111 = fx * w11
+    if shaded:
+        v = (w000 * vol4[k0, j0, i0, 0] + w100 * vol4[k0, j0, i0 + 1, 0]
+             + w010 * vol4[k0, j0 + 1, i0, 0]
+             + w110 * vol4[k0, j0 + 1, i0 + 1, 0]
+             + w001 * vol4[k0 + 1, j0, i0, 0]
+             + w101 * vol4[k0 + 1, j0, i0 + 1, 0]
+             + w011 * vol4[k0 + 1, j0 + 1, i0, 0]
+             + w111 * vol4[k0 + 1, j0 + 1, i0 + 1, 0])
+    else:
+        v = (w000 * dens[k0, j0, i0] + w100 * dens[k0, j0, i0 + 1]
+             + w010 * dens[k0, j0 + 1, i0] + w110 * dens[k0, j0 + 1, i0 + 1]
+             + w001 * dens[k0 + 1, j0, i0] + w101 * dens[k0 + 1, j0, i0 + 1]
+             + w011 * dens[k0 + 1, j0 + 1, i0]
+             + w111 * dens[k0 + 1, j0 + 1, i0 + 1])
+    u = (v - flo) * fscale
+    if u < f0:
+        u = f0
+    if u > ulut_max:
+        u = ulut_max
+    li = min(int(u), nlut - 2)
+    lf = u - np.float32(li)
+    a0 = lut[li, 3]
+    a = a0 + lf * (lut[li + 1, 3] - a0)
+    sr = f0
+    sg = f0
+    sb = f0
+    if a > f0:
+        r0 = lut[li, 0]
+        g0 = lut[li, 1]
+        b0 = lut[li, 2]
+        sr = r0 + lf * (lut[li + 1, 0] - r0)
+        sg = g0 + lf * (lut[li + 1, 1] - g0)
+        sb = b0 + lf * (lut[li + 1, 2] - b0)
+        if shaded:
+            gx = (w000 * vol4[k0, j0, i0, 1]
+                  + w100 * vol4[k0, j0, i0 + 1, 1]
+                  + w010 * vol4[k0, j0 + 1, i0, 1]
+                  + w110 * vol4[k0, j0 + 1, i0 + 1, 1]
+                  + w001 * vol4[k0 + 1, j0, i0, 1]
+                  + w101 * vol4[k0 + 1, j0, i0 + 1, 1]
+                  + w011 * vol4[k0 + 1, j0 + 1, i0, 1]
+                  + w111 * vol4[k0 + 1, j0 + 1, i0 + 1, 1])
+            gy = (w000 * vol4[k0, j0, i0, 2]
+                  + w100 * vol4[k0, j0, i0 + 1, 2]
+                  + w010 * vol4[k0, j0 + 1, i0, 2]
+                  + w110 * vol4[k0, j0 + 1, i0 + 1, 2]
+                  + w001 * vol4[k0 + 1, j0, i0, 2]
+                  + w101 * vol4[k0 + 1, j0, i0 + 1, 2]
+                  + w011 * vol4[k0 + 1, j0 + 1, i0, 2]
+                  + w111 * vol4[k0 + 1, j0 + 1, i0 + 1, 2])
+            gz = (w000 * vol4[k0, j0, i0, 3]
+                  + w100 * vol4[k0, j0, i0 + 1, 3]
+                  + w010 * vol4[k0, j0 + 1, i0, 3]
+                  + w110 * vol4[k0, j0 + 1, i0 + 1, 3]
+                  + w001 * vol4[k0 + 1, j0, i0, 3]
+                  + w101 * vol4[k0 + 1, j0, i0 + 1, 3]
+                  + w011 * vol4[k0 + 1, j0 + 1, i0, 3]
+                  + w111 * vol4[k0 + 1, j0 + 1, i0 + 1, 3])
+            g2 = gx * gx + gy * gy + gz * gz
+            if g2 <= fg2:
+                sr = sr * amb
+                sg = sg * amb
+                sb = sb * amb
+            else:
+                inv = f1 / np.float32(math.sqrt(g2))
+                nxn = gx * inv
+                nyn = gy * inv
+                nzn = gz * inv
+                if nxn * vx + nyn * vy + nzn * vz < f0:
+                    nxn = -nxn
+                    nyn = -nyn
+                    nzn = -nzn
+                dr = amb
+                dg = amb
+                db = amb
+                pr = f0
+                pg = f0
+                pb = f0
+                for li_ in range(nlights):
+                    ndl = (nxn * light_dirs[li_, 0]
+                           + nyn * light_dirs[li_, 1]
+                           + nzn * light_dirs[li_, 2])
+                    if ndl > f0:
+                        dr += fkd * ndl * light_cols[li_, 0]
+                        dg += fkd * ndl * light_cols[li_, 1]
+                        db += fkd * ndl * light_cols[li_, 2]
+                    ndh = (nxn * hv[li_, 0] + nyn * hv[li_, 1]
+                           + nzn * hv[li_, 2])
+                    if ndh > f0 and fks > f0:
+                        s = fks * ndh ** fns
+                        pr += s * light_cols[li_, 0]
+                        pg += s * light_cols[li_, 1]
+                        pb += s * light_cols[li_, 2]
+                sr = sr * dr + pr
+                sg = sg * dg + pg
+                sb = sb * db + pb
+    return a, sr, sg, sb
+
+
 @njit(cache=True, parallel=True)
 def render_view(dens, vol4, shaded, nx, ny, nz, ucols, vrows, cam, half, persp, scale, offset,
-                jitter, ds, lut, lut_lo, lut_scale, alpha_exp, termination,
-                dist, block, skip, cells, bounded, band, rect, trange, start, members,
+                jitter, ds, lut, lut_lo, lut_scale, alpha_exp, termination, refine,
+                refine_threshold, dist, block, skip, cells, bounded, band, rect, trange, start,
+                members,
                 ka, kd, ks, ns, ambient, light_dirs, light_dirs64, light_cols, gtol2,
                 nsub, short, threshold, neighbours, src, flags, image, counters):
     """Raycast every pixel of one view: post-classified, trilinear, Phong, front to back.
@@ -495,6 +623,12 @@ def render_view(dens, vol4, shaded, nx, ny, nz, ucols, vrows, cam, half, persp, 
         ``(v - lut_lo) * lut_scale`` with linear interpolation.
     alpha_exp : float
         ``ds / unit_distance`` of opacity correction.
+    refine, refine_threshold : int, float
+        Ramp refinement: where the table's opacity at consecutive lattice points ``k - 1``,
+        ``k`` differs by more than ``refine_threshold`` (a skipped point, and the point after
+        the march, count as 0), the ``refine - 1`` points between them inside the box are
+        composited first and every sample of the interval uses the exponent
+        ``alpha_exp / refine``. ``refine`` 1: never.
     dist : uint8 (nbz, nby, nbx)
         :func:`block_distance` of the empty flags of blocks of ``block`` (a power of two) cells;
         used when ``skip`` is 1: from a sample in an empty block the ray leaps to the block's
@@ -532,8 +666,11 @@ def render_view(dens, vol4, shaded, nx, ny, nz, ucols, vrows, cam, half, persp, 
     flo = np.float32(lut_lo)
     fscale = np.float32(lut_scale)
     fexp = np.float32(alpha_exp)
-    correct = alpha_exp != 1.0
     fterm = np.float32(termination)
+    refine = max(refine, 1)
+    inv_refine = 1.0 / refine
+    fexp_sub = np.float32(alpha_exp / refine)
+    rthr = np.float32(refine_threshold)
     fka = np.float32(ka)
     fkd = np.float32(kd)
     fks = np.float32(ks)
@@ -596,6 +733,7 @@ def render_view(dens, vol4, shaded, nx, ny, nz, ucols, vrows, cam, half, persp, 
             n_hit = 0
             n_marched = 0
             n_cskip = 0
+            n_refined = 0
             for col in range(width):
                 if nsub > 0 and not flags[row, col]:
                     continue
@@ -616,6 +754,10 @@ def render_view(dens, vol4, shaded, nx, ny, nz, ucols, vrows, cam, half, persp, 
                     cb = f0
                     ca = f0
                     t0, t1 = ray_box(ox, oy, oz, dx, dy, dz, nx, ny, nz)
+                    tbox = t0  # sub-samples of refinement stay inside the box
+                    tbox_end = t1
+                    a_prev = f0  # the last lattice point's opacity (0 where skipped)
+                    ended = False  # terminated early
                     if t0 <= t1:
                         n_hit += 1
                         if bounded:
@@ -650,159 +792,100 @@ def render_view(dens, vol4, shaded, nx, ny, nz, ucols, vrows, cam, half, persp, 
                             # t per cell of L-infinity index distance
                             leap = block / max(abs(dx), abs(dy), abs(dz))
                             ready = True
-                        while k <= kend:
+                        # Lattice points k .. kend, then one more: the virtual point past the
+                        # march (opacity 0), so that a ramp the march ends in is refined as
+                        # marching on would refine it (keeps the depth bounds exact).
+                        while k <= kend + 1:
+                            kn = k + 1  # the next lattice point
+                            a = f0  # the opacity at k: 0 where k is skipped or virtual
+                            sr = sg = sb = f0
                             t = (k + jit) * ds
                             x = ox + t * dx
                             y = oy + t * dy
                             z = oz + t * dz
-                            if skip:
+                            sampled = False
+                            dd = 0
+                            bx = by = bz = 0
+                            if skip and k <= kend:
                                 bx = min(max(int(x), 0) >> shift, nbx - 1)
                                 by = min(max(int(y), 0) >> shift, nby - 1)
                                 bz = min(max(int(z), 0) >> shift, nbz - 1)
                                 dd = dist[bz, by, bx]
-                                if dd:
-                                    te = math.inf
-                                    if dx != 0.0:
-                                        te = min(te, ((bx + sxo) * block - ox) * idx)
-                                    if dy != 0.0:
-                                        te = min(te, ((by + syo) * block - oy) * idy)
-                                    if dz != 0.0:
-                                        te = min(te, ((bz + szo) * block - oz) * idz)
-                                    # first lattice point at or (by a hair) before the block's exit;
-                                    # one still inside is simply tested again, so nothing is missed
-                                    kn = int(math.ceil(te * ids - jit - 1e-4))
-                                    if dd > 1:
-                                        # every point within L-inf (dd - 1) blocks is empty: the
-                                        # first lattice point past t + leap * (dd - 1), or one a
-                                        # hair before
-                                        tl = t + leap * (dd - 1)
-                                        kl = int(math.floor(tl * ids - jit - 1e-4)) + 1
-                                        kn = max(kn, kl)
-                                    k = max(k + 1, kn)
-                                    n_skip += 1
-                                    continue
-                            i0 = min(max(int(x), 0), nx - 2)
-                            j0 = min(max(int(y), 0), ny - 2)
-                            k0 = min(max(int(z), 0), nz - 2)
-                            if skip and not (cells[k0, j0, i0 >> 3] >> (i0 & 7)) & 1:
-                                n_cskip += 1
-                                k += 1
-                                continue
-                            fx = np.float32(x - i0)
-                            fy = np.float32(y - j0)
-                            fz = np.float32(z - k0)
-                            gx_ = f1 - fx
-                            gy_ = f1 - fy
-                            gz_ = f1 - fz
-                            w00 = gy_ * gz_
-                            w10 = fy * gz_
-                            w01 = gy_ * fz
-                            w11 = fy * fz
-                            w000 = gx_ * w00
-                            w100 = fx * w00
-                            w010 = gx_ * w10
-                            w110 = fx * w10
-                            w001 = gx_ * w01
-                            w101 = fx * w01
-                            w011 = gx_ * w11
-                            w111 = fx * w11
-                            if shaded:
-                                v = (w000 * vol4[k0, j0, i0, 0] + w100 * vol4[k0, j0, i0 + 1, 0]
-                                     + w010 * vol4[k0, j0 + 1, i0, 0]
-                                     + w110 * vol4[k0, j0 + 1, i0 + 1, 0]
-                                     + w001 * vol4[k0 + 1, j0, i0, 0]
-                                     + w101 * vol4[k0 + 1, j0, i0 + 1, 0]
-                                     + w011 * vol4[k0 + 1, j0 + 1, i0, 0]
-                                     + w111 * vol4[k0 + 1, j0 + 1, i0 + 1, 0])
+                            if k > kend:
+                                pass
+                            elif dd:
+                                te = math.inf
+                                if dx != 0.0:
+                                    te = min(te, ((bx + sxo) * block - ox) * idx)
+                                if dy != 0.0:
+                                    te = min(te, ((by + syo) * block - oy) * idy)
+                                if dz != 0.0:
+                                    te = min(te, ((bz + szo) * block - oz) * idz)
+                                # first lattice point at or (by a hair) before the block's exit;
+                                # one still inside is simply tested again, so nothing is missed
+                                kl = int(math.ceil(te * ids - jit - 1e-4))
+                                if dd > 1:
+                                    # every point within L-inf (dd - 1) blocks is empty: the
+                                    # first lattice point past t + leap * (dd - 1), or one a
+                                    # hair before
+                                    tl = t + leap * (dd - 1)
+                                    kl = max(kl, int(math.floor(tl * ids - jit - 1e-4)) + 1)
+                                kn = max(k + 1, kl)
+                                n_skip += 1
                             else:
-                                v = (w000 * dens[k0, j0, i0] + w100 * dens[k0, j0, i0 + 1]
-                                     + w010 * dens[k0, j0 + 1, i0] + w110 * dens[k0, j0 + 1, i0 + 1]
-                                     + w001 * dens[k0 + 1, j0, i0] + w101 * dens[k0 + 1, j0, i0 + 1]
-                                     + w011 * dens[k0 + 1, j0 + 1, i0]
-                                     + w111 * dens[k0 + 1, j0 + 1, i0 + 1])
-                            n_samples += 1
-                            u = (v - flo) * fscale
-                            if u < f0:
-                                u = f0
-                            if u > ulut_max:
-                                u = ulut_max
-                            li = min(int(u), nlut - 2)
-                            lf = u - np.float32(li)
-                            a0 = lut[li, 3]
-                            a = a0 + lf * (lut[li + 1, 3] - a0)
-                            if a > f0:
+                                i0 = min(max(int(x), 0), nx - 2)
+                                j0 = min(max(int(y), 0), ny - 2)
+                                k0 = min(max(int(z), 0), nz - 2)
+                                if skip and not (cells[k0, j0, i0 >> 3] >> (i0 & 7)) & 1:
+                                    n_cskip += 1
+                                else:
+                                    a, sr, sg, sb = _sample(
+                                        x, y, z, i0, j0, k0, dens, vol4, shaded, lut, nlut,
+                                        ulut_max, flo, fscale, amb, fkd, fks, fns, fg2, nlights,
+                                        light_dirs, light_cols, hv, vx, vy, vz)
+                                    n_samples += 1
+                                    sampled = True
+                            fe = fexp
+                            if refine > 1 and abs(a - a_prev) > rthr:
+                                # the opacity jumps between k - 1 and k: composite the
+                                # refine - 1 points between them first (those in the box), and
+                                # let each sample of the interval stand for ds / refine
+                                fe = fexp_sub
+                                for jsub in range(1, refine):
+                                    ts = (k - 1 + jit + jsub * inv_refine) * ds
+                                    if ts < tbox or ts > tbox_end:
+                                        continue
+                                    xs = ox + ts * dx
+                                    ys = oy + ts * dy
+                                    zs = oz + ts * dz
+                                    i1 = min(max(int(xs), 0), nx - 2)
+                                    j1 = min(max(int(ys), 0), ny - 2)
+                                    k1 = min(max(int(zs), 0), nz - 2)
+                                    a1, r1, g1, b1 = _sample(
+                                        xs, ys, zs, i1, j1, k1, dens, vol4, shaded, lut, nlut,
+                                        ulut_max, flo, fscale, amb, fkd, fks, fns, fg2, nlights,
+                                        light_dirs, light_cols, hv, vx, vy, vz)
+                                    n_samples += 1
+                                    n_refined += 1
+                                    if a1 > f0:
+                                        n_visible += 1
+                                        a1 = f1 - (f1 - a1) ** fe
+                                        w = (f1 - ca) * a1
+                                        cr += w * r1
+                                        cg += w * g1
+                                        cb += w * b1
+                                        ca += w
+                                        if ca >= fterm:
+                                            ended = True
+                                            break
+                                if ended:
+                                    n_term += 1
+                                    break
+                            a_prev = a
+                            if sampled and a > f0:
                                 n_visible += 1
-                                if correct:
-                                    a = f1 - (f1 - a) ** fexp
-                                r0 = lut[li, 0]
-                                g0 = lut[li, 1]
-                                b0 = lut[li, 2]
-                                sr = r0 + lf * (lut[li + 1, 0] - r0)
-                                sg = g0 + lf * (lut[li + 1, 1] - g0)
-                                sb = b0 + lf * (lut[li + 1, 2] - b0)
-                                if shaded:
-                                    gx = (w000 * vol4[k0, j0, i0, 1]
-                                          + w100 * vol4[k0, j0, i0 + 1, 1]
-                                          + w010 * vol4[k0, j0 + 1, i0, 1]
-                                          + w110 * vol4[k0, j0 + 1, i0 + 1, 1]
-                                          + w001 * vol4[k0 + 1, j0, i0, 1]
-                                          + w101 * vol4[k0 + 1, j0, i0 + 1, 1]
-                                          + w011 * vol4[k0 + 1, j0 + 1, i0, 1]
-                                          + w111 * vol4[k0 + 1, j0 + 1, i0 + 1, 1])
-                                    gy = (w000 * vol4[k0, j0, i0, 2]
-                                          + w100 * vol4[k0, j0, i0 + 1, 2]
-                                          + w010 * vol4[k0, j0 + 1, i0, 2]
-                                          + w110 * vol4[k0, j0 + 1, i0 + 1, 2]
-                                          + w001 * vol4[k0 + 1, j0, i0, 2]
-                                          + w101 * vol4[k0 + 1, j0, i0 + 1, 2]
-                                          + w011 * vol4[k0 + 1, j0 + 1, i0, 2]
-                                          + w111 * vol4[k0 + 1, j0 + 1, i0 + 1, 2])
-                                    gz = (w000 * vol4[k0, j0, i0, 3]
-                                          + w100 * vol4[k0, j0, i0 + 1, 3]
-                                          + w010 * vol4[k0, j0 + 1, i0, 3]
-                                          + w110 * vol4[k0, j0 + 1, i0 + 1, 3]
-                                          + w001 * vol4[k0 + 1, j0, i0, 3]
-                                          + w101 * vol4[k0 + 1, j0, i0 + 1, 3]
-                                          + w011 * vol4[k0 + 1, j0 + 1, i0, 3]
-                                          + w111 * vol4[k0 + 1, j0 + 1, i0 + 1, 3])
-                                    g2 = gx * gx + gy * gy + gz * gz
-                                    if g2 <= fg2:
-                                        sr = sr * amb
-                                        sg = sg * amb
-                                        sb = sb * amb
-                                    else:
-                                        inv = f1 / np.float32(math.sqrt(g2))
-                                        nxn = gx * inv
-                                        nyn = gy * inv
-                                        nzn = gz * inv
-                                        if nxn * vx + nyn * vy + nzn * vz < f0:
-                                            nxn = -nxn
-                                            nyn = -nyn
-                                            nzn = -nzn
-                                        dr = amb
-                                        dg = amb
-                                        db = amb
-                                        pr = f0
-                                        pg = f0
-                                        pb = f0
-                                        for li_ in range(nlights):
-                                            ndl = (nxn * light_dirs[li_, 0]
-                                                   + nyn * light_dirs[li_, 1]
-                                                   + nzn * light_dirs[li_, 2])
-                                            if ndl > f0:
-                                                dr += fkd * ndl * light_cols[li_, 0]
-                                                dg += fkd * ndl * light_cols[li_, 1]
-                                                db += fkd * ndl * light_cols[li_, 2]
-                                            ndh = (nxn * hv[li_, 0] + nyn * hv[li_, 1]
-                                                   + nzn * hv[li_, 2])
-                                            if ndh > f0 and fks > f0:
-                                                s = fks * ndh ** fns
-                                                pr += s * light_cols[li_, 0]
-                                                pg += s * light_cols[li_, 1]
-                                                pb += s * light_cols[li_, 2]
-                                        sr = sr * dr + pr
-                                        sg = sg * dg + pg
-                                        sb = sb * db + pb
+                                if fe != f1:  # opacity correction (exact without: x^1 = x)
+                                    a = f1 - (f1 - a) ** fe
                                 w = (f1 - ca) * a
                                 cr += w * sr
                                 cg += w * sg
@@ -811,7 +894,7 @@ def render_view(dens, vol4, shaded, nx, ny, nz, ucols, vrows, cam, half, persp, 
                                 if ca >= fterm:
                                     n_term += 1
                                     break
-                            k += 1
+                            k = kn
                     sr_ += cr
                     sg_ += cg
                     sb_ += cb
@@ -828,3 +911,4 @@ def render_view(dens, vol4, shaded, nx, ny, nz, ucols, vrows, cam, half, persp, 
             counters[row, C_RAYS_HIT] = n_hit
             counters[row, C_RAYS_MARCHED] = n_marched
             counters[row, C_CELLS_SKIPPED] = n_cskip
+            counters[row, C_REFINED] = n_refined

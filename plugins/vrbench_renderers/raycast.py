@@ -16,6 +16,20 @@ One ray per pixel centre (the rays of ``camera.pixel_rays``), in float32 per-sam
   linearly interpolated; opacity correction ``a' = 1 - (1 - a)^(ds / unit_distance)``.
 - **Shading.** Phong, eq. 9 of the paper, two-sided, summed over the lights; a zero gradient
   (``|g| <= 1e-12 * value span / voxel``) gives ambient only.
+- **Ramp refinement** (``refine``, ``refine_threshold``). Where the table's opacity (before
+  correction) changes by more than ``refine_threshold`` between two consecutive lattice points,
+  a thin transfer-function ramp, such as an iso-surface's, lies between them and one sample per
+  step misplaces it (the wood-grain and stair-step artefacts of a fixed step). The ``refine -
+  1`` points between them are then sampled too, and each sample of that interval, the later
+  lattice point included, stands for a step of ``ds / refine`` (its own opacity correction).
+  A skipped lattice point counts as opacity 0, so the decision is the same with skipping on
+  or off; the point after the last one marched counts as 0 too, and sub-samples stay inside
+  the volume's box, so the depth bounds stay exact (the tests check both bit for bit). The
+  lattice itself never moves. Measured with ``benchmarks/raycast_vs_vtk.py`` (256^2, step 1,
+  2 threads, median of 3 views, film filter on), RMSE against the reference with ``refine``
+  1 / 4: aneurism 0.0164 / 0.0126, cthead 0.0145 / 0.0109, Marschner-Lobb 0.0518 / 0.0499,
+  for about 0.3 extra samples per ray that meets the volume on aneurism, 1.0 on cthead and
+  1.3 on Marschner-Lobb.
 - **Compositing.** Front to back, premultiplied; the ray stops once its opacity reaches
   ``termination`` (early ray termination).
 - **Empty-space skipping** (``skip_empty``; none of it changes the image, the tests check it
@@ -71,8 +85,9 @@ One ray per pixel centre (the rays of ``camera.pixel_rays``), in float32 per-sam
 Counters: ``rays`` (pixels), ``rays_hit`` (rays entering the box), ``rays_marched`` (those
 whose depth bounds are not empty), ``samples`` (samples reconstructed, classified and
 composited), ``samples_visible`` (those with opacity > 0), ``rays_terminated_early``,
-``bricks_skipped`` (leaps over empty blocks) and ``cells_skipped`` (lattice points in empty
-cells, not reconstructed); with adaptive anti-aliasing these include the sub-rays, and
+``bricks_skipped`` (leaps over empty blocks), ``cells_skipped`` (lattice points in empty
+cells, not reconstructed) and ``samples_refined`` (the sub-samples of ramp refinement, also
+counted in ``samples``); with adaptive anti-aliasing these include the sub-rays, and
 ``rays_antialiased`` (pixels re-traced) and ``subrays`` (their rays) count them (both 0 with
 ``"none"``).
 """
@@ -102,6 +117,13 @@ class RaycastParams(RendererParams):
     termination: float = Field(0.98, gt=0, le=1, description="Early ray termination: stop a ray "
                                "once its accumulated opacity reaches this value (1 = never "
                                "before full opacity).")
+    refine: int = Field(4, ge=1, le=64, description="Where the transfer function's opacity "
+                        "changes by more than refine_threshold between two consecutive samples, "
+                        "composite refine - 1 sub-samples between them first, each sample of "
+                        "the interval then standing for a step of step / refine (1 = never).")
+    refine_threshold: float = Field(0.1, ge=0, le=1, description="refine: the change of "
+                                    "opacity (before the step's correction) between consecutive "
+                                    "samples that triggers refinement.")
     jitter: bool = Field(False, description="Offset each ray's sample lattice by a random "
                          "fraction of a step (trades wood-grain artefacts for noise).")
     seed: int = Field(0, description="Seed of the jitter offsets (the image is deterministic).")
@@ -277,7 +299,8 @@ class RaycastRenderer(Renderer):
                                np.ascontiguousarray(offset, dtype=np.float64), jitter, float(ds),
                                prepared.lut.rgba, float(prepared.lut.lo),
                                float(prepared.lut.scale), float(ds / prepared.lut.unit_distance),
-                               float(prm.termination), prepared.distance, BLOCK,
+                               float(prm.termination), int(prm.refine), float(prm.refine_threshold),
+                               prepared.distance, BLOCK,
                                int(prm.skip_empty), prepared.cells, int(bounded), BAND, *rect,
                                *lighting, ldirs, ldirs64, lcols,
                                float(prepared.gradient_tolerance ** 2), nsub, short,
@@ -311,6 +334,7 @@ class RaycastRenderer(Renderer):
             "rays_terminated_early": float(total[rk.C_TERMINATED]),
             "bricks_skipped": float(total[rk.C_BRICKS_SKIPPED]),
             "cells_skipped": float(total[rk.C_CELLS_SKIPPED]),
+            "samples_refined": float(total[rk.C_REFINED]),
             **aa,
         })
 
