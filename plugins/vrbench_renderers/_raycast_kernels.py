@@ -463,12 +463,14 @@ def view_rays(ucols, vrows, cam, half, persp, scale, offset):
 
 @njit(cache=True, inline="always")
 def _sample(x, y, z, i0, j0, k0, dens, vol4, shaded, lut, nlut, ulut_max, flo, fscale, amb,
-            fkd, fks, fns, fg2, nlights, light_dirs, light_cols, hv, vx, vy, vz):
+            fkd, fks, fns, ins, fg2, nlights, light_dirs, light_cols, hv, vx, vy, vz):
     """Reconstruct, classify and shade the point ``(x, y, z)`` (index space) of cell
     ``(i0, j0, k0)``: trilinear value, the interpolated LUT, and when ``shaded`` the
     interpolated gradient and two-sided Phong (eq. 9) with the half vectors ``hv`` and the
-    view vector ``(vx, vy, vz)``. Returns ``(a, r, g, b)``: the opacity before the step's
-    correction and the colour (0 where ``a`` is 0; not opacity-weighted)."""
+    view vector ``(vx, vy, vz)``; ``ins`` is the Phong exponent ``fns`` as an int when it is
+    one (then the power is taken by repeated squaring, cheaper than ``powf``), else 0.
+    Returns ``(a, r, g, b)``: the opacity before the step's correction and the colour (0
+    where ``a`` is 0; not opacity-weighted)."""
     f0 = np.float32(0.0)
     f1 = np.float32(1.0)
     fx = np.float32(x - i0)
@@ -578,7 +580,18 @@ def _sample(x, y, z, i0, j0, k0, dens, vol4, shaded, lut, nlut, ulut_max, flo, f
                     ndh = (nxn * hv[li_, 0] + nyn * hv[li_, 1]
                            + nzn * hv[li_, 2])
                     if ndh > f0 and fks > f0:
-                        s = fks * ndh ** fns
+                        if ins > 0:  # integer exponent: repeated squaring, not powf
+                            pw = f1
+                            bs = ndh
+                            e = ins
+                            while e:
+                                if e & 1:
+                                    pw *= bs
+                                bs *= bs
+                                e >>= 1
+                            s = fks * pw
+                        else:
+                            s = fks * ndh ** fns
                         pr += s * light_cols[li_, 0]
                         pg += s * light_cols[li_, 1]
                         pb += s * light_cols[li_, 2]
@@ -675,6 +688,7 @@ def render_view(dens, vol4, shaded, nx, ny, nz, ucols, vrows, cam, half, persp, 
     fkd = np.float32(kd)
     fks = np.float32(ks)
     fns = np.float32(ns)
+    ins = int(ns) if ns == math.floor(ns) and 1.0 <= ns <= 4096.0 else 0
     fia = np.float32(ambient)
     fg2 = np.float32(gtol2)
     amb = fka * fia
@@ -841,8 +855,8 @@ def render_view(dens, vol4, shaded, nx, ny, nz, ucols, vrows, cam, half, persp, 
                                 else:
                                     a, sr, sg, sb = _sample(
                                         x, y, z, i0, j0, k0, dens, vol4, shaded, lut, nlut,
-                                        ulut_max, flo, fscale, amb, fkd, fks, fns, fg2, nlights,
-                                        light_dirs, light_cols, hv, vx, vy, vz)
+                                        ulut_max, flo, fscale, amb, fkd, fks, fns, ins, fg2,
+                                        nlights, light_dirs, light_cols, hv, vx, vy, vz)
                                     n_samples += 1
                                     sampled = True
                             fe = fexp
@@ -863,8 +877,8 @@ def render_view(dens, vol4, shaded, nx, ny, nz, ucols, vrows, cam, half, persp, 
                                     k1 = min(max(int(zs), 0), nz - 2)
                                     a1, r1, g1, b1 = _sample(
                                         xs, ys, zs, i1, j1, k1, dens, vol4, shaded, lut, nlut,
-                                        ulut_max, flo, fscale, amb, fkd, fks, fns, fg2, nlights,
-                                        light_dirs, light_cols, hv, vx, vy, vz)
+                                        ulut_max, flo, fscale, amb, fkd, fks, fns, ins, fg2,
+                                        nlights, light_dirs, light_cols, hv, vx, vy, vz)
                                     n_samples += 1
                                     n_refined += 1
                                     if a1 > f0:

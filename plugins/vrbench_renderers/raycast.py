@@ -106,7 +106,7 @@ BLOCK = 4  # cells per min-max block (empty-space leaping) along each axis
 MAX_BOUND_BOXES = 16384  # depth bounds: the finest bricks (1, 2, 4 blocks) with at most this
 #                          many border bricks (projecting and scattering them costs per view)
 DISTANCE_CAP = 32  # largest block distance stored (leaps of up to 124 cells)
-BAND = 4  # image rows per parallel work item (each computes its own depth bounds)
+BAND = 8  # image rows per parallel work item (each computes its own depth bounds)
 
 
 class RaycastParams(RendererParams):
