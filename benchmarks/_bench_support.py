@@ -115,22 +115,36 @@ class Timing:
         return max(0.0, self.first_render_s[0] - self.median_frame_s)
 
 
-def time_renderer(renderer, volume, scenario, params, cameras, width, height,
-                  repeats: int) -> Timing:
-    """Prepare once, then per view one untimed warm-up render and ``repeats`` timed renders."""
-    t0 = time.perf_counter()
-    prepared = renderer.prepare(volume, scenario, params)
-    timing = Timing(prepare_s=time.perf_counter() - t0)
-    for camera in cameras:
+def time_renderers(renderers: dict, volume, scenario, params: dict, cameras, width, height,
+                   repeats: int) -> dict[str, Timing]:
+    """Time several renderers on one scene, taking turns view by view.
+
+    Each renderer is prepared once. Then, per view, each renderer in turn (the order reversed
+    every other view) gets one untimed warm-up render, which also wakes its thread pool and
+    warms the caches, and ``repeats`` timed renders in a row. Turns of a view, not single
+    renders: back-to-back renders of different renderers would let one's idle-spinning
+    worker threads (numba's OpenMP pool spins for a while after a parallel region) slow the
+    other. Turns per view still give both renderers the same spells of a shared machine.
+    ``renderers`` and ``params`` map a name to an instance and to its validated params.
+    """
+    names = list(renderers)
+    timings, prepared = {}, {}
+    for name in names:
         t0 = time.perf_counter()
-        out = renderer.render(prepared, camera, width, height)
-        timing.first_render_s.append(time.perf_counter() - t0)
-        frames = []
-        for _ in range(repeats):
+        prepared[name] = renderers[name].prepare(volume, scenario, params[name])
+        timings[name] = Timing(prepare_s=time.perf_counter() - t0)
+    for v, camera in enumerate(cameras):
+        for name in (names if v % 2 == 0 else names[::-1]):
+            renderer, state, timing = renderers[name], prepared[name], timings[name]
             t0 = time.perf_counter()
-            out = renderer.render(prepared, camera, width, height)
-            frames.append(time.perf_counter() - t0)
-        timing.frame_s.append(frames)
-        timing.counters.append({k: float(v) for k, v in (out.counters or {}).items()})
-        timing.images.append(np.asarray(out.image))
-    return timing
+            out = renderer.render(state, camera, width, height)
+            timing.first_render_s.append(time.perf_counter() - t0)
+            frames = []
+            for _ in range(repeats):
+                t0 = time.perf_counter()
+                out = renderer.render(state, camera, width, height)
+                frames.append(time.perf_counter() - t0)
+            timing.frame_s.append(frames)
+            timing.counters.append({k: float(v) for k, v in (out.counters or {}).items()})
+            timing.images.append(np.asarray(out.image))
+    return timings

@@ -12,11 +12,13 @@ The classification comes from ``scenarios/paper2000/<scene>.toml`` when that fil
 Per scene, through the vrbench plugin interface (``default_renderer_registry().get(name)``), in
 one process: ``prepare``; then for each of ``--views`` fixed random views one untimed warm-up
 render and ``--repeats`` timed renders at ``--size`` pixels square, step ``--step`` voxels,
-``--threads`` threads. Reported: the median frame time of each renderer, the ratio
-vtk-fixedpoint / raycast, each renderer's RMSE and SSIM against the ``reference`` renderer
-(rendered once per view at the renderer's defaults, or ``--reference-param``; view 0 is also
-rendered at half the step and ramp tolerance and twice the supersampling to show the reference
-has converged), and raycast's nanoseconds per
+``--threads`` threads, the two renderers taking turns view by view
+(``_bench_support.time_renderers``: a busy spell of a shared machine then slows both alike).
+Reported: the median frame time of each renderer, the ratio vtk-fixedpoint / raycast of the
+medians and the median of the per-view ratios, each renderer's RMSE and SSIM against the
+``reference`` renderer (rendered once per view at the renderer's defaults, or
+``--reference-param``; view 0 is also rendered at half the step and ramp tolerance and twice
+the supersampling to show the reference has converged), and raycast's nanoseconds per
 composited sample per core (``frame time * threads / counters['samples']``); with
 ``--raycast-param antialias=adaptive`` also the fraction of pixels re-traced. Finally raycast's
 JIT compile time is measured in fresh subprocesses: *cold* (empty temporary ``NUMBA_CACHE_DIR``)
@@ -220,7 +222,7 @@ def _convergence(cls, ref, volume, scenario, params, camera, size, image) -> dic
 
 
 def run_scene(scene, args, registry, reference_params) -> dict:
-    from _bench_support import load_volume, renderer_params, time_renderer
+    from _bench_support import load_volume, renderer_params, time_renderers
 
     from vrbench.metrics import compare_images
 
@@ -235,6 +237,7 @@ def run_scene(scene, args, registry, reference_params) -> dict:
            "renderers": {}}
     print(f"[{scene}] volume {volume.dims} spacing {volume.spacing}", flush=True)
     images = {}
+    available, params_of, applied_of = {}, {}, {}
     for name in RENDERERS:
         entry = {}
         rec["renderers"][name] = entry
@@ -250,13 +253,19 @@ def run_scene(scene, args, registry, reference_params) -> dict:
             print(f"  {name}: unavailable: {reason}", flush=True)
             continue
         extra = _kv(args.raycast_param, "--raycast-param") if name == "raycast" else None
-        params, applied = renderer_params(cls, step=args.step, threads=args.threads, extra=extra)
-        timing = time_renderer(cls(), volume, scenario, params, cameras, args.size, args.size,
-                               args.repeats)
+        params_of[name], applied_of[name] = renderer_params(cls, step=args.step,
+                                                            threads=args.threads, extra=extra)
+        available[name] = cls()
+    # interleaved: the renderers take turns, so a busy spell slows both alike
+    timings = time_renderers(available, volume, scenario, params_of, cameras, args.size,
+                             args.size, args.repeats)
+    for name, timing in timings.items():
+        entry = rec["renderers"][name]
+        params = params_of[name]
         images[name] = timing.images
         per_view = [statistics.median(v) for v in timing.frame_s]
         entry.update({
-            "params": params.model_dump(mode="json"), "params_set": applied,
+            "params": params.model_dump(mode="json"), "params_set": applied_of[name],
             "prepare_s": timing.prepare_s, "first_render_s": timing.first_render_s,
             "frame_s": timing.frame_s, "median_frame_s": timing.median_frame_s,
             "median_frame_s_per_view": per_view, "counters": timing.counters,
@@ -276,6 +285,12 @@ def run_scene(scene, args, registry, reference_params) -> dict:
         print(f"  {name}: median {timing.median_frame_s * 1e3:.1f} ms "
               f"(prepare {timing.prepare_s:.2f} s, first render {timing.first_render_s[0]:.2f} s)",
               flush=True)
+    if len(timings) == len(RENDERERS):  # per view: medians of the two turns, side by side
+        a, b = (timings[n].frame_s for n in RENDERERS)
+        rec["ratio_vtk_over_raycast_per_view"] = [
+            statistics.median(vb) / statistics.median(va) for va, vb in zip(a, b, strict=True)]
+        rec["paired_ratio_vtk_over_raycast"] = statistics.median(
+            rec["ratio_vtk_over_raycast_per_view"])
     ref_images = None
     if not args.no_reference and images:
         try:
@@ -333,7 +348,7 @@ def _fmt(x, spec):
 
 def print_table(results: dict) -> None:
     """The per-scene table: frame times, ratio, errors, ns/sample/core."""
-    head = (f"{'scene':16s} {'raycast ms':>10s} {'vtk ms':>8s} {'vtk/rc':>7s} "
+    head = (f"{'scene':16s} {'raycast ms':>10s} {'vtk ms':>8s} {'vtk/rc':>7s} {'paired':>6s} "
             f"{'rc RMSE':>8s} {'rc SSIM':>7s} {'vtk RMSE':>8s} {'vtk SSIM':>8s} "
             f"{'ns/smp/core':>11s} {'us/ray/core':>11s} {'AA frac':>7s}")
     print("\n" + head + "\n" + "-" * len(head))
@@ -345,6 +360,7 @@ def print_table(results: dict) -> None:
         print(f"{rec['scene']:16s} {_fmt(rc.get('median_frame_s', 0) * 1e3 or None, '10.1f')} "
               f"{_fmt(vt.get('median_frame_s', 0) * 1e3 or None, '8.1f')} "
               f"{_fmt(rec.get('ratio_vtk_over_raycast'), '7.2f')} "
+              f"{_fmt(rec.get('paired_ratio_vtk_over_raycast'), '6.2f')} "
               f"{_fmt(rc.get('rmse'), '8.4f')} {_fmt(rc.get('ssim'), '7.4f')} "
               f"{_fmt(vt.get('rmse'), '8.4f')} {_fmt(vt.get('ssim'), '8.4f')} "
               f"{_fmt(rc.get('ns_per_sample_core'), '11.1f')} "

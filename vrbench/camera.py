@@ -162,13 +162,20 @@ class Camera:
 
         The shorter side spans [-1, 1]; ``v`` grows upwards while rows grow downwards.
         """
+        cols, rows = Camera.ndc_axes(width, height)
+        u, v = np.meshgrid(cols, rows)
+        return u, v
+
+    @staticmethod
+    def ndc_axes(width: int, height: int) -> tuple[np.ndarray, np.ndarray]:
+        """The NDC ``u`` of each pixel column (W,) and ``v`` of each pixel row (H,); the same
+        values as :meth:`ndc`, without building the (H, W) grids."""
         if width < 1 or height < 1:
             raise ValueError(f"image size must be positive, got {width}x{height}")
         short = min(width, height)
         cols = (2.0 * (np.arange(width) + 0.5) - width) / short
         rows = (height - 2.0 * (np.arange(height) + 0.5)) / short
-        u, v = np.meshgrid(cols, rows)
-        return u, v
+        return cols, rows
 
     def rays_for_ndc(self, u: np.ndarray, v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Ray origins and unit directions (world frame) for NDC coordinates of any shape."""

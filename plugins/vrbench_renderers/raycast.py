@@ -252,9 +252,7 @@ class RaycastRenderer(Renderer):
 
         vol, sc, prm = prepared.volume, prepared.scenario, prepared.params
         nz, ny, nx = vol.shape
-        u, v = Camera.ndc(width, height)
-        ucols = np.ascontiguousarray(u[0])
-        vrows = np.ascontiguousarray(v[:, 0])
+        ucols, vrows = Camera.ndc_axes(width, height)
         n = width * height
         scale, offset = world_to_index_transform(vol.shape, vol.spacing)
         cam = np.concatenate([camera.eye, camera.right, camera.up,
