@@ -56,14 +56,15 @@ def box_interval(o: np.ndarray, d: np.ndarray, n: np.ndarray) -> tuple[float, fl
 
 
 def render_naive(volume, scenario, camera, width, height, *, step=1.0, termination=0.98,
-                 refine=1, refine_threshold=0.1):
+                 refine=1, refine_threshold=0.2):
     """Render like ``raycast`` (no jitter, no skipping, no film filter); float64 (H, W, 4).
 
-    ``refine``: where the table's opacity changes by more than ``refine_threshold`` between
+    ``refine``: where the table's opacity changes by ``jump > refine_threshold`` between
     consecutive lattice points (the points before the first and after the last one in the box
-    count as opacity 0), the ``refine - 1`` points between them (those inside the box) are
+    count as opacity 0), the interval is cut into ``m = min(refine, ceil(jump /
+    refine_threshold))`` equal parts, the ``m - 1`` points between (those inside the box) are
     sampled too, and every sample of that interval, the later lattice point included, stands
-    for a step of ``ds / refine``.
+    for a step of ``ds / m``.
     """
     lut = build_lookup_table(scenario.classification, volume)
     table = lut.rgba.astype(np.float64)
@@ -99,21 +100,23 @@ def render_naive(volume, scenario, camera, width, height, *, step=1.0, terminati
                 continue
             lattice_alpha = classify(o, d, ks * ds)[0][:, 3]
             t_list, exp_list = [], []
+            def parts(jump):  # sub-steps of an interval whose opacity changes by jump
+                if refine > 1 and jump > refine_threshold:
+                    return min(refine, int(np.ceil(jump / refine_threshold)))
+                return 1
+
             for i, k in enumerate(ks):  # the interval (k - 1, k], then the point k
                 before = lattice_alpha[i - 1] if i else 0.0
-                fine = refine > 1 and abs(lattice_alpha[i] - before) > refine_threshold
-                if fine:
-                    ts = (k - 1 + np.arange(1, refine) / refine) * ds
-                    ts = ts[(ts >= t0) & (ts <= t1)]
-                    t_list += list(ts)
-                    exp_list += [exponent / refine] * ts.size
-                t_list.append(k * ds)
-                exp_list.append(exponent / refine if fine else exponent)
-            if refine > 1 and lattice_alpha[-1] > refine_threshold:  # past the last point
-                ts = (ks[-1] + np.arange(1, refine) / refine) * ds
+                m = parts(abs(lattice_alpha[i] - before))
+                ts = (k - 1 + np.arange(1, m) / m) * ds
                 ts = ts[(ts >= t0) & (ts <= t1)]
-                t_list += list(ts)
-                exp_list += [exponent / refine] * ts.size
+                t_list += [*ts, k * ds]
+                exp_list += [exponent / m] * (ts.size + 1)
+            m = parts(lattice_alpha[-1])  # the interval past the last point
+            ts = (ks[-1] + np.arange(1, m) / m) * ds
+            ts = ts[(ts >= t0) & (ts <= t1)]
+            t_list += list(ts)
+            exp_list += [exponent / m] * ts.size
             t = np.array(t_list)
             rgba, (x, y, z) = classify(o, d, t)
             alpha = 1.0 - (1.0 - rgba[:, 3]) ** np.array(exp_list)

@@ -638,10 +638,11 @@ def render_view(dens, vol4, shaded, nx, ny, nz, ucols, vrows, cam, half, persp, 
         ``ds / unit_distance`` of opacity correction.
     refine, refine_threshold : int, float
         Ramp refinement: where the table's opacity at consecutive lattice points ``k - 1``,
-        ``k`` differs by more than ``refine_threshold`` (a skipped point, and the point after
-        the march, count as 0), the ``refine - 1`` points between them inside the box are
+        ``k`` differs by ``jump > refine_threshold`` (a skipped point, and the point after the
+        march, count as 0), the interval is cut into ``m = min(refine, ceil(jump /
+        refine_threshold))`` sub-steps: the ``m - 1`` points between them inside the box are
         composited first and every sample of the interval uses the exponent
-        ``alpha_exp / refine``. ``refine`` 1: never.
+        ``alpha_exp / m``. ``refine`` 1: never.
     dist : uint8 (nbz, nby, nbx)
         :func:`block_distance` of the empty flags of blocks of ``block`` (a power of two) cells;
         used when ``skip`` is 1: from a sample in an empty block the ray leaps to the block's
@@ -681,8 +682,6 @@ def render_view(dens, vol4, shaded, nx, ny, nz, ucols, vrows, cam, half, persp, 
     fexp = np.float32(alpha_exp)
     fterm = np.float32(termination)
     refine = max(refine, 1)
-    inv_refine = 1.0 / refine
-    fexp_sub = np.float32(alpha_exp / refine)
     rthr = np.float32(refine_threshold)
     fka = np.float32(ka)
     fkd = np.float32(kd)
@@ -860,13 +859,16 @@ def render_view(dens, vol4, shaded, nx, ny, nz, ucols, vrows, cam, half, persp, 
                                     n_samples += 1
                                     sampled = True
                             fe = fexp
-                            if refine > 1 and abs(a - a_prev) > rthr:
-                                # the opacity jumps between k - 1 and k: composite the
-                                # refine - 1 points between them first (those in the box), and
-                                # let each sample of the interval stand for ds / refine
-                                fe = fexp_sub
-                                for jsub in range(1, refine):
-                                    ts = (k - 1 + jit + jsub * inv_refine) * ds
+                            jump = abs(a - a_prev)
+                            if refine > 1 and jump > rthr:
+                                # the opacity jumps between k - 1 and k: cut the interval into
+                                # m = ceil(jump / threshold) <= refine sub-steps, composite the
+                                # m - 1 points between first (those in the box), and let each
+                                # sample of the interval stand for ds / m
+                                msub = min(refine, int(math.ceil(jump / rthr)))
+                                fe = np.float32(alpha_exp / msub)
+                                for jsub in range(1, msub):
+                                    ts = (k - 1 + jit + jsub / msub) * ds
                                     if ts < tbox or ts > tbox_end:
                                         continue
                                     xs = ox + ts * dx

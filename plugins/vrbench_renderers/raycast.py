@@ -17,19 +17,21 @@ One ray per pixel centre (the rays of ``camera.pixel_rays``), in float32 per-sam
 - **Shading.** Phong, eq. 9 of the paper, two-sided, summed over the lights; a zero gradient
   (``|g| <= 1e-12 * value span / voxel``) gives ambient only.
 - **Ramp refinement** (``refine``, ``refine_threshold``). Where the table's opacity (before
-  correction) changes by more than ``refine_threshold`` between two consecutive lattice points,
-  a thin transfer-function ramp, such as an iso-surface's, lies between them and one sample per
-  step misplaces it (the wood-grain and stair-step artefacts of a fixed step). The ``refine -
-  1`` points between them are then sampled too, and each sample of that interval, the later
-  lattice point included, stands for a step of ``ds / refine`` (its own opacity correction).
-  A skipped lattice point counts as opacity 0, so the decision is the same with skipping on
-  or off; the point after the last one marched counts as 0 too, and sub-samples stay inside
-  the volume's box, so the depth bounds stay exact (the tests check both bit for bit). The
-  lattice itself never moves. Measured with ``benchmarks/raycast_vs_vtk.py`` (256^2, step 1,
-  2 threads, median of 3 views, film filter on), RMSE against the reference with ``refine``
-  1 / 4: aneurism 0.0164 / 0.0126, cthead 0.0145 / 0.0109, Marschner-Lobb 0.0518 / 0.0499,
-  for about 0.3 extra samples per ray that meets the volume on aneurism, 1.0 on cthead and
-  1.3 on Marschner-Lobb.
+  correction) changes by ``jump > refine_threshold`` between two consecutive lattice points,
+  a transfer-function ramp thinner than the step, such as an iso-surface's, lies between them
+  and one sample per step misplaces it (the wood-grain and stair-step artefacts of a fixed
+  step). The interval is then cut into ``m = min(refine, ceil(jump / refine_threshold))``
+  equal sub-steps: the ``m - 1`` points between are sampled too, and each sample of the
+  interval, the later lattice point included, stands for ``ds / m`` (its own opacity
+  correction). A skipped lattice point counts as opacity 0, so the decision is the same with
+  skipping on or off; the point after the last one marched counts as 0 too, and sub-samples
+  stay inside the volume's box, so the depth bounds stay exact (the tests check both bit for
+  bit, and the numpy oracle implements the same rule). The lattice itself never moves.
+  Measured at 256^2, step 1, 3 views, film filter on (RMSE against the reference, median;
+  samples per frame summed over the views): without refinement aneurism 0.0164 (52k
+  samples), cthead 0.0145 (109k), Marschner-Lobb 0.0518 (118k); with the defaults (4, 0.2)
+  0.0127 (80k), 0.0111 (193k), 0.0501 (200k); with a fixed 4 sub-steps at threshold 0.1
+  0.0126 (83k), 0.0109 (204k), 0.0499 (243k).
 - **Compositing.** Front to back, premultiplied; the ray stops once its opacity reaches
   ``termination`` (early ray termination).
 - **Empty-space skipping** (``skip_empty``; none of it changes the image, the tests check it
@@ -117,13 +119,15 @@ class RaycastParams(RendererParams):
     termination: float = Field(0.98, gt=0, le=1, description="Early ray termination: stop a ray "
                                "once its accumulated opacity reaches this value (1 = never "
                                "before full opacity).")
-    refine: int = Field(4, ge=1, le=64, description="Where the transfer function's opacity "
-                        "changes by more than refine_threshold between two consecutive samples, "
-                        "composite refine - 1 sub-samples between them first, each sample of "
-                        "the interval then standing for a step of step / refine (1 = never).")
-    refine_threshold: float = Field(0.1, ge=0, le=1, description="refine: the change of "
-                                    "opacity (before the step's correction) between consecutive "
-                                    "samples that triggers refinement.")
+    refine: int = Field(4, ge=1, le=64, description="Most sub-steps of ramp refinement: "
+                        "where the transfer function's opacity changes by jump > "
+                        "refine_threshold between two consecutive samples, the interval is cut "
+                        "into min(refine, ceil(jump / refine_threshold)) sub-steps, each "
+                        "sampled and standing for its part of the step (1 = never refine).")
+    refine_threshold: float = Field(0.2, gt=0, le=1, description="Ramp refinement: the change "
+                                    "of opacity (before the step's correction) between "
+                                    "consecutive samples that triggers refinement, and that "
+                                    "each sub-step may span.")
     jitter: bool = Field(False, description="Offset each ray's sample lattice by a random "
                          "fraction of a step (trades wood-grain artefacts for noise).")
     seed: int = Field(0, description="Seed of the jitter offsets (the image is deterministic).")
