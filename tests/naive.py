@@ -61,10 +61,11 @@ def render_naive(volume, scenario, camera, width, height, *, step=1.0, terminati
 
     ``refine``: where the table's opacity changes by ``jump > refine_threshold`` between
     consecutive lattice points (the points before the first and after the last one in the box
-    count as opacity 0), the interval is cut into ``m = min(refine, ceil(jump /
-    refine_threshold))`` equal parts, the ``m - 1`` points between (those inside the box) are
-    sampled too, and every sample of that interval, the later lattice point included, stands
-    for a step of ``ds / m``.
+    count as opacity 0), the interval between them is cut into ``m = min(refine, ceil(jump /
+    refine_threshold))`` equal parts, sampled at their centres (those inside the box), each
+    for ``ds / m``. Each lattice point stands for the half-step on either side of it that is
+    not refined (a whole step between unrefined intervals, as without refinement), and a fully
+    opaque point (opacity 1) whose half-step before it counts ends the ray there.
     """
     lut = build_lookup_table(scenario.classification, volume)
     table = lut.rgba.astype(np.float64)
@@ -99,24 +100,30 @@ def render_naive(volume, scenario, camera, width, height, *, step=1.0, terminati
             if ks.size == 0:
                 continue
             lattice_alpha = classify(o, d, ks * ds)[0][:, 3]
-            t_list, exp_list = [], []
+
             def parts(jump):  # sub-steps of an interval whose opacity changes by jump
                 if refine > 1 and jump > refine_threshold:
                     return min(refine, int(np.ceil(jump / refine_threshold)))
                 return 1
 
-            for i, k in enumerate(ks):  # the interval (k - 1, k], then the point k
-                before = lattice_alpha[i - 1] if i else 0.0
-                m = parts(abs(lattice_alpha[i] - before))
-                ts = (k - 1 + np.arange(1, m) / m) * ds
-                ts = ts[(ts >= t0) & (ts <= t1)]
-                t_list += [*ts, k * ds]
-                exp_list += [exponent / m] * (ts.size + 1)
-            m = parts(lattice_alpha[-1])  # the interval past the last point
-            ts = (ks[-1] + np.arange(1, m) / m) * ds
-            ts = ts[(ts >= t0) & (ts <= t1)]
-            t_list += list(ts)
-            exp_list += [exponent / m] * ts.size
+            # m[i]: parts of the interval before lattice point i; m[-1]: the one past the last
+            padded = np.concatenate([[0.0], lattice_alpha, [0.0]])
+            m = [parts(abs(padded[i + 1] - padded[i])) for i in range(ks.size + 1)]
+            t_list, exp_list = [], []
+            for i in range(ks.size + 1):
+                if m[i] > 1:  # the refined interval (k - 1, k]: centres of its parts
+                    k = ks[0] + i
+                    ts = (k - 1 + (np.arange(m[i]) + 0.5) / m[i]) * ds
+                    ts = ts[(ts >= t0) & (ts <= t1)]
+                    t_list += list(ts)
+                    exp_list += [exponent / m[i]] * ts.size
+                if i < ks.size:  # lattice point i: its unrefined half-steps
+                    weight = 0.5 * (m[i] == 1) + 0.5 * (m[i + 1] == 1)
+                    if weight > 0:
+                        t_list.append(ks[i] * ds)
+                        exp_list.append(exponent * weight)
+                        if m[i] == 1 and lattice_alpha[i] == 1.0:
+                            break  # opaque: the ray ends here
             t = np.array(t_list)
             rgba, (x, y, z) = classify(o, d, t)
             alpha = 1.0 - (1.0 - rgba[:, 3]) ** np.array(exp_list)

@@ -462,15 +462,11 @@ def view_rays(ucols, vrows, cam, half, persp, scale, offset):
 
 
 @njit(cache=True, inline="always")
-def _sample(x, y, z, i0, j0, k0, dens, vol4, shaded, lut, nlut, ulut_max, flo, fscale, amb,
-            fkd, fks, fns, ins, fg2, nlights, light_dirs, light_cols, hv, vx, vy, vz):
-    """Reconstruct, classify and shade the point ``(x, y, z)`` (index space) of cell
-    ``(i0, j0, k0)``: trilinear value, the interpolated LUT, and when ``shaded`` the
-    interpolated gradient and two-sided Phong (eq. 9) with the half vectors ``hv`` and the
-    view vector ``(vx, vy, vz)``; ``ins`` is the Phong exponent ``fns`` as an int when it is
-    one (then the power is taken by repeated squaring, cheaper than ``powf``), else 0.
-    Returns ``(a, r, g, b)``: the opacity before the step's correction and the colour (0
-    where ``a`` is 0; not opacity-weighted)."""
+def _classify(x, y, z, i0, j0, k0, dens, vol4, shaded, lut, nlut, ulut_max, flo, fscale):
+    """Reconstruct and classify the point ``(x, y, z)`` (index space) of cell ``(i0, j0, k0)``:
+    the trilinear value (from ``vol4`` when ``shaded``, else ``dens``) and the interpolated
+    table. Returns ``(a, r, g, b)``: the opacity before the step's correction and the unshaded
+    colour (0 where ``a`` is 0; not opacity-weighted)."""
     f0 = np.float32(0.0)
     f1 = np.float32(1.0)
     fx = np.float32(x - i0)
@@ -524,81 +520,112 @@ def _sample(x, y, z, i0, j0, k0, dens, vol4, shaded, lut, nlut, ulut_max, flo, f
         sr = r0 + lf * (lut[li + 1, 0] - r0)
         sg = g0 + lf * (lut[li + 1, 1] - g0)
         sb = b0 + lf * (lut[li + 1, 2] - b0)
-        if shaded:
-            gx = (w000 * vol4[k0, j0, i0, 1]
-                  + w100 * vol4[k0, j0, i0 + 1, 1]
-                  + w010 * vol4[k0, j0 + 1, i0, 1]
-                  + w110 * vol4[k0, j0 + 1, i0 + 1, 1]
-                  + w001 * vol4[k0 + 1, j0, i0, 1]
-                  + w101 * vol4[k0 + 1, j0, i0 + 1, 1]
-                  + w011 * vol4[k0 + 1, j0 + 1, i0, 1]
-                  + w111 * vol4[k0 + 1, j0 + 1, i0 + 1, 1])
-            gy = (w000 * vol4[k0, j0, i0, 2]
-                  + w100 * vol4[k0, j0, i0 + 1, 2]
-                  + w010 * vol4[k0, j0 + 1, i0, 2]
-                  + w110 * vol4[k0, j0 + 1, i0 + 1, 2]
-                  + w001 * vol4[k0 + 1, j0, i0, 2]
-                  + w101 * vol4[k0 + 1, j0, i0 + 1, 2]
-                  + w011 * vol4[k0 + 1, j0 + 1, i0, 2]
-                  + w111 * vol4[k0 + 1, j0 + 1, i0 + 1, 2])
-            gz = (w000 * vol4[k0, j0, i0, 3]
-                  + w100 * vol4[k0, j0, i0 + 1, 3]
-                  + w010 * vol4[k0, j0 + 1, i0, 3]
-                  + w110 * vol4[k0, j0 + 1, i0 + 1, 3]
-                  + w001 * vol4[k0 + 1, j0, i0, 3]
-                  + w101 * vol4[k0 + 1, j0, i0 + 1, 3]
-                  + w011 * vol4[k0 + 1, j0 + 1, i0, 3]
-                  + w111 * vol4[k0 + 1, j0 + 1, i0 + 1, 3])
-            g2 = gx * gx + gy * gy + gz * gz
-            if g2 <= fg2:
-                sr = sr * amb
-                sg = sg * amb
-                sb = sb * amb
-            else:
-                inv = f1 / np.float32(math.sqrt(g2))
-                nxn = gx * inv
-                nyn = gy * inv
-                nzn = gz * inv
-                if nxn * vx + nyn * vy + nzn * vz < f0:
-                    nxn = -nxn
-                    nyn = -nyn
-                    nzn = -nzn
-                dr = amb
-                dg = amb
-                db = amb
-                pr = f0
-                pg = f0
-                pb = f0
-                for li_ in range(nlights):
-                    ndl = (nxn * light_dirs[li_, 0]
-                           + nyn * light_dirs[li_, 1]
-                           + nzn * light_dirs[li_, 2])
-                    if ndl > f0:
-                        dr += fkd * ndl * light_cols[li_, 0]
-                        dg += fkd * ndl * light_cols[li_, 1]
-                        db += fkd * ndl * light_cols[li_, 2]
-                    ndh = (nxn * hv[li_, 0] + nyn * hv[li_, 1]
-                           + nzn * hv[li_, 2])
-                    if ndh > f0 and fks > f0:
-                        if ins > 0:  # integer exponent: repeated squaring, not powf
-                            pw = f1
-                            bs = ndh
-                            e = ins
-                            while e:
-                                if e & 1:
-                                    pw *= bs
-                                bs *= bs
-                                e >>= 1
-                            s = fks * pw
-                        else:
-                            s = fks * ndh ** fns
-                        pr += s * light_cols[li_, 0]
-                        pg += s * light_cols[li_, 1]
-                        pb += s * light_cols[li_, 2]
-                sr = sr * dr + pr
-                sg = sg * dg + pg
-                sb = sb * db + pb
     return a, sr, sg, sb
+
+
+@njit(cache=True, inline="always")
+def _shade(x, y, z, i0, j0, k0, sr, sg, sb, vol4, amb, fkd, fks, fns, ins, fg2, nlights,
+           light_dirs, light_cols, hv, vx, vy, vz):
+    """Two-sided Phong (eq. 9) of the colour ``(sr, sg, sb)`` at the point ``(x, y, z)`` of
+    cell ``(i0, j0, k0)``: the direction of the interpolated gradient, summed over the lights
+    with the half vectors ``hv`` and the view vector ``(vx, vy, vz)``; ambient only where the
+    gradient is (almost) zero. ``ins`` is the Phong exponent ``fns`` as an int when it is one
+    (then the power is taken by repeated squaring, cheaper than ``powf``), else 0. Returns the
+    shaded ``(r, g, b)``."""
+    f0 = np.float32(0.0)
+    f1 = np.float32(1.0)
+    fx = np.float32(x - i0)
+    fy = np.float32(y - j0)
+    fz = np.float32(z - k0)
+    gx_ = f1 - fx
+    gy_ = f1 - fy
+    gz_ = f1 - fz
+    w00 = gy_ * gz_
+    w10 = fy * gz_
+    w01 = gy_ * fz
+    w11 = fy * fz
+    w000 = gx_ * w00
+    w100 = fx * w00
+    w010 = gx_ * w10
+    w110 = fx * w10
+    w001 = gx_ * w01
+    w101 = fx * w01
+    w011 = gx_ * w11
+    w111 = fx * w11
+    gx = (w000 * vol4[k0, j0, i0, 1]
+          + w100 * vol4[k0, j0, i0 + 1, 1]
+          + w010 * vol4[k0, j0 + 1, i0, 1]
+          + w110 * vol4[k0, j0 + 1, i0 + 1, 1]
+          + w001 * vol4[k0 + 1, j0, i0, 1]
+          + w101 * vol4[k0 + 1, j0, i0 + 1, 1]
+          + w011 * vol4[k0 + 1, j0 + 1, i0, 1]
+          + w111 * vol4[k0 + 1, j0 + 1, i0 + 1, 1])
+    gy = (w000 * vol4[k0, j0, i0, 2]
+          + w100 * vol4[k0, j0, i0 + 1, 2]
+          + w010 * vol4[k0, j0 + 1, i0, 2]
+          + w110 * vol4[k0, j0 + 1, i0 + 1, 2]
+          + w001 * vol4[k0 + 1, j0, i0, 2]
+          + w101 * vol4[k0 + 1, j0, i0 + 1, 2]
+          + w011 * vol4[k0 + 1, j0 + 1, i0, 2]
+          + w111 * vol4[k0 + 1, j0 + 1, i0 + 1, 2])
+    gz = (w000 * vol4[k0, j0, i0, 3]
+          + w100 * vol4[k0, j0, i0 + 1, 3]
+          + w010 * vol4[k0, j0 + 1, i0, 3]
+          + w110 * vol4[k0, j0 + 1, i0 + 1, 3]
+          + w001 * vol4[k0 + 1, j0, i0, 3]
+          + w101 * vol4[k0 + 1, j0, i0 + 1, 3]
+          + w011 * vol4[k0 + 1, j0 + 1, i0, 3]
+          + w111 * vol4[k0 + 1, j0 + 1, i0 + 1, 3])
+    g2 = gx * gx + gy * gy + gz * gz
+    if g2 <= fg2:
+        sr = sr * amb
+        sg = sg * amb
+        sb = sb * amb
+    else:
+        inv = f1 / np.float32(math.sqrt(g2))
+        nxn = gx * inv
+        nyn = gy * inv
+        nzn = gz * inv
+        if nxn * vx + nyn * vy + nzn * vz < f0:
+            nxn = -nxn
+            nyn = -nyn
+            nzn = -nzn
+        dr = amb
+        dg = amb
+        db = amb
+        pr = f0
+        pg = f0
+        pb = f0
+        for li_ in range(nlights):
+            ndl = (nxn * light_dirs[li_, 0]
+                   + nyn * light_dirs[li_, 1]
+                   + nzn * light_dirs[li_, 2])
+            if ndl > f0:
+                dr += fkd * ndl * light_cols[li_, 0]
+                dg += fkd * ndl * light_cols[li_, 1]
+                db += fkd * ndl * light_cols[li_, 2]
+            ndh = (nxn * hv[li_, 0] + nyn * hv[li_, 1]
+                   + nzn * hv[li_, 2])
+            if ndh > f0 and fks > f0:
+                if ins > 0:  # integer exponent: repeated squaring, not powf
+                    pw = f1
+                    bs = ndh
+                    e = ins
+                    while e:
+                        if e & 1:
+                            pw *= bs
+                        bs *= bs
+                        e >>= 1
+                    s = fks * pw
+                else:
+                    s = fks * ndh ** fns
+                pr += s * light_cols[li_, 0]
+                pg += s * light_cols[li_, 1]
+                pb += s * light_cols[li_, 2]
+        sr = sr * dr + pr
+        sg = sg * dg + pg
+        sb = sb * db + pb
+    return sr, sg, sb
 
 
 @njit(cache=True, parallel=True)
@@ -771,6 +798,13 @@ def render_view(dens, vol4, shaded, nx, ny, nz, ucols, vrows, cam, half, persp, 
                     tbox_end = t1
                     a_prev = f0  # the last lattice point's opacity (0 where skipped)
                     ended = False  # terminated early
+                    # the pending lattice point (composited once the next one decides
+                    # whether the interval between them is refined)
+                    p_vis = False
+                    p_left = True
+                    pa = pr_ = pg_ = pb_ = f0
+                    px = py = pz = 0.0
+                    pi = pj = pk = 0
                     if t0 <= t1:
                         n_hit += 1
                         if bounded:
@@ -817,6 +851,7 @@ def render_view(dens, vol4, shaded, nx, ny, nz, ucols, vrows, cam, half, persp, 
                             y = oy + t * dy
                             z = oz + t * dz
                             sampled = False
+                            i0 = j0 = k0 = 0
                             dd = 0
                             bx = by = bz = 0
                             if skip and k <= kend:
@@ -852,23 +887,42 @@ def render_view(dens, vol4, shaded, nx, ny, nz, ucols, vrows, cam, half, persp, 
                                 if skip and not (cells[k0, j0, i0 >> 3] >> (i0 & 7)) & 1:
                                     n_cskip += 1
                                 else:
-                                    a, sr, sg, sb = _sample(
+                                    a, sr, sg, sb = _classify(
                                         x, y, z, i0, j0, k0, dens, vol4, shaded, lut, nlut,
-                                        ulut_max, flo, fscale, amb, fkd, fks, fns, ins, fg2,
-                                        nlights, light_dirs, light_cols, hv, vx, vy, vz)
+                                        ulut_max, flo, fscale)
                                     n_samples += 1
                                     sampled = True
-                            fe = fexp
+                            m = 1  # sub-steps of the interval (k - 1, k]
                             jump = abs(a - a_prev)
                             if refine > 1 and jump > rthr:
-                                # the opacity jumps between k - 1 and k: cut the interval into
-                                # m = ceil(jump / threshold) <= refine sub-steps, composite the
-                                # m - 1 points between first (those in the box), and let each
-                                # sample of the interval stand for ds / m
-                                msub = min(refine, int(math.ceil(jump / rthr)))
-                                fe = np.float32(alpha_exp / msub)
-                                for jsub in range(1, msub):
-                                    ts = (k - 1 + jit + jsub / msub) * ds
+                                m = min(refine, int(math.ceil(jump / rthr)))
+                            # 1. the pending lattice point k - 1: its half-step after it,
+                            #    unless (k - 1, k) is refined, and its half-step before it,
+                            #    unless (k - 2, k - 1) was
+                            wt = np.float32(0.5) * (np.float32(p_left) + np.float32(m == 1))
+                            if p_vis and wt > f0:
+                                n_visible += 1
+                                if shaded:
+                                    pr_, pg_, pb_ = _shade(
+                                        px, py, pz, pi, pj, pk, pr_, pg_, pb_, vol4, amb, fkd, fks,
+                                        fns, ins, fg2, nlights, light_dirs, light_cols, hv, vx, vy,
+                                        vz)
+                                fe = fexp * wt
+                                pa_ = pa if fe == f1 else f1 - (f1 - pa) ** fe
+                                w = (f1 - ca) * pa_
+                                cr += w * pr_
+                                cg += w * pg_
+                                cb += w * pb_
+                                ca += w
+                                if ca >= fterm:
+                                    n_term += 1
+                                    break
+                            # 2. a refined interval: m sub-samples at the centres of its m
+                            #    parts, ds / m each
+                            if m > 1:
+                                fe = np.float32(alpha_exp / m)
+                                for jsub in range(m):
+                                    ts = (k - 1 + jit + (jsub + 0.5) / m) * ds
                                     if ts < tbox or ts > tbox_end:
                                         continue
                                     xs = ox + ts * dx
@@ -877,14 +931,18 @@ def render_view(dens, vol4, shaded, nx, ny, nz, ucols, vrows, cam, half, persp, 
                                     i1 = min(max(int(xs), 0), nx - 2)
                                     j1 = min(max(int(ys), 0), ny - 2)
                                     k1 = min(max(int(zs), 0), nz - 2)
-                                    a1, r1, g1, b1 = _sample(
+                                    a1, r1, g1, b1 = _classify(
                                         xs, ys, zs, i1, j1, k1, dens, vol4, shaded, lut, nlut,
-                                        ulut_max, flo, fscale, amb, fkd, fks, fns, ins, fg2,
-                                        nlights, light_dirs, light_cols, hv, vx, vy, vz)
+                                        ulut_max, flo, fscale)
                                     n_samples += 1
                                     n_refined += 1
                                     if a1 > f0:
                                         n_visible += 1
+                                        if shaded:
+                                            r1, g1, b1 = _shade(
+                                                xs, ys, zs, i1, j1, k1, r1, g1, b1, vol4, amb, fkd,
+                                                fks, fns, ins, fg2, nlights, light_dirs, light_cols,
+                                                hv, vx, vy, vz)
                                         a1 = f1 - (f1 - a1) ** fe
                                         w = (f1 - ca) * a1
                                         cr += w * r1
@@ -897,19 +955,35 @@ def render_view(dens, vol4, shaded, nx, ny, nz, ucols, vrows, cam, half, persp, 
                                 if ended:
                                     n_term += 1
                                     break
+                            # 3. k is pending until the next lattice point decides about (k, k + 1]
                             a_prev = a
-                            if sampled and a > f0:
-                                n_visible += 1
-                                if fe != f1:  # opacity correction (exact without: x^1 = x)
-                                    a = f1 - (f1 - a) ** fe
-                                w = (f1 - ca) * a
-                                cr += w * sr
-                                cg += w * sg
-                                cb += w * sb
-                                ca += w
-                                if ca >= fterm:
+                            p_vis = sampled and a > f0
+                            p_left = m == 1
+                            if p_vis:
+                                if p_left and a == f1:  # opaque: alpha 1 whatever the rest
+                                    n_visible += 1
+                                    if shaded:
+                                        sr, sg, sb = _shade(
+                                            x, y, z, i0, j0, k0, sr, sg, sb, vol4, amb, fkd, fks,
+                                            fns, ins, fg2, nlights, light_dirs, light_cols, hv, vx,
+                                            vy, vz)
+                                    w = f1 - ca
+                                    cr += w * sr
+                                    cg += w * sg
+                                    cb += w * sb
+                                    ca = f1
                                     n_term += 1
                                     break
+                                pa = a
+                                pr_ = sr
+                                pg_ = sg
+                                pb_ = sb
+                                px = x
+                                py = y
+                                pz = z
+                                pi = i0
+                                pj = j0
+                                pk = k0
                             k = kn
                     sr_ += cr
                     sg_ += cg

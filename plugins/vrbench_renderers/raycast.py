@@ -21,17 +21,23 @@ One ray per pixel centre (the rays of ``camera.pixel_rays``), in float32 per-sam
   a transfer-function ramp thinner than the step, such as an iso-surface's, lies between them
   and one sample per step misplaces it (the wood-grain and stair-step artefacts of a fixed
   step). The interval is then cut into ``m = min(refine, ceil(jump / refine_threshold))``
-  equal sub-steps: the ``m - 1`` points between are sampled too, and each sample of the
-  interval, the later lattice point included, stands for ``ds / m`` (its own opacity
-  correction). A skipped lattice point counts as opacity 0, so the decision is the same with
-  skipping on or off; the point after the last one marched counts as 0 too, and sub-samples
-  stay inside the volume's box, so the depth bounds stay exact (the tests check both bit for
-  bit, and the numpy oracle implements the same rule). The lattice itself never moves.
-  Measured at 256^2, step 1, 3 views, film filter on (RMSE against the reference, median;
-  samples per frame summed over the views): without refinement aneurism 0.0164 (52k
-  samples), cthead 0.0145 (109k), Marschner-Lobb 0.0518 (118k); with the defaults (4, 0.2)
-  0.0127 (80k), 0.0111 (193k), 0.0501 (200k); with a fixed 4 sub-steps at threshold 0.1
-  0.0126 (83k), 0.0109 (204k), 0.0499 (243k).
+  equal parts, sampled at their centres, each for ``ds / m`` (its own opacity correction).
+  The sum stays a midpoint rule: each lattice point stands for the half-steps on either side
+  of it that are not refined, a whole step between unrefined intervals (so without any
+  refinement the image is exactly the fixed-step one). A lattice point is therefore
+  composited once the next one has decided about the interval between them; a fully opaque
+  one (opacity 1) ends the ray at once when its half-step before it counts. A skipped lattice
+  point counts as opacity 0, so the decisions are the same with skipping on or off; the point
+  after the last one marched counts as 0 too, and sub-samples stay inside the volume's box,
+  so the depth bounds stay exact (the tests check both bit for bit, and the numpy oracle
+  implements the same rule). Measured at 256^2, step 1, 3 views, film filter on (RMSE
+  against the reference, median): aneurism 0.0164 without, 0.0125 with the defaults (4,
+  0.2); cthead 0.0145, 0.0108; Marschner-Lobb 256^3 0.0518, 0.0501; for 0.4, 1.2 and 1.1
+  extra samples per ray that meets the volume. Against the exact integral of the same
+  trilinear field (``reference`` with ``analytic=False``), Marschner-Lobb 41^3 at 128^2 falls
+  from 0.066 to 0.037 (step 0.25 without refinement: 0.032); against the analytic field it
+  does not improve (0.094 to 0.096), because there the 41^3 grid's own reconstruction error
+  dominates.
 - **Compositing.** Front to back, premultiplied; the ray stops once its opacity reaches
   ``termination`` (early ray termination).
 - **Empty-space skipping** (``skip_empty``; none of it changes the image, the tests check it
