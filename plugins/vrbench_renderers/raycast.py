@@ -67,10 +67,13 @@ One ray per pixel centre (the rays of ``camera.pixel_rays``), in float32 per-sam
   pbrt-v4's Gaussian (sigma 0.5 px, radius 1.5 px; ``_film.py``), ``"none"`` keeps the point
   samples. The reference renderer area-averages each pixel, and point samples alias against
   that at silhouettes and in sub-pixel shading. Measured with ``benchmarks/raycast_vs_vtk.py
-  --repeats 9`` (256^2, step 1, 2 threads, median of 3 views), RMSE against the reference
-  without / with the filter: aneurism 0.0198 / 0.0164, cthead 0.0199 / 0.0145,
+  --repeats 9`` (256^2, step 1, 2 threads, median of 3 views, no ramp refinement), RMSE
+  against the reference without / with the filter: aneurism 0.0198 / 0.0164, cthead 0.0199 / 0.0145,
   Marschner-Lobb 0.0584 / 0.0518; SSIM and FLIP improve on every one of the 9 views too. The
-  filter costs about 0.26 ms of a 256^2 frame at 2 threads.
+  filter costs about 0.26 ms of a 256^2 frame at 2 threads. It is not free of cost in
+  accuracy everywhere: on the quick sweep's smooth sphere shell at 64^2 and 128^2 it raises
+  the RMSE from 0.0044 to 0.0050 and FLIP from 0.015 to 0.020 (there is little aliasing to
+  remove, and the Gaussian is wider than the reference's box pixel).
 - **Adaptive anti-aliasing** (``antialias``). ``"none"`` (the default): one ray per pixel
   centre. ``"adaptive"``: after that pass, a pixel whose premultiplied R, G, B or A differs
   from that of one of its ``aa_neighbours`` (4 or 8) neighbours by more than
@@ -80,8 +83,9 @@ One ray per pixel centre (the rays of ``camera.pixel_rays``), in float32 per-sam
   stratified sub-rays. Same kernel, marching code and lattice rules as the first pass; the
   sub-rays' depth bounds come from the bricks projected with half a pixel of padding, so they
   stay exact (the tests check skipping on/off bit for bit). Deterministic. The default stays
-  ``"none"`` because of the cost. Measured with ``benchmarks/raycast_vs_vtk.py
-  --raycast-param antialias=adaptive`` (256^2, step 1, 2 threads, 3 views, median): the
+  ``"none"`` because of the cost. Measured before the film filter and ramp refinement
+  existed, with ``benchmarks/raycast_vs_vtk.py --raycast-param antialias=adaptive`` (256^2,
+  step 1, 2 threads, 3 views, median): the
   re-traced pixels are silhouettes whose sub-rays march through occupied bricks, so 4-10 %
   of the pixels cost 1-2 x the first pass. Frame time, RMSE against the reference:
   aneurism 4.7 ms 0.0198 (none), 15.5 ms 0.0127 (threshold 0.3, 8 neighbours), 11.7 ms
