@@ -38,16 +38,22 @@ the 24 random views, magnification 1, defaults, 2 threads on the 2-core Xeon):
 ==============  ==========  ==========  ==================  =====
 scenario        s / frame   self-check  raycast step 1      ratio
 ==============  ==========  ==========  ==================  =====
-aneurism        4.3         2.38e-3     3.73e-2             15.7
-skull (cthead)  6.0         1.52e-3     2.14e-2             14.1
-marschner_lobb  2.1         4.55e-3     1.23e-1             27.0
-fuel            2.3         1.39e-4     6.95e-3             50.1
-neghip          6.8         1.90e-4     3.48e-3             18.3
-shockwave       1.8         5.33e-5     1.65e-3             30.9
+aneurism        2.2         2.38e-3     2.44e-2             10.3
+skull (cthead)  2.6         1.52e-3     1.26e-2             8.3
+marschner_lobb  1.1         4.55e-3     1.27e-1             28.0
+fuel            1.1         1.39e-4     5.46e-3             39.4
+neghip          4.7         1.90e-4     2.76e-3             14.6
+shockwave       1.4         5.33e-5     1.27e-3             23.9
 ==============  ==========  ==========  ==================  =====
 
-(raycast step 1 = RMSE of ``raycast`` at step 1 against this reference.) Every self-check is
-within :data:`REFERENCE_TOLERANCE` and at least 10x below the raycaster's error. The former
+(raycast step 1 = RMSE of ``raycast`` at step 1, with its film filter and ramp refinement,
+against this reference; ``reports/reference_convergence/``.) Every self-check is within
+:data:`REFERENCE_TOLERANCE`, but since raycast became more accurate the skull's is only 8.3x
+below the raycaster's error, short of the 10x the brief asks for. The skull's self-check is
+the supersampling of its sub-pixel detail (thin bone, teeth): half the step and ramp
+tolerance, or a refine threshold of 0.02, leave it at 1.52e-3; supersampling 4 brings it to
+1.34e-3 (ratio 9.4, 6.3 s per frame). Before the raycaster's film filter and refinement the
+ratios were 15.7, 14.1, 27.0, 50.1, 18.3 and 30.9. The former
 uniform scheme (step 1/16, 4 x 4) took 57 s for the cthead frame; a 256 x 256 frame now
 takes 2-7 s. ``tests/test_reference.py`` checks the same on small cases (Marschner-Lobb 48^2,
 self-check 7.5e-3 vs raycast 1.3e-1; sphere shell 24^2, 1.8e-4 vs 1.0e-2).
