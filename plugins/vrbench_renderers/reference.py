@@ -52,7 +52,8 @@ against this reference; ``reports/reference_convergence/``.) Every self-check is
 below the raycaster's error, short of the 10x the brief asks for. The skull's self-check is
 the supersampling of its sub-pixel detail (thin bone, teeth): half the step and ramp
 tolerance, or a refine threshold of 0.02, leave it at 1.52e-3; supersampling 4 brings it to
-1.34e-3 (ratio 9.4, 6.3 s per frame). Before the raycaster's film filter and refinement the
+1.34e-3 (ratio 9.4, 6.3 s per frame) and supersampling 5 to 7.4e-4 (ratio 16.8, 8.8 s per
+frame), the likely next default. Before the raycaster's film filter and refinement the
 ratios were 15.7, 14.1, 27.0, 50.1, 18.3 and 30.9. The former
 uniform scheme (step 1/16, 4 x 4) took 57 s for the cthead frame; a 256 x 256 frame now
 takes 2-7 s. ``tests/test_reference.py`` checks the same on small cases (Marschner-Lobb 48^2,
