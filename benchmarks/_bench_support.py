@@ -1,8 +1,8 @@
 """Shared helpers of the benchmark suite and the performance scripts (not part of vrbench).
 
 Loading a scenario's volume, choosing a renderer's parameters by meaning (step length,
-threads), the fixed view directions, and timing one renderer: prepare, a warm-up render (which
-includes any JIT compile) and then the timed renders.
+threads), the fixed view directions, and timing renderers side by side: prepare, then per
+view a warm-up render each (which includes any JIT compile) and the timed renders.
 """
 
 from __future__ import annotations
@@ -96,7 +96,7 @@ def renderer_params(cls, *, step: float | None = None, threads: int | None = Non
 
 @dataclass
 class Timing:
-    """What :func:`time_renderer` measured for one renderer on one scene."""
+    """What :func:`time_renderers` measured for one renderer on one scene."""
 
     prepare_s: float
     first_render_s: list[float] = field(default_factory=list)  # per view, includes compile
@@ -108,11 +108,6 @@ class Timing:
     def median_frame_s(self) -> float:
         """Median over all views and repeats."""
         return statistics.median(t for view in self.frame_s for t in view)
-
-    @property
-    def compile_estimate_s(self) -> float:
-        """First render of the first view minus the median frame (JIT compile, if any)."""
-        return max(0.0, self.first_render_s[0] - self.median_frame_s)
 
 
 def time_renderers(renderers: dict, volume, scenario, params: dict, cameras, width, height,
@@ -133,8 +128,8 @@ def time_renderers(renderers: dict, volume, scenario, params: dict, cameras, wid
         t0 = time.perf_counter()
         prepared[name] = renderers[name].prepare(volume, scenario, params[name])
         timings[name] = Timing(prepare_s=time.perf_counter() - t0)
-    for v, camera in enumerate(cameras):
-        for name in (names if v % 2 == 0 else names[::-1]):
+    for view, camera in enumerate(cameras):
+        for name in (names if view % 2 == 0 else names[::-1]):
             renderer, state, timing = renderers[name], prepared[name], timings[name]
             t0 = time.perf_counter()
             out = renderer.render(state, camera, width, height)

@@ -89,6 +89,11 @@ def render_naive(volume, scenario, camera, width, height, *, step=1.0, terminati
         u = np.clip((v - lut.lo) * lut.scale, 0, table.shape[0] - 1)
         return np.stack([np.interp(u, index, table[:, c]) for c in range(4)], axis=-1), (x, y, z)
 
+    def parts(jump):  # sub-steps of an interval whose opacity changes by jump
+        if refine > 1 and jump > refine_threshold:
+            return min(refine, int(np.ceil(jump / refine_threshold)))
+        return 1
+
     for row in range(height):
         for col in range(width):
             o = origins[row, col] * scale + offset
@@ -100,12 +105,6 @@ def render_naive(volume, scenario, camera, width, height, *, step=1.0, terminati
             if ks.size == 0:
                 continue
             lattice_alpha = classify(o, d, ks * ds)[0][:, 3]
-
-            def parts(jump):  # sub-steps of an interval whose opacity changes by jump
-                if refine > 1 and jump > refine_threshold:
-                    return min(refine, int(np.ceil(jump / refine_threshold)))
-                return 1
-
             # m[i]: parts of the interval before lattice point i; m[-1]: the one past the last
             padded = np.concatenate([[0.0], lattice_alpha, [0.0]])
             m = [parts(abs(padded[i + 1] - padded[i])) for i in range(ks.size + 1)]
