@@ -75,6 +75,20 @@ def test_anisotropic_spacing_matches_oracle():
                                atol=1e-5, rtol=0)
 
 
+def test_gradients_at_every_border_match_the_oracle():
+    """Random data is visible and shaded up to all six faces, where the gradient is one-sided
+    (raycast evaluates it per sample from the values; the oracle uses np.gradient)."""
+    data = np.random.default_rng(7).random((7, 9, 8)).astype(np.float32)
+    vol = Volume("random", data, spacing=(0.9, 1.2, 1.5))
+    sc = _scenario(SEMI, shaded=True)
+    for view in ((1.0, 0.3, 0.2), (-0.2, -1.0, 0.4), (0.3, 0.2, -1.0)):
+        cam = _camera(vol, view=view)
+        out = _render(vol, sc, cam, 15, 13, step=0.5, refine=4)
+        assert out.counters["samples_shaded"] > 100 and out.counters["samples_refined"] > 0
+        ref = render_naive(vol, sc, cam, 15, 13, step=0.5, refine=4)
+        np.testing.assert_allclose(out.image, ref, atol=1e-5, rtol=0)
+
+
 def test_error_against_reference_falls_with_step():
     from vrbench_renderers.reference import ReferenceRenderer
 
@@ -195,10 +209,11 @@ def test_same_case_twice_gives_identical_bits():
 
 def test_unshaded_scenes_compute_no_gradients():
     vol = sphere_shell(10)
-    r = RaycastRenderer()
-    assert r.prepare(vol, _scenario(SEMI), r.make_params()).gradient is None
-    shaded = r.prepare(vol, _scenario(SEMI, shaded=True), r.make_params())
-    assert shaded.gradient is not None and shaded.gradient.shape == vol.shape + (4,)
+    cam = _camera(vol)
+    unshaded = _render(vol, _scenario(SEMI), cam, 16, 16).counters
+    assert unshaded["samples_visible"] > 0 and unshaded["samples_shaded"] == 0
+    shaded = _render(vol, _scenario(SEMI, shaded=True), cam, 16, 16).counters
+    assert shaded["samples_shaded"] == shaded["samples_visible"] > 0
 
 
 def test_params_and_traits():

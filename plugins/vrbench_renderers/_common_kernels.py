@@ -13,44 +13,6 @@ from numba import njit, prange
 
 
 @njit(cache=True, parallel=True)
-def value_gradient_volume(data, sx, sy, sz):
-    """Pack values and central-difference gradients into one ``(nz, ny, nx, 4)`` float32 array.
-
-    Channel 0 is the value, channels 1-3 the gradient ``(gx, gy, gz)`` in world units
-    (``(v[i+1] - v[i-1]) / (2 * spacing)``, one-sided ``(v[1] - v[0]) / spacing`` at the
-    borders). Packing keeps the eight corners of a trilinear fetch in few cache lines.
-    """
-    nz, ny, nx = data.shape
-    out = np.empty((nz, ny, nx, 4), dtype=np.float32)
-    for k in prange(nz):
-        k0 = max(k - 1, 0)
-        k1 = min(k + 1, nz - 1)
-        dz = (k1 - k0) * sz
-        for j in range(ny):
-            j0 = max(j - 1, 0)
-            j1 = min(j + 1, ny - 1)
-            dy = (j1 - j0) * sy
-            for i in range(nx):
-                i0 = max(i - 1, 0)
-                i1 = min(i + 1, nx - 1)
-                dx = (i1 - i0) * sx
-                out[k, j, i, 0] = data[k, j, i]
-                gx = 0.0
-                gy = 0.0
-                gz = 0.0
-                if dx > 0:
-                    gx = (np.float64(data[k, j, i1]) - data[k, j, i0]) / dx
-                if dy > 0:
-                    gy = (np.float64(data[k, j1, i]) - data[k, j0, i]) / dy
-                if dz > 0:
-                    gz = (np.float64(data[k1, j, i]) - data[k0, j, i]) / dz
-                out[k, j, i, 1] = gx
-                out[k, j, i, 2] = gy
-                out[k, j, i, 3] = gz
-    return out
-
-
-@njit(cache=True, parallel=True)
 def brick_min_max(data, brick):
     """Minimum and maximum value per brick of ``brick`` cells, including the shared face voxels.
 

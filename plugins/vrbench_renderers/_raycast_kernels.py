@@ -16,8 +16,8 @@ from vrbench_renderers._common_kernels import ray_box
 
 #: Columns of the per-row counter array filled by :func:`render_rays`.
 C_SAMPLES, C_VISIBLE, C_TERMINATED, C_BRICKS_SKIPPED, C_RAYS_HIT, C_RAYS_MARCHED = 0, 1, 2, 3, 4, 5
-C_CELLS_SKIPPED, C_REFINED = 6, 7
-N_COUNTERS = 8
+C_CELLS_SKIPPED, C_REFINED, C_SHADED = 6, 7, 8
+N_COUNTERS = 9
 
 
 @njit(cache=True)
@@ -466,11 +466,11 @@ def view_rays(ucols, vrows, cam, half, persp, scale, offset):
 # inlined kernel rendered wrong images (numba 0.68; the oracle tests caught it), so they
 # stay free of calls.
 @njit(cache=True, inline="always")
-def _classify(x, y, z, i0, j0, k0, dens, vol4, shaded, lut, nlut, ulut_max, flo, fscale):
+def _classify(x, y, z, i0, j0, k0, dens, lut, nlut, ulut_max, flo, fscale):
     """Reconstruct and classify the point ``(x, y, z)`` (index space) of cell ``(i0, j0, k0)``:
-    the trilinear value (from ``vol4`` when ``shaded``, else ``dens``) and the interpolated
-    table. Returns ``(a, r, g, b)``: the opacity before the step's correction and the unshaded
-    colour (0 where ``a`` is 0; not opacity-weighted)."""
+    the trilinear value of ``dens`` and the interpolated table. Returns ``(a, r, g, b)``: the
+    opacity before the step's correction and the unshaded colour (0 where ``a`` is 0; not
+    opacity-weighted)."""
     f0 = np.float32(0.0)
     f1 = np.float32(1.0)
     fx = np.float32(x - i0)
@@ -483,28 +483,11 @@ def _classify(x, y, z, i0, j0, k0, dens, vol4, shaded, lut, nlut, ulut_max, flo,
     w10 = fy * gz_
     w01 = gy_ * fz
     w11 = fy * fz
-    w000 = gx_ * w00
-    w100 = fx * w00
-    w010 = gx_ * w10
-    w110 = fx * w10
-    w001 = gx_ * w01
-    w101 = fx * w01
-    w011 = gx_ * w11
-    w111 = fx * w11
-    if shaded:
-        v = (w000 * vol4[k0, j0, i0, 0] + w100 * vol4[k0, j0, i0 + 1, 0]
-             + w010 * vol4[k0, j0 + 1, i0, 0]
-             + w110 * vol4[k0, j0 + 1, i0 + 1, 0]
-             + w001 * vol4[k0 + 1, j0, i0, 0]
-             + w101 * vol4[k0 + 1, j0, i0 + 1, 0]
-             + w011 * vol4[k0 + 1, j0 + 1, i0, 0]
-             + w111 * vol4[k0 + 1, j0 + 1, i0 + 1, 0])
-    else:
-        v = (w000 * dens[k0, j0, i0] + w100 * dens[k0, j0, i0 + 1]
-             + w010 * dens[k0, j0 + 1, i0] + w110 * dens[k0, j0 + 1, i0 + 1]
-             + w001 * dens[k0 + 1, j0, i0] + w101 * dens[k0 + 1, j0, i0 + 1]
-             + w011 * dens[k0 + 1, j0 + 1, i0]
-             + w111 * dens[k0 + 1, j0 + 1, i0 + 1])
+    v = (gx_ * w00 * dens[k0, j0, i0] + fx * w00 * dens[k0, j0, i0 + 1]
+         + gx_ * w10 * dens[k0, j0 + 1, i0] + fx * w10 * dens[k0, j0 + 1, i0 + 1]
+         + gx_ * w01 * dens[k0 + 1, j0, i0] + fx * w01 * dens[k0 + 1, j0, i0 + 1]
+         + gx_ * w11 * dens[k0 + 1, j0 + 1, i0]
+         + fx * w11 * dens[k0 + 1, j0 + 1, i0 + 1])
     u = (v - flo) * fscale
     if u < f0:
         u = f0
@@ -528,14 +511,22 @@ def _classify(x, y, z, i0, j0, k0, dens, vol4, shaded, lut, nlut, ulut_max, flo,
 
 
 @njit(cache=True, inline="always")
-def _shade(x, y, z, i0, j0, k0, sr, sg, sb, vol4, amb, fkd, fks, fns, ins, fg2, nlights,
-           light_dirs, light_cols, hv, vx, vy, vz):
+def _shade(x, y, z, i0, j0, k0, sr, sg, sb, dens, nx, ny, nz, hx, hy, hz, amb, fkd, fks, fns,
+           ins, fg2, nlights, light_dirs, light_cols, hv, vx, vy, vz):
     """Two-sided Phong (eq. 9) of the colour ``(sr, sg, sb)`` at the point ``(x, y, z)`` of
     cell ``(i0, j0, k0)``: the direction of the interpolated gradient, summed over the lights
     with the half vectors ``hv`` and the view vector ``(vx, vy, vz)``; ambient only where the
     gradient is (almost) zero. ``ins`` is the Phong exponent ``fns`` as an int when it is one
     (then the power is taken by repeated squaring, cheaper than ``powf``), else 0. Returns the
-    shaded ``(r, g, b)``."""
+    shaded ``(r, g, b)``.
+
+    The gradient is the trilinear interpolation of the central differences at the cell's
+    eight corners (``(v[i+1] - v[i-1]) / (2 h)``, one-sided ``/ h`` at the grid's border;
+    ``hx, hy, hz`` are the spacings), evaluated here from ``dens`` rather than read from a
+    precomputed gradient volume: the 4x4x4 neighbourhood mostly lies in the cache lines the
+    classification just read, whereas a (nz, ny, nx, 3) float32 gradient volume is three
+    times the data and misses the cache (measured: the gradient loads were the hottest
+    instructions of a frame)."""
     f0 = np.float32(0.0)
     f1 = np.float32(1.0)
     fx = np.float32(x - i0)
@@ -544,42 +535,47 @@ def _shade(x, y, z, i0, j0, k0, sr, sg, sb, vol4, amb, fkd, fks, fns, ins, fg2, 
     gx_ = f1 - fx
     gy_ = f1 - fy
     gz_ = f1 - fz
-    w00 = gy_ * gz_
-    w10 = fy * gz_
-    w01 = gy_ * fz
-    w11 = fy * fz
-    w000 = gx_ * w00
-    w100 = fx * w00
-    w010 = gx_ * w10
-    w110 = fx * w10
-    w001 = gx_ * w01
-    w101 = fx * w01
-    w011 = gx_ * w11
-    w111 = fx * w11
-    gx = (w000 * vol4[k0, j0, i0, 1]
-          + w100 * vol4[k0, j0, i0 + 1, 1]
-          + w010 * vol4[k0, j0 + 1, i0, 1]
-          + w110 * vol4[k0, j0 + 1, i0 + 1, 1]
-          + w001 * vol4[k0 + 1, j0, i0, 1]
-          + w101 * vol4[k0 + 1, j0, i0 + 1, 1]
-          + w011 * vol4[k0 + 1, j0 + 1, i0, 1]
-          + w111 * vol4[k0 + 1, j0 + 1, i0 + 1, 1])
-    gy = (w000 * vol4[k0, j0, i0, 2]
-          + w100 * vol4[k0, j0, i0 + 1, 2]
-          + w010 * vol4[k0, j0 + 1, i0, 2]
-          + w110 * vol4[k0, j0 + 1, i0 + 1, 2]
-          + w001 * vol4[k0 + 1, j0, i0, 2]
-          + w101 * vol4[k0 + 1, j0, i0 + 1, 2]
-          + w011 * vol4[k0 + 1, j0 + 1, i0, 2]
-          + w111 * vol4[k0 + 1, j0 + 1, i0 + 1, 2])
-    gz = (w000 * vol4[k0, j0, i0, 3]
-          + w100 * vol4[k0, j0, i0 + 1, 3]
-          + w010 * vol4[k0, j0 + 1, i0, 3]
-          + w110 * vol4[k0, j0 + 1, i0 + 1, 3]
-          + w001 * vol4[k0 + 1, j0, i0, 3]
-          + w101 * vol4[k0 + 1, j0, i0 + 1, 3]
-          + w011 * vol4[k0 + 1, j0 + 1, i0, 3]
-          + w111 * vol4[k0 + 1, j0 + 1, i0 + 1, 3])
+    # the stencil's outer indices, clamped (one-sided differences at the border)
+    ia = i0 - 1 if i0 > 0 else 0
+    ib = i0 + 2 if i0 + 2 < nx else nx - 1
+    ja = j0 - 1 if j0 > 0 else 0
+    jb = j0 + 2 if j0 + 2 < ny else ny - 1
+    ka = k0 - 1 if k0 > 0 else 0
+    kb = k0 + 2 if k0 + 2 < nz else nz - 1
+    # per axis: the weights of the two corner differences, divided by their lengths
+    cx0 = gx_ / np.float32((i0 + 1 - ia) * hx)
+    cx1 = fx / np.float32((ib - i0) * hx)
+    cy0 = gy_ / np.float32((j0 + 1 - ja) * hy)
+    cy1 = fy / np.float32((jb - j0) * hy)
+    cz0 = gz_ / np.float32((k0 + 1 - ka) * hz)
+    cz1 = fz / np.float32((kb - k0) * hz)
+    j1 = j0 + 1
+    k1 = k0 + 1
+    i1 = i0 + 1
+    gx = (gy_ * gz_ * (cx0 * (dens[k0, j0, i1] - dens[k0, j0, ia])
+                       + cx1 * (dens[k0, j0, ib] - dens[k0, j0, i0]))
+          + fy * gz_ * (cx0 * (dens[k0, j1, i1] - dens[k0, j1, ia])
+                        + cx1 * (dens[k0, j1, ib] - dens[k0, j1, i0]))
+          + gy_ * fz * (cx0 * (dens[k1, j0, i1] - dens[k1, j0, ia])
+                        + cx1 * (dens[k1, j0, ib] - dens[k1, j0, i0]))
+          + fy * fz * (cx0 * (dens[k1, j1, i1] - dens[k1, j1, ia])
+                       + cx1 * (dens[k1, j1, ib] - dens[k1, j1, i0])))
+    gy = (gx_ * gz_ * (cy0 * (dens[k0, j1, i0] - dens[k0, ja, i0])
+                       + cy1 * (dens[k0, jb, i0] - dens[k0, j0, i0]))
+          + fx * gz_ * (cy0 * (dens[k0, j1, i1] - dens[k0, ja, i1])
+                        + cy1 * (dens[k0, jb, i1] - dens[k0, j0, i1]))
+          + gx_ * fz * (cy0 * (dens[k1, j1, i0] - dens[k1, ja, i0])
+                        + cy1 * (dens[k1, jb, i0] - dens[k1, j0, i0]))
+          + fx * fz * (cy0 * (dens[k1, j1, i1] - dens[k1, ja, i1])
+                       + cy1 * (dens[k1, jb, i1] - dens[k1, j0, i1])))
+    gz = (gx_ * gy_ * (cz0 * (dens[k1, j0, i0] - dens[ka, j0, i0])
+                       + cz1 * (dens[kb, j0, i0] - dens[k0, j0, i0]))
+          + fx * gy_ * (cz0 * (dens[k1, j0, i1] - dens[ka, j0, i1])
+                        + cz1 * (dens[kb, j0, i1] - dens[k0, j0, i1]))
+          + gx_ * fy * (cz0 * (dens[k1, j1, i0] - dens[ka, j1, i0])
+                        + cz1 * (dens[kb, j1, i0] - dens[k0, j1, i0]))
+          + fx * fy * (cz0 * (dens[k1, j1, i1] - dens[ka, j1, i1])
+                       + cz1 * (dens[kb, j1, i1] - dens[k0, j1, i1])))
     g2 = gx * gx + gy * gy + gz * gz
     if g2 <= fg2:
         sr = sr * amb
@@ -633,7 +629,7 @@ def _shade(x, y, z, i0, j0, k0, sr, sg, sb, vol4, amb, fkd, fks, fns, ins, fg2, 
 
 
 @njit(cache=True, parallel=True)
-def render_view(dens, vol4, shaded, nx, ny, nz, ucols, vrows, cam, half, persp, scale, offset,
+def render_view(dens, shaded, nx, ny, nz, hx, hy, hz, ucols, vrows, cam, half, persp, scale, offset,
                 jitter, ds, lut, lut_lo, lut_scale, alpha_exp, termination, refine,
                 refine_threshold, dist, block, skip, cells, bounded, band, rect, trange, start,
                 members,
@@ -650,9 +646,10 @@ def render_view(dens, vol4, shaded, nx, ny, nz, ucols, vrows, cam, half, persp, 
     Parameters (all plain arrays and scalars)
     ----------
     dens : float32 (nz, ny, nx)
-        Values (read when ``shaded`` is 0).
-    vol4 : float32 (nz, ny, nx, 4)
-        Value and world-unit gradient packed (read when ``shaded`` is 1).
+        Values; when ``shaded`` is 1 also the source of the gradients (central differences
+        at the grid points, interpolated; computed per shaded sample, see :func:`_shade`).
+    hx, hy, hz : float
+        Grid spacing (world units per cell) along x, y, z: the gradients' denominators.
     ucols, vrows : float64 (W,), (H,)
         Normalised device coordinates of the pixel columns and rows (``Camera.ndc``).
     cam : float64 (12,)
@@ -778,6 +775,7 @@ def render_view(dens, vol4, shaded, nx, ny, nz, ucols, vrows, cam, half, persp, 
             n_marched = 0
             n_cskip = 0
             n_refined = 0
+            n_shaded = 0
             for col in range(width):
                 if nsub > 0 and not flags[row, col]:
                     continue
@@ -892,8 +890,8 @@ def render_view(dens, vol4, shaded, nx, ny, nz, ucols, vrows, cam, half, persp, 
                                     n_cskip += 1
                                 else:
                                     a, sr, sg, sb = _classify(
-                                        x, y, z, i0, j0, k0, dens, vol4, shaded, lut, nlut,
-                                        ulut_max, flo, fscale)
+                                        x, y, z, i0, j0, k0, dens, lut, nlut, ulut_max, flo,
+                                        fscale)
                                     n_samples += 1
                                     sampled = True
                             m = 1  # sub-steps of the interval (k - 1, k]
@@ -907,10 +905,11 @@ def render_view(dens, vol4, shaded, nx, ny, nz, ucols, vrows, cam, half, persp, 
                             if p_vis and wt > f0:
                                 n_visible += 1
                                 if shaded:
+                                    n_shaded += 1
                                     pr_, pg_, pb_ = _shade(
-                                        px, py, pz, pi, pj, pk, pr_, pg_, pb_, vol4, amb, fkd, fks,
-                                        fns, ins, fg2, nlights, light_dirs, light_cols, hv, vx, vy,
-                                        vz)
+                                        px, py, pz, pi, pj, pk, pr_, pg_, pb_, dens, nx, ny, nz,
+                                        hx, hy, hz, amb, fkd, fks, fns, ins, fg2, nlights,
+                                        light_dirs, light_cols, hv, vx, vy, vz)
                                 fe = fexp * wt
                                 pa_ = pa if fe == f1 else f1 - (f1 - pa) ** fe
                                 w = (f1 - ca) * pa_
@@ -936,17 +935,18 @@ def render_view(dens, vol4, shaded, nx, ny, nz, ucols, vrows, cam, half, persp, 
                                     j1 = min(max(int(ys), 0), ny - 2)
                                     k1 = min(max(int(zs), 0), nz - 2)
                                     a1, r1, g1, b1 = _classify(
-                                        xs, ys, zs, i1, j1, k1, dens, vol4, shaded, lut, nlut,
-                                        ulut_max, flo, fscale)
+                                        xs, ys, zs, i1, j1, k1, dens, lut, nlut, ulut_max, flo,
+                                        fscale)
                                     n_samples += 1
                                     n_refined += 1
                                     if a1 > f0:
                                         n_visible += 1
                                         if shaded:
+                                            n_shaded += 1
                                             r1, g1, b1 = _shade(
-                                                xs, ys, zs, i1, j1, k1, r1, g1, b1, vol4, amb, fkd,
-                                                fks, fns, ins, fg2, nlights, light_dirs, light_cols,
-                                                hv, vx, vy, vz)
+                                                xs, ys, zs, i1, j1, k1, r1, g1, b1, dens, nx, ny,
+                                                nz, hx, hy, hz, amb, fkd, fks, fns, ins, fg2,
+                                                nlights, light_dirs, light_cols, hv, vx, vy, vz)
                                         a1 = f1 - (f1 - a1) ** fe
                                         w = (f1 - ca) * a1
                                         cr += w * r1
@@ -967,10 +967,11 @@ def render_view(dens, vol4, shaded, nx, ny, nz, ucols, vrows, cam, half, persp, 
                                 if p_left and a == f1:  # opaque: alpha 1 whatever the rest
                                     n_visible += 1
                                     if shaded:
+                                        n_shaded += 1
                                         sr, sg, sb = _shade(
-                                            x, y, z, i0, j0, k0, sr, sg, sb, vol4, amb, fkd, fks,
-                                            fns, ins, fg2, nlights, light_dirs, light_cols, hv, vx,
-                                            vy, vz)
+                                            x, y, z, i0, j0, k0, sr, sg, sb, dens, nx, ny, nz, hx,
+                                            hy, hz, amb, fkd, fks, fns, ins, fg2, nlights,
+                                            light_dirs, light_cols, hv, vx, vy, vz)
                                     w = f1 - ca
                                     cr += w * sr
                                     cg += w * sg
@@ -1006,3 +1007,4 @@ def render_view(dens, vol4, shaded, nx, ny, nz, ucols, vrows, cam, half, persp, 
             counters[row, C_RAYS_MARCHED] = n_marched
             counters[row, C_CELLS_SKIPPED] = n_cskip
             counters[row, C_REFINED] = n_refined
+            counters[row, C_SHADED] = n_shaded

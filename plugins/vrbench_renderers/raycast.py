@@ -9,9 +9,12 @@ One ray per pixel centre (the rays of ``camera.pixel_rays``), in float32 per-sam
   the first lattice point at or after the ray's entry into the voxel-centre box, the last one
   the last lattice point before its exit: samples outside the box contribute nothing.
 - **Reconstruction.** Trilinear value; when the scene is shaded, the central-difference
-  gradient at grid points (world units, one-sided at the borders), computed once in
-  :meth:`RaycastRenderer.prepare` and interpolated trilinearly. Unshaded scenes compute no
-  gradients.
+  gradient at grid points (world units, one-sided at the borders), interpolated trilinearly.
+  The gradient is evaluated from the values at each shaded sample (the 4x4x4 neighbourhood
+  of its cell), not stored: a precomputed gradient volume is three times the data (200 MB at
+  256^3) and its loads were the hottest instructions of a frame, cache misses, where the
+  neighbourhood mostly lies in the cache lines the classification has just read. Unshaded
+  scenes compute no gradients (the ``samples_shaded`` counter is 0).
 - **Classification.** The 4096-entry table of :func:`vrbench.classification.build_lookup_table`,
   linearly interpolated; opacity correction ``a' = 1 - (1 - a)^(ds / unit_distance)``.
 - **Shading.** Phong, eq. 9 of the paper, two-sided, summed over the lights; a zero gradient
@@ -98,10 +101,11 @@ Counters: ``rays`` (pixels), ``rays_hit`` (rays entering the box), ``rays_marche
 whose depth bounds are not empty), ``samples`` (samples reconstructed, classified and
 composited), ``samples_visible`` (those with opacity > 0), ``rays_terminated_early``,
 ``bricks_skipped`` (leaps over empty blocks), ``cells_skipped`` (lattice points in empty
-cells, not reconstructed) and ``samples_refined`` (the sub-samples of ramp refinement, also
-counted in ``samples``); with adaptive anti-aliasing these include the sub-rays, and
-``rays_antialiased`` (pixels re-traced) and ``subrays`` (their rays) count them (both 0 with
-``"none"``).
+cells, not reconstructed), ``samples_refined`` (the sub-samples of ramp refinement, also
+counted in ``samples``) and ``samples_shaded`` (gradients reconstructed and lit: the visible
+samples of a shaded scene, 0 for an unshaded one); with adaptive anti-aliasing these include
+the sub-rays, and ``rays_antialiased`` (pixels re-traced) and ``subrays`` (their rays) count
+them (both 0 with ``"none"``).
 """
 
 from __future__ import annotations
@@ -178,9 +182,6 @@ class RaycastPrepared:
     ----------
     data : ndarray
         float32 ``(nz, ny, nx)`` values (the volume's own array).
-    gradient : ndarray or None
-        float32 ``(nz, ny, nx, 4)``: value and world-unit gradient packed for memory locality;
-        ``None`` for unshaded scenes (no gradients are computed).
     distance : ndarray
         uint8 ``(nbz, nby, nbx)``: per block of ``BLOCK`` cells, 0 when its value range has
         non-zero opacity, else the L-infinity distance in blocks to the nearest such block
@@ -198,7 +199,6 @@ class RaycastPrepared:
     scenario: Any
     params: RaycastParams
     data: np.ndarray
-    gradient: np.ndarray | None
     lut: Any
     distance: np.ndarray
     cells: np.ndarray
@@ -221,7 +221,7 @@ class RaycastRenderer(Renderer):
     Params = RaycastParams
 
     def prepare(self, volume, scenario, params) -> RaycastPrepared:
-        """Build the lookup table, the gradient volume (shaded scenes only) and the bricks."""
+        """Build the lookup table and the empty-space structures (blocks, cells, bricks)."""
         from vrbench.classification import build_lookup_table
         from vrbench_renderers import _common_kernels as ck
         from vrbench_renderers import _raycast_kernels as rk
@@ -231,10 +231,6 @@ class RaycastRenderer(Renderer):
                              f"{volume.shape} (z, y, x)")
         data = volume.data
         lut = build_lookup_table(scenario.classification, volume)
-        gradient = None
-        if scenario.shaded:
-            sx, sy, sz = volume.spacing
-            gradient = ck.value_gradient_volume(data, sx, sy, sz)
         if params.skip_empty:
             alpha = np.ascontiguousarray(lut.rgba[:, 3])
             minmax = ck.brick_min_max(data, BLOCK)
@@ -253,8 +249,7 @@ class RaycastRenderer(Renderer):
         span = max(abs(volume.value_range[1] - volume.value_range[0]),
                    float(np.abs(data).max()), 1e-30)
         gtol = 1e-12 * span / volume.voxel
-        return RaycastPrepared(volume, scenario, params, data, gradient, lut, distance, cells,
-                               boxes, gtol)
+        return RaycastPrepared(volume, scenario, params, data, lut, distance, cells, boxes, gtol)
 
     def render(self, prepared: RaycastPrepared, camera, width, height) -> RenderOutput:
         """Render one view; returns the image and the work counters."""
@@ -279,13 +274,10 @@ class RaycastRenderer(Renderer):
             ldirs64 = np.ascontiguousarray(sh.light_dirs, dtype=np.float64)
             ldirs = ldirs64.astype(np.float32)
             lcols = sh.light_colors.astype(np.float32)
-            vol4 = prepared.gradient
-            dens = np.zeros((1, 1, 1), dtype=np.float32)
         else:
             ldirs64 = np.zeros((0, 3), dtype=np.float64)
             ldirs = lcols = np.zeros((0, 3), dtype=np.float32)
-            vol4 = np.zeros((1, 1, 1, 4), dtype=np.float32)
-            dens = prepared.data
+        hx, hy, hz = (float(h) for h in vol.spacing)
         if prm.jitter:
             jitter = np.random.default_rng(prm.seed).random(n)
         else:
@@ -306,8 +298,9 @@ class RaycastRenderer(Renderer):
 
         def trace(nsub, rect, src, out, counters):
             with parallel_chunksize(1):  # dynamic scheduling: balanced, robust to a busy core
-                rk.render_view(dens, vol4, int(sh.shaded), nx, ny, nz, ucols, vrows, cam, half,
-                               persp, np.ascontiguousarray(scale, dtype=np.float64),
+                rk.render_view(prepared.data, int(sh.shaded), nx, ny, nz, hx, hy, hz, ucols,
+                               vrows, cam, half, persp,
+                               np.ascontiguousarray(scale, dtype=np.float64),
                                np.ascontiguousarray(offset, dtype=np.float64), jitter, float(ds),
                                prepared.lut.rgba, float(prepared.lut.lo),
                                float(prepared.lut.scale), float(ds / prepared.lut.unit_distance),
@@ -347,6 +340,7 @@ class RaycastRenderer(Renderer):
             "bricks_skipped": float(total[rk.C_BRICKS_SKIPPED]),
             "cells_skipped": float(total[rk.C_CELLS_SKIPPED]),
             "samples_refined": float(total[rk.C_REFINED]),
+            "samples_shaded": float(total[rk.C_SHADED]),
             **aa,
         })
 
