@@ -154,8 +154,9 @@ def main(argv=None) -> int:
     params = _kv(args.param)
     records = {}
     for name in [s.strip() for s in args.scenarios.split(",") if s.strip()]:
-        if name not in SCENARIOS:
-            raise SystemExit(f"unknown scenario {name!r}; choose from {', '.join(SCENARIOS)}")
+        if not (args.scenario_dir / f"{name}.toml").is_file():
+            raise SystemExit(f"unknown scenario {name!r}: no {name}.toml in {args.scenario_dir} "
+                             f"(the paper's: {', '.join(SCENARIOS)})")
         print(f"{name} ...", flush=True)
         records[name] = run_scenario(name, args, params)
         print("\n".join(_table({name: records[name]})[2:]), flush=True)

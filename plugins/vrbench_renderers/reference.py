@@ -18,7 +18,7 @@ It renders the ideal a scenario declares, as closely as a discrete sum can:
   represented by its midpoint with exact opacity correction for its length. Phong shading as
   in the paper's eq. 9 (two-sided, zero gradient = ambient), front-to-back compositing until
   the opacity reaches ``termination`` (0.999).
-- **Pixels.** ``supersampling`` n (default 3) gives n x n stratified sub-pixel centres per
+- **Pixels.** ``supersampling`` n (default 5) gives n x n stratified sub-pixel centres per
   pixel (deterministic), averaged; pixels whose sub-rays differ by more than
   ``refine_threshold`` are traced again with 2n x 2n rays and half the step.
 - **Empty space (exact).** Bricks whose value bounds the transfer function maps to exactly
@@ -38,25 +38,25 @@ the 24 random views, magnification 1, defaults, 2 threads on the 2-core Xeon):
 ==============  ==========  ==========  ==================  =====
 scenario        s / frame   self-check  raycast step 1      ratio
 ==============  ==========  ==========  ==================  =====
-aneurism        2.2         2.38e-3     2.44e-2             10.3
-skull (cthead)  2.6         1.52e-3     1.26e-2             8.3
-marschner_lobb  1.1         4.55e-3     1.27e-1             28.0
-fuel            1.1         1.39e-4     5.46e-3             39.4
-neghip          4.7         1.90e-4     2.76e-3             14.6
-shockwave       1.4         5.33e-5     1.27e-3             23.9
+aneurism        7.6         8.45e-4     2.42e-2             28.6
+skull (cthead)  12.6        7.44e-4     1.25e-2             16.8
+marschner_lobb  3.7         1.59e-3     1.27e-1             80.2
+fuel            4.1         5.29e-5     5.35e-3             101.2
+neghip          25.5        1.69e-4     2.76e-3             16.4
+shockwave       4.0         1.36e-5     1.26e-3             92.5
 ==============  ==========  ==========  ==================  =====
 
 (raycast step 1 = RMSE of ``raycast`` at step 1, with its film filter and ramp refinement,
-against this reference; ``reports/reference_convergence/``.) Every self-check is within
-:data:`REFERENCE_TOLERANCE`, but since raycast became more accurate the skull's is only 8.3x
-below the raycaster's error, short of the 10x the brief asks for. The skull's self-check is
-the supersampling of its sub-pixel detail (thin bone, teeth): half the step and ramp
-tolerance, or a refine threshold of 0.02, leave it at 1.52e-3; supersampling 4 brings it to
-1.34e-3 (ratio 9.4, 6.3 s per frame) and supersampling 5 to 7.4e-4 (ratio 16.8, 8.8 s per
-frame), the likely next default. Before the raycaster's film filter and refinement the
-ratios were 15.7, 14.1, 27.0, 50.1, 18.3 and 30.9. The former
-uniform scheme (step 1/16, 4 x 4) took 57 s for the cthead frame; a 256 x 256 frame now
-takes 2-7 s. ``tests/test_reference.py`` checks the same on small cases (Marschner-Lobb 48^2,
+against this reference; ``reports/reference_convergence/defaults.*``.) Every self-check is
+within :data:`REFERENCE_TOLERANCE` and at least 16x below the raycaster's error. The default
+supersampling was 3 until the raycaster's film filter and ramp refinement halved its error
+on the skull: at 3x3 the skull's self-check (1.52e-3, the supersampling of its sub-pixel
+bone and teeth; half the step and ramp tolerance do not move it) was only 8.3x below it,
+4x4 gives 9.4x, 5x5 16.8x, at 2.8x the cost of 3x3. The quick-start sweep keeps 3x3 for its
+small procedural scenes, where it is converged (``reports/reference_convergence/quick.*``,
+128^2: ratios 30.8, 228 and 11.6 for Marschner-Lobb 41^3, the sphere shell and the blobs).
+The former uniform scheme (step 1/16, 4 x 4) took 57 s for the cthead frame.
+``tests/test_reference.py`` checks the same on small cases (Marschner-Lobb 48^2,
 self-check 7.5e-3 vs raycast 1.3e-1; sphere shell 24^2, 1.8e-4 vs 1.0e-2).
 """
 
@@ -86,7 +86,7 @@ class ReferenceParams(RendererParams):
     step: float = Field(0.25, gt=0, le=4, description="Base segment length along the ray in voxels "
                         "(multiples of the smallest spacing); segments crossing a transfer-"
                         "function ramp are subdivided (see ramp_tolerance).")
-    supersampling: int = Field(3, ge=1, le=64, description="n: n x n stratified sub-pixel rays "
+    supersampling: int = Field(5, ge=1, le=64, description="n: n x n stratified sub-pixel rays "
                                "per pixel, averaged.")
     ramp_tolerance: float = Field(1.0 / 32.0, gt=0, description="Halve a segment (recursively, "
                                   "at most max_depth times) while the transfer-function opacity "
