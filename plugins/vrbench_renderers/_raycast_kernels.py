@@ -462,9 +462,9 @@ def view_rays(ucols, vrows, cam, half, persp, scale, offset):
 
 
 # _classify and _shade are inlined into render_view (numba ``inline="always"``) and each
-# computes its own trilinear weights: with a shared weights helper called from them the
-# inlined kernel rendered wrong images (numba 0.68; the oracle tests caught it), so they
-# stay free of calls.
+# computes its own interpolation weights, and _shade writes out the x, y and z arms of its
+# gradient stencil: with shared helpers called from them the inlined kernel rendered wrong
+# images (numba 0.68; the oracle tests caught it), so they stay free of calls.
 @njit(cache=True, inline="always")
 def _classify(x, y, z, i0, j0, k0, dens, lut, nlut, ulut_max, flo, fscale):
     """Reconstruct and classify the point ``(x, y, z)`` (index space) of cell ``(i0, j0, k0)``:
