@@ -4,16 +4,21 @@ A reference image depends on the scenario, the volume (dataset id, generator par
 voxel values themselves), the camera, the image size and the reference renderer with its
 parameters. :func:`reference_key` hashes all of that, with :data:`REFERENCE_CACHE_VERSION`, into a
 sha256; :class:`ReferenceCache` stores one lossless ``.npy`` image and a ``.json`` description per
-key under ``root/<first two hex digits>/``. The key includes the reference renderer's declared
-version and a hash of its source (:func:`renderer_version`), so editing the renderer never
-reuses stale images; bump :data:`REFERENCE_CACHE_VERSION` when the key recipe changes.
+key under ``root/<first two hex digits>/``. The key includes the vrbench version, the reference
+renderer's declared version and a hash of the source of every vrbench and plugin module it can
+load (:func:`renderer_version`), so editing the renderer or the core code it runs never reuses
+stale images; bump :data:`REFERENCE_CACHE_VERSION` when the key recipe changes.
 """
 
 from __future__ import annotations
 
+import ast
+import functools
 import hashlib
+import importlib.util
 import json
 import os
+import sys
 from pathlib import Path
 from typing import Any
 
@@ -23,7 +28,7 @@ from vrbench.config import cache_dir
 from vrbench.results import canonical_json
 
 #: Version of the key recipe and of the cached files.
-REFERENCE_CACHE_VERSION = 1
+REFERENCE_CACHE_VERSION = 2
 
 
 def default_reference_dir() -> Path:
@@ -49,31 +54,112 @@ def volume_identity(volume) -> dict[str, Any]:
     }
 
 
-def renderer_version(renderer_cls) -> str | None:
-    """What identifies a renderer's output version, for the cache key.
+def _package_root(top: str) -> Path | None:
+    """Folder (package) or file (single-module) of top-level module ``top``, found without
+    importing it."""
+    try:
+        spec = importlib.util.find_spec(top)
+    except (ImportError, ValueError):
+        return None
+    if spec is None:
+        return None
+    if spec.submodule_search_locations:
+        return Path(next(iter(spec.submodule_search_locations)))
+    return Path(spec.origin) if spec.origin and spec.origin.endswith(".py") else None
 
-    The ``REFERENCE_VERSION`` (or ``VERSION``) its class or module declares, the version of
-    the distribution providing it, and a sha256 of its source: the class's module file with its
-    sibling ``_<module>_kernels.py`` and ``_common_kernels.py`` when they exist. Any edit to the
-    reference renderer's code therefore makes new references instead of reusing stale ones.
+
+def _module_file(name: str, roots: dict[str, Path | None]) -> Path | None:
+    """Source file of module ``name`` if it lies in one of ``roots`` (top-level name -> root)."""
+    top, _, rest = name.partition(".")
+    root = roots.get(top)
+    if root is None:
+        return None
+    if root.is_file():
+        return root if not rest else None
+    base = root.joinpath(*rest.split(".")) if rest else root
+    for candidate in (base.with_suffix(".py") if rest else None, base / "__init__.py"):
+        if candidate is not None and candidate.is_file():
+            return candidate
+    return None
+
+
+@functools.lru_cache(maxsize=512)
+def _imports_of(source: bytes, module: str, is_package: bool) -> tuple[str, ...]:
+    """Absolute names of every module an ``import`` statement in ``source`` may load, wherever
+    the statement stands (lazy imports inside functions included); ``from a import b`` yields
+    both ``a`` and ``a.b`` (``b`` may be a submodule)."""
+    package = module if is_package else module.rpartition(".")[0]
+    names: list[str] = []
+    for node in ast.walk(ast.parse(source)):
+        if isinstance(node, ast.Import):
+            names.extend(alias.name for alias in node.names)
+        elif isinstance(node, ast.ImportFrom):
+            if node.level:
+                parts = package.split(".") if package else []
+                keep = len(parts) - (node.level - 1)
+                if keep < 1:
+                    continue
+                base = ".".join(parts[:keep] + ([node.module] if node.module else []))
+            else:
+                base = node.module or ""
+            names.append(base)
+            names.extend(f"{base}.{alias.name}" for alias in node.names if alias.name != "*")
+    return tuple(n for n in names if n)
+
+
+def source_closure(module: str, packages: tuple[str, ...] = ("vrbench",)) -> dict[str, Path]:
+    """Every module of ``packages`` and of ``module``'s own top-level package that ``module``
+    can load, found by following its ``import`` statements (static: nothing is imported).
+
+    Returns module name -> source file, parents of each module included (importing ``a.b``
+    runs ``a/__init__.py``). Imports made from strings (``importlib.import_module``) are not
+    seen; a renderer that loads code that way declares it with ``REFERENCE_VERSION``.
     """
-    import sys
+    tops = set(packages) | {module.partition(".")[0]}
+    roots = {top: _package_root(top) for top in tops}
+    found: dict[str, Path] = {}
+    todo = [module]
+    while todo:
+        name = todo.pop()
+        if name in found:
+            continue
+        path = _module_file(name, roots)
+        if path is None:
+            continue
+        found[name] = path
+        parts = name.split(".")
+        todo.extend(".".join(parts[:i]) for i in range(1, len(parts)))
+        todo.extend(_imports_of(path.read_bytes(), name, path.name == "__init__.py"))
+    return dict(sorted(found.items()))
 
-    module = sys.modules.get(getattr(renderer_cls, "__module__", ""), None)
+
+def renderer_version(renderer_cls) -> str:
+    """What identifies a renderer's output version, for the reference cache key.
+
+    The vrbench version, the ``REFERENCE_VERSION`` (or ``VERSION``) the renderer's class or
+    module declares, and a sha256 over the source of every module of vrbench and of the
+    renderer's own package that its module can load (:func:`source_closure`: the kernels it
+    imports lazily inside ``prepare`` included). Any edit to code the reference runs, in the
+    plugin or in the core (camera, classification, kernels), therefore makes new references
+    instead of reusing stale ones.
+    """
+    import vrbench
+
+    module_name = getattr(renderer_cls, "__module__", "")
+    module = sys.modules.get(module_name)
     declared = None
     for owner in (renderer_cls, module):
         for attr in ("REFERENCE_VERSION", "VERSION"):
             if declared is None and getattr(owner, attr, None) is not None:
                 declared = str(getattr(owner, attr))
     digest = hashlib.sha256()
-    source = getattr(module, "__file__", None)
-    if source:
-        src = Path(source)
-        for f in (src, src.with_name(f"_{src.stem}_kernels.py"),
-                  src.with_name("_common_kernels.py")):
-            if f.is_file():
-                digest.update(f.name.encode() + b"\0" + f.read_bytes())
-    return canonical_json({"declared": declared, "source_sha256": digest.hexdigest()})
+    modules = source_closure(module_name) if module_name else {}
+    if module_name and module_name not in modules and getattr(module, "__file__", None):
+        modules[module_name] = Path(module.__file__)  # e.g. a module loaded from a bare path
+    for name, path in sorted(modules.items()):
+        digest.update(name.encode() + b"\0" + path.read_bytes() + b"\0")
+    return canonical_json({"vrbench": vrbench.__version__, "declared": declared,
+                           "modules": sorted(modules), "source_sha256": digest.hexdigest()})
 
 
 def reference_key(*, scenario, volume_id: dict[str, Any], camera: dict[str, Any], width: int,
