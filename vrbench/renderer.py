@@ -8,6 +8,11 @@ a separate module imported inside :meth:`Renderer.prepare`). The runner calls
    such as gradient volumes, run-length encodings or voxel lists; timed on its own.
 2. ``render(prepared, camera, width, height)`` per view: returns a :class:`RenderOutput`.
 
+Before either, the runner asks :meth:`Renderer.unsupported_reasons` whether the renderer can do
+the scene at all, from the class's declared :attr:`Renderer.capabilities`
+(:mod:`vrbench.capabilities`); a scene it cannot do is recorded as ``unsupported`` and never
+prepared. How the runner times these calls is :mod:`vrbench.timing`.
+
 Images are float32 arrays of shape ``(height, width, 4)``: linear, premultiplied RGBA, *not*
 composited over the background (the metrics do that), row 0 at the top.
 """
@@ -16,10 +21,12 @@ from __future__ import annotations
 
 from abc import ABC, abstractmethod
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Any, ClassVar, Literal
+from typing import TYPE_CHECKING, Any, ClassVar
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field
+
+from vrbench.capabilities import Capabilities, Classification, Precision
 
 if TYPE_CHECKING:
     from vrbench.camera import Camera
@@ -33,14 +40,15 @@ class RendererTraits(BaseModel):
     model_config = ConfigDict(extra="forbid", frozen=True)
 
     algorithm: str = Field(description="Family, e.g. 'raycasting', 'shear-warp', 'splatting'.")
-    classification: Literal["pre", "post"] = Field(
+    classification: Classification = Field(
         description="Pre-classified (classify/shade at grid points, then interpolate) or "
         "post-classified (interpolate the data, then classify and shade).")
     opacity_weighted: bool = Field(
         True, description="Whether colours are opacity-weighted before interpolation.")
     kernel: str = Field(description="Reconstruction kernel, e.g. 'trilinear', 'gaussian r=2'.")
     acceleration: str = Field(description="Acceleration, e.g. 'early ray termination'.")
-    precision: str = Field(description="Arithmetic of the compositing, e.g. 'float32'.")
+    precision: Precision = Field(description="Arithmetic of the compositing: 'float64', "
+                                 "'float32', 'fixed-point' or '8-bit'.")
     reference: bool = Field(False, description="True for the renderer references are made with.")
 
 
@@ -79,6 +87,11 @@ class Renderer(ABC):
     traits: ClassVar[RendererTraits]
     #: The pydantic model of the renderer's parameters, with defaults.
     Params: ClassVar[type[RendererParams]] = RendererParams
+    #: The scene features it honours; scenes beyond them are ``unsupported``, never rendered.
+    capabilities: ClassVar[Capabilities] = Capabilities()
+    #: For a reference renderer (``traits.reference``): the RMSE (linear RGB) below which its
+    #: images are converged, recorded in each run's manifest; ``None`` for other renderers.
+    reference_tolerance: ClassVar[float | None] = None
 
     @classmethod
     def unavailable_reason(cls) -> str | None:
@@ -87,6 +100,18 @@ class Renderer(ABC):
         Must be cheap and must not raise; peers wrapping an external library override it.
         """
         return None
+
+    @classmethod
+    def unsupported_reasons(cls, scenario: Scenario, *,
+                            spacing: tuple[float, float, float] | None = None) -> list[str] | None:
+        """``None`` when the renderer can render ``scenario``; otherwise why not, one line each.
+
+        The default checks :attr:`capabilities`; override it (calling ``super()``) for a limit
+        the capabilities cannot express. Must be cheap: it runs while a sweep is planned, before
+        any volume is loaded (``spacing`` is given once the volume is).
+        """
+        return cls.capabilities.unsupported_reasons(scenario, spacing=spacing,
+                                                    renderer=getattr(cls, "name", cls.__name__))
 
     @classmethod
     def make_params(cls, values: dict[str, Any] | None = None) -> RendererParams:

@@ -5,11 +5,14 @@ A run directory written by :func:`vrbench.runner.run_sweep` holds
 ``results.parquet``
     One row per case (scenario x renderer x parameter point x view x magnification x image
     size); the columns are :data:`REQUIRED_COLUMNS` plus one ``counter_<name>`` column per work
-    counter a renderer reported. A case that failed has its ``error`` set (``"Type: message"``)
-    and NaN timings or metrics where it got no further.
+    counter a renderer reported. ``status`` says what became of the case (:class:`CaseStatus`):
+    ``ok``; ``failed``, with ``error`` set (``"Type: message"``) and NaN timings or metrics
+    where it got no further; ``skipped``, the renderer is not installed here (``reason``: its
+    install hint); ``unsupported``, the scene is beyond the renderer's declared capabilities
+    (``reason``: which features). Only ``ok`` and ``failed`` cases ran.
 ``manifest.json``
     Where and how the run was made (:func:`machine_info`), the sweep hash, the results schema
-    version and the reference tolerance.
+    version, the reference tolerance and the report's baseline renderer.
 ``images/``
     An EXR (float32, with provenance metadata) and a PNG preview per case.
 """
@@ -22,6 +25,7 @@ import platform
 import subprocess
 import sys
 from collections.abc import Iterable
+from enum import StrEnum
 from importlib import metadata
 from pathlib import Path
 from typing import Any
@@ -29,10 +33,23 @@ from typing import Any
 import pandas as pd
 
 #: Version of the results table layout; bump it when a column changes meaning or disappears.
-RESULTS_SCHEMA_VERSION = 1
+#: 2 added ``status`` and ``reason``; tables of version 1 are read with both derived.
+RESULTS_SCHEMA_VERSION = 2
 
 RESULTS_FILE = "results.parquet"
 MANIFEST_FILE = "manifest.json"
+
+class CaseStatus(StrEnum):
+    """What became of a case (the ``status`` column)."""
+
+    OK = "ok"                    #: rendered, timed (and compared, when the reference rendered)
+    FAILED = "failed"            #: something went wrong: ``error`` says what
+    SKIPPED = "skipped"          #: the renderer is not installed here: ``reason`` is the hint
+    UNSUPPORTED = "unsupported"  #: beyond the renderer's capabilities: ``reason`` says which
+
+
+#: Statuses of cases that ran; a resumed run redoes the others (installs and plugins change).
+RAN_STATUSES = (CaseStatus.OK.value, CaseStatus.FAILED.value)
 
 #: Columns that identify a case: two rows with the same key are the same measurement.
 CASE_KEY = ("scenario", "renderer", "params", "view", "magnification", "width", "height")
@@ -49,13 +66,15 @@ REQUIRED_COLUMNS = (
     "magnification",
     "width",
     "height",
+    "status",            # CaseStatus: ok, failed, skipped or unsupported
+    "reason",            # why skipped or unsupported (install hint, unsupported features)
     "repeats",           # timed frames behind the medians
     "time_median_s",     # median frame time (compile excluded)
     "time_min_s",
     "time_max_s",
     "time_spread_s",     # max - min of the timed frames
     "prepare_s",         # Renderer.prepare for this (renderer, scenario, params)
-    "compile_s",         # the untimed warm-up frame (numba compiles land here)
+    "compile_s",         # the warm-up render after prepare (vrbench.timing), not a frame
     "rmse",
     "psnr",
     "ssim",
@@ -72,6 +91,7 @@ REQUIRED_COLUMNS = (
     "image",             # EXR path relative to the run directory
     "error",             # "Type: message" when the case failed, else None
 )
+
 
 COUNTER_PREFIX = "counter_"
 
@@ -141,6 +161,11 @@ def read_results(path: str | os.PathLike) -> pd.DataFrame:
     except Exception as exc:  # pyarrow raises several types for a damaged file
         raise ResultsError(f"{path}: cannot read the results table ({exc}); delete it and "
                            "re-run, or resume from a copy") from None
+    if "status" not in df.columns and "error" in df.columns:  # schema version 1
+        df.insert(df.columns.get_loc("repeats") if "repeats" in df.columns else 0, "status",
+                  [CaseStatus.FAILED.value if e is not None and e == e else CaseStatus.OK.value
+                   for e in df["error"]])
+        df.insert(df.columns.get_loc("status") + 1, "reason", None)
     missing = [c for c in REQUIRED_COLUMNS if c not in df.columns]
     if missing:
         raise ResultsError(f"{path}: not a vrbench results table of schema version "

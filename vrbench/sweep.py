@@ -22,10 +22,16 @@ A sweep is separate from the scenarios it names: scenarios say *what* a scene is
     name = "random-00"
     direction = [0.1, 0.2, 0.9749358953]       # unit vector, centre -> eye
 
+    [report]
+    baseline = "raycast"    # frame-time ratios are baseline / every other renderer
+
 Scenario paths: :func:`load_sweep` remembers the sweep file, and :meth:`Sweep.scenario_paths`
 returns the scenario files as absolute paths (resolved against the sweep file's folder, or a
 ``base_dir`` you pass). The stored ``scenarios`` field keeps the text as written, so
 :func:`sweep_hash` does not depend on where the checkout lives.
+
+The ``[report]`` section says how to report a run, not what to measure, so it is left out of
+:func:`sweep_hash`: changing the baseline does not stop a run from being resumed.
 """
 
 from __future__ import annotations
@@ -37,7 +43,15 @@ import math
 from pathlib import Path
 from typing import Annotated, Any, Literal
 
-from pydantic import BaseModel, ConfigDict, Field, PrivateAttr, ValidationError, field_validator
+from pydantic import (
+    BaseModel,
+    ConfigDict,
+    Field,
+    PrivateAttr,
+    ValidationError,
+    ValidationInfo,
+    field_validator,
+)
 
 from vrbench.scenario import ScenarioError, format_validation_error, read_toml
 
@@ -119,6 +133,14 @@ class ViewSpec(_Model):
         return d
 
 
+class ReportSpec(_Model):
+    """How the run's report compares renderers."""
+
+    baseline: str | None = Field(
+        None, min_length=1, description="The renderer whose frame times the ratio table divides "
+        "by every other renderer's; one of the sweep's [[renderers]]. Default: the first one.")
+
+
 class Sweep(_Model):
     """A benchmark sweep: scenarios x renderers (x parameter grids) x views x magnifications x
     image sizes, each measured ``repeats`` times and compared with the reference renderer."""
@@ -140,6 +162,8 @@ class Sweep(_Model):
                                      description="The reference renderer.")
     renderers: list[RendererSpec] = Field(min_length=1, description="Renderers under test.")
     views: list[ViewSpec] = Field(min_length=1, description="Viewing directions, explicit.")
+    report: ReportSpec = Field(default_factory=ReportSpec,
+                               description="How the report compares renderers.")
 
     _source: Path | None = PrivateAttr(default=None)
 
@@ -169,6 +193,21 @@ class Sweep(_Model):
     def _unique_views(cls, v):
         _no_duplicates([view.name for view in v], "view name")
         return v
+
+    @field_validator("report")
+    @classmethod
+    def _baseline_is_a_renderer(cls, report, info: ValidationInfo):
+        names = [r.name for r in info.data.get("renderers") or []]
+        if report.baseline is not None and names and report.baseline not in names:
+            raise ValueError(f"baseline {report.baseline!r} is not one of the sweep's renderers "
+                             f"({', '.join(dict.fromkeys(names))}); name one of them, or remove "
+                             "it for the first")
+        return report
+
+    @property
+    def baseline(self) -> str:
+        """The report's baseline renderer: ``report.baseline``, else the first renderer."""
+        return self.report.baseline or self.renderers[0].name
 
     @property
     def source(self) -> Path | None:
@@ -225,8 +264,9 @@ def sweep_hash(sweep: Sweep) -> str:
     """SHA-256 (hex) of the sweep's canonical JSON (sorted keys, no whitespace).
 
     Covers the sweep's own fields as written (scenario paths as text, not the scenario files'
-    contents), so it identifies a sweep definition across checkouts.
+    contents), so it identifies a sweep definition across checkouts. The ``report`` section
+    is left out: it changes how a run is reported, not what it measures.
     """
-    canonical = json.dumps(sweep.model_dump(mode="json"), sort_keys=True,
+    canonical = json.dumps(sweep.model_dump(mode="json", exclude={"report"}), sort_keys=True,
                            separators=(",", ":"), ensure_ascii=True)
     return hashlib.sha256(canonical.encode("utf-8")).hexdigest()

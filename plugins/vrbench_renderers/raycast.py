@@ -116,6 +116,7 @@ from typing import Any, Literal
 import numpy as np
 from pydantic import Field
 
+from vrbench.capabilities import Capabilities, GradientKind
 from vrbench.renderer import Renderer, RendererParams, RendererTraits, RenderOutput
 
 BLOCK = 4  # cells per min-max block (empty-space leaping) along each axis
@@ -218,6 +219,7 @@ class RaycastRenderer(Renderer):
                             acceleration="early ray termination + min-max blocks with "
                             "distance leaping + empty cells + per-view depth bounds",
                             precision="float32")
+    capabilities = Capabilities(gradients={GradientKind.CENTRAL_DIFFERENCE})
     Params = RaycastParams
 
     def prepare(self, volume, scenario, params) -> RaycastPrepared:

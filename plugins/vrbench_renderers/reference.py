@@ -68,6 +68,7 @@ from typing import Any
 import numpy as np
 from pydantic import Field
 
+from vrbench.capabilities import Capabilities, GradientKind
 from vrbench.renderer import Renderer, RendererParams, RendererTraits, RenderOutput
 
 #: Bound on :func:`convergence_error` at the default parameters (RMSE, linear [0, 1] units)
@@ -194,6 +195,9 @@ class ReferenceRenderer(Renderer):
                             acceleration="exact empty-space skipping and depth bounds, "
                             "termination 0.999",
                             precision="float64", reference=True)
+    capabilities = Capabilities(gradients={GradientKind.CENTRAL_DIFFERENCE,
+                                           GradientKind.ANALYTIC})
+    reference_tolerance = REFERENCE_TOLERANCE
     Params = ReferenceParams
 
     def prepare(self, volume, scenario, params) -> ReferencePrepared:

@@ -56,6 +56,7 @@ from typing import Any
 import numpy as np
 from pydantic import Field
 
+from vrbench.capabilities import Capabilities, GradientKind, Projection
 from vrbench.renderer import Renderer, RendererParams, RendererTraits, RenderOutput
 
 NORM_N = 44  # VolPack's 13-bit normal code (vp_shade.c: NORM_13)
@@ -159,7 +160,10 @@ class VolPackRenderer(Renderer):
         algorithm="shear-warp", classification="pre", opacity_weighted=True,
         kernel="bilinear within slices",
         acceleration="RLE of voxels and opaque image runs",
-        precision="8-bit image")
+        precision="8-bit")
+    # VolPack 1.0 has no perspective warp, and six light slots (VP_MAX_LIGHTS)
+    capabilities = Capabilities(projections={Projection.ORTHOGRAPHIC}, max_lights=6,
+                                gradients={GradientKind.CENTRAL_DIFFERENCE})
     Params = VolPackParams
 
     @classmethod

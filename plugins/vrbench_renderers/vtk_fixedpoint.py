@@ -49,6 +49,7 @@ from typing import Any
 import numpy as np
 from pydantic import Field
 
+from vrbench.capabilities import Capabilities, GradientKind
 from vrbench.renderer import Renderer, RendererParams, RendererTraits, RenderOutput
 
 
@@ -98,7 +99,8 @@ class VTKFixedPointRenderer(Renderer):
     traits = RendererTraits(
         algorithm="raycasting", classification="post", opacity_weighted=True,
         kernel="trilinear", acceleration="early ray termination + space leaping",
-        precision="fixed point 15-bit")
+        precision="fixed-point")
+    capabilities = Capabilities(gradients={GradientKind.CENTRAL_DIFFERENCE})
     Params = VTKFixedPointParams
 
     @classmethod

@@ -17,7 +17,8 @@ No opacity correction
     ``unit_distance`` is not used and the image does not scale with ``step`` (only the maximum
     found does, converging as ``step`` shrinks).
 No shading
-    Shaded scenarios are rendered like unshaded ones; no gradients are computed.
+    The renderer declares shading model 'none' only (``capabilities``), so the runner marks
+    shaded scenarios ``unsupported`` for it instead of rendering them unshaded.
 """
 
 from __future__ import annotations
@@ -27,6 +28,7 @@ from dataclasses import dataclass
 import numpy as np
 from pydantic import Field
 
+from vrbench.capabilities import Capabilities, ShadingModel
 from vrbench.renderer import Renderer, RendererParams, RendererTraits, RenderOutput
 
 __version__ = "0.1.0"
@@ -75,7 +77,9 @@ class MIPRenderer(Renderer):
     traits = RendererTraits(algorithm="maximum intensity projection", classification="post",
                             opacity_weighted=True, kernel="trilinear",
                             acceleration="none (every sample inside the box)",
-                            precision="float32 samples, float64 ray setup")
+                            precision="float32")
+    # MIP takes the maximum, it does not shade: a shaded scene would be drawn unshaded
+    capabilities = Capabilities(shading_models={ShadingModel.NONE})
     Params = MIPParams
 
     def prepare(self, volume, scenario, params: MIPParams) -> MIPPrepared:

@@ -1,0 +1,169 @@
+"""Measuring the cases of one group: render, time, compare, write images, make result rows.
+
+:func:`measure_group` runs the pending cases of one (renderer, parameter point, scenario)
+under the protocol of :mod:`vrbench.timing`: ``prepare`` and one warm-up render (``compile_s``)
+per group, on the smallest case, then ``repeats`` timed renders per case. Every case becomes
+one results row (:mod:`vrbench.results`) with its :class:`~vrbench.results.CaseStatus`:
+``skipped`` and ``unsupported`` groups are recorded without loading anything, and a renderer or
+volume that raises gives ``failed`` rows, never an exception.
+"""
+
+from __future__ import annotations
+
+import json
+import traceback
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from vrbench.camera import Camera
+from vrbench.case_images import case_image_stem, slug, write_case_image
+from vrbench.results import COUNTER_PREFIX, CaseStatus, canonical_json, empty_row
+from vrbench.timing import time_frames, time_prepare, warm_up
+
+
+def make_camera(scenario, volume, direction, magnification: float) -> Camera:
+    """The camera of a view of ``volume`` under the scenario's projection and up vector."""
+    cam = scenario.camera
+    return Camera.looking_at_volume(direction, volume.shape, volume.spacing,
+                                    magnification=magnification, projection=cam.projection,
+                                    fov_deg=cam.fov_deg, up=cam.up)
+
+
+def check_image(image, width: int, height: int, renderer: str) -> np.ndarray:
+    """Validate a renderer's image: float32 ``(height, width, 4)`` and finite."""
+    arr = np.asarray(image)
+    if arr.shape != (height, width, 4):
+        raise ValueError(f"renderer {renderer!r} returned an image of shape {arr.shape}; "
+                         f"expected {(height, width, 4)} (height, width, RGBA)")
+    if arr.dtype != np.float32:
+        arr = arr.astype(np.float32)
+    if not np.isfinite(arr).all():
+        raise ValueError(f"renderer {renderer!r} returned NaN or infinite pixels")
+    return arr
+
+
+def counters_of(output) -> dict[str, float]:
+    """A RenderOutput's counters as ``{str: float}``."""
+    return {str(k): float(v) for k, v in dict(output.counters or {}).items()}
+
+
+def error_text(exc: BaseException) -> str:
+    """``"Type: message"`` of an exception (one line)."""
+    msg = " ".join(str(exc).split())
+    return f"{type(exc).__name__}: {msg}" if msg else type(exc).__name__
+
+
+def base_row(group, case, plan) -> dict[str, Any]:
+    """A results row of ``case`` with its identity filled in and nothing measured."""
+    row = empty_row()
+    data = group.scenario.data
+    row.update(scenario=group.scenario.name, scenario_file=str(group.scenario_file),
+               dataset=data.dataset or Path(data.file).name, renderer=group.renderer,
+               params=group.params_json, view=case.view,
+               view_direction=json.dumps(list(case.direction)),
+               magnification=float(case.magnification), width=case.width, height=case.height,
+               repeats=group.repeats, reference_renderer=plan.reference_renderer,
+               reference_params=canonical_json(plan.reference_params))
+    return row
+
+
+def measure_group(group, todo: list, plan, registry, volume_for, refs, out: Path,
+                  advance: Callable[[], None],
+                  on_case: Callable[[dict[str, Any]], None] | None) -> list[dict[str, Any]]:
+    """Run the pending cases ``todo`` of ``group``; never raises for a renderer or a volume.
+
+    ``volume_for(group)`` gives ``(volume, volume_id, error)``; ``refs`` is a
+    :class:`vrbench.references.RunReferences`.
+    """
+    rows: list[dict[str, Any]] = []
+
+    def finish(row: dict[str, Any]) -> None:
+        rows.append(row)
+        advance()
+        if on_case:
+            on_case(row)
+
+    def all_cases(status: CaseStatus, *, error: str | None = None, reason: str | None = None,
+                  **extra) -> list[dict[str, Any]]:
+        for case in todo:
+            row = base_row(group, case, plan)
+            row.update(extra, status=status.value, error=error, reason=reason)
+            if status is not CaseStatus.FAILED:
+                row["repeats"] = 0
+            finish(row)
+        return rows
+
+    if group.unavailable is not None:
+        return all_cases(CaseStatus.SKIPPED, reason=group.unavailable)
+    if group.unsupported:
+        return all_cases(CaseStatus.UNSUPPORTED, reason="; ".join(group.unsupported))
+    try:
+        cls = registry.get(group.renderer)
+    except Exception as exc:
+        return all_cases(CaseStatus.FAILED, error=error_text(exc))
+    volume, vol_id, vol_error = volume_for(group)
+    if vol_error is not None:
+        return all_cases(CaseStatus.FAILED, error=f"volume: {error_text(vol_error)}")
+    from vrbench.planning import renderer_unsupported
+
+    unsupported = renderer_unsupported(cls, group.scenario, volume.spacing)
+    if unsupported:  # found only now that the volume (its spacing) is known
+        return all_cases(CaseStatus.UNSUPPORTED, reason="; ".join(unsupported))
+
+    try:
+        renderer = cls()
+        params = cls.make_params(group.params)
+        prepared, prepare_s = time_prepare(renderer, volume, group.scenario, params)
+    except Exception as exc:
+        return all_cases(CaseStatus.FAILED, error=f"prepare: {error_text(exc)}")
+    first = min(todo, key=lambda c: c.width * c.height)
+    try:
+        cam = make_camera(group.scenario, volume, first.direction, first.magnification)
+        _, compile_s = warm_up(renderer, prepared, cam, first.width, first.height)
+    except Exception as exc:
+        return all_cases(CaseStatus.FAILED, error=f"warm-up render: {error_text(exc)}",
+                         prepare_s=prepare_s)
+
+    from vrbench.metrics import compare_images
+
+    for case in todo:
+        row = base_row(group, case, plan)
+        row.update(prepare_s=prepare_s, compile_s=compile_s)
+        try:
+            camera = make_camera(group.scenario, volume, case.direction, case.magnification)
+            output, frames = time_frames(renderer, prepared, camera, case.width, case.height,
+                                         group.repeats)
+            image = check_image(output.image, case.width, case.height, group.renderer)
+            counters = counters_of(output)
+            row.update(frames.columns())
+            row.update({COUNTER_PREFIX + slug(k): v for k, v in counters.items()})
+            try:
+                ref_image, key = refs.get(group, volume, vol_id, case, camera)
+                row["reference_key"] = key
+                row.update(compare_images(image, ref_image,
+                                          background=group.scenario.background, data_range=1.0))
+            except Exception as exc:
+                row["reference_error"] = error_text(exc)
+            meta = {"scenario": group.scenario.name, "scenario_file": str(group.scenario_file),
+                    "renderer": group.renderer, "params": group.params, "view": case.view,
+                    "view_direction": list(case.direction),
+                    "magnification": case.magnification, "width": case.width,
+                    "height": case.height, "camera": camera.describe(),
+                    "view_matrix": camera.view_matrix().ravel().tolist(),
+                    "time_median_s": row["time_median_s"], "time_min_s": row["time_min_s"],
+                    "prepare_s": prepare_s, "compile_s": compile_s,
+                    "repeats": row["repeats"], "counters": counters,
+                    "reference_key": row["reference_key"], "sweep_hash": plan.sweep_hash}
+            stem = case_image_stem(group.scenario.name, group.renderer, group.params, case)
+            row["image"] = write_case_image(out, stem, image, meta,
+                                            group.scenario.background).as_posix()
+            row["status"] = CaseStatus.OK.value
+        except Exception as exc:
+            row["status"] = CaseStatus.FAILED.value
+            row["error"] = error_text(exc)
+            row["traceback"] = "".join(traceback.format_exception(exc, limit=-3))
+        finish(row)
+    return rows
