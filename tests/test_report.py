@@ -1,4 +1,5 @@
-"""Report tables of a run directory: Table 3, errors, peer ratios, failures, the plot."""
+"""Report tables of a run directory: Table 3, errors, ratios to the baseline, failures, cases
+not run, the plot."""
 
 from __future__ import annotations
 
@@ -12,13 +13,16 @@ from vrbench.cli import main
 from vrbench.report import (
     build_report,
     error_table,
+    failure_table,
     frame_time_table,
+    not_run_table,
     ratio_table,
     renderer_labels,
+    run_baseline,
     to_markdown,
     write_report,
 )
-from vrbench.results import empty_row, results_frame, write_results
+from vrbench.results import empty_row, results_frame, write_manifest, write_results
 
 
 def _rows():
@@ -69,12 +73,78 @@ def test_error_and_ratio_tables():
     sub = df[(df["scenario"] == "s/b") & (df["renderer"] == "volpack")]
     got = e[(e["scenario"] == "s/b") & (e["renderer"] == "volpack")].iloc[0]
     assert got["rmse"] == pytest.approx(sub["rmse"].mean()) and got["cases"] == 4
-    r = ratio_table(df)
+    r = ratio_table(df, "raycast")
     assert "raycast step=0.5 / volpack" in r.columns
     assert r["raycast step=1.0 / volpack"].to_numpy() == pytest.approx(4.0)
     assert r["raycast step=0.5 / volpack"].to_numpy() == pytest.approx(8.0)
     assert len(r) == 4  # scenarios x sizes
-    assert ratio_table(df[df["renderer"] != "volpack"]).empty
+    assert ratio_table(df[df["renderer"] != "volpack"], "raycast").empty
+    # any renderer can be the baseline
+    r = ratio_table(df, "volpack")
+    assert r["volpack / raycast step=1.0"].to_numpy() == pytest.approx(0.25)
+
+
+def _third_party_rows():
+    """The synthetic table plus a renderer no core module has heard of, and cases not run."""
+    rows = _rows().to_dict("records")
+    for row in [r for r in rows if r["renderer"] == "volpack" and r["status"] == "ok"]:
+        rows.append(dict(row, renderer="splat3000", params="{}",
+                         time_median_s=row["time_median_s"] * 2))
+    for scen in ("s/a", "s/b"):
+        skipped = empty_row()
+        skipped.update(scenario=scen, dataset=scen[2:], renderer="vtk-fixedpoint", params="{}",
+                       view="v0", magnification=1.0, width=64, height=64, status="skipped",
+                       reason="the vtk package is not installed: pip install vrbench[peers]")
+        rows.append(skipped)
+    unsupported = empty_row()
+    unsupported.update(scenario="s/b", dataset="b", renderer="mip", params="{}", view="v0",
+                       magnification=1.0, width=64, height=64, status="unsupported",
+                       reason="shading.model = 'phong': mip supports 'none' only")
+    rows.append(unsupported)
+    return results_frame(rows)
+
+
+def test_ratios_cover_every_renderer_and_baseline_comes_from_the_manifest(tmp_path):
+    df = _third_party_rows()
+    write_results(tmp_path / "results.parquet", df)
+    # no manifest: the first renderer of the table is the baseline
+    report = build_report(tmp_path)
+    assert report.baseline == "raycast"
+    assert {"raycast step=1.0 / volpack", "raycast step=1.0 / splat3000"} <= set(
+        report.ratios.columns)
+    assert report.ratios["raycast step=1.0 / splat3000"].to_numpy() == pytest.approx(2.0)
+    assert not any("vtk-fixedpoint" in c or "mip" in c for c in report.ratios.columns)
+    # the sweep's [report] baseline, recorded in the manifest, wins
+    write_manifest(tmp_path / "manifest.json",
+                   {"report": {"baseline": "splat3000",
+                               "renderers": ["splat3000", "raycast", "volpack"]}})
+    report = build_report(tmp_path)
+    assert report.baseline == "splat3000" == run_baseline(df, report.manifest)
+    assert report.ratios["splat3000 / volpack"].to_numpy() == pytest.approx(2.0)
+    assert report.ratios["splat3000 / raycast step=1.0"].to_numpy() == pytest.approx(0.5)
+    assert "splat3000 / other renderer" in report.title("report_ratios")
+
+
+def test_not_run_cases_are_a_table_not_failures():
+    df = _third_party_rows()
+    t = not_run_table(df)
+    vtk = t[t["renderer"] == "vtk-fixedpoint"].iloc[0]
+    assert vtk["status"] == "skipped" and vtk["cases"] == 2 and "pip install" in vtk["reason"]
+    assert vtk["scenarios"] == "s/a, s/b"
+    assert t[t["renderer"] == "mip"].iloc[0]["status"] == "unsupported"
+    failures = failure_table(df)
+    assert set(failures["renderer"]) == {"volpack"} and failures["failed"].sum() == 1
+
+
+def test_version_1_tables_get_a_status(tmp_path):
+    df = _rows().drop(columns=["status", "reason"])
+    write_results(tmp_path / "results.parquet", df)
+    from vrbench.results import read_results
+
+    back = read_results(tmp_path)
+    assert set(back["status"]) == {"ok", "failed"}
+    assert (back.loc[back["error"].notna(), "status"] == "failed").all()
+    assert build_report(tmp_path).failures["failed"].sum() == 1
 
 
 def test_write_report_and_cli(tmp_path, capsys):

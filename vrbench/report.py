@@ -8,10 +8,15 @@
 ``errors``
     Mean RMSE, PSNR, SSIM and FLIP against the reference per scenario x renderer.
 ``ratios``
-    Frame-time ratio ``raycast / peer`` per scenario, image size and magnification, for each
-    peer present (``vtk-fixedpoint``, ``volpack``): below 1 means raycast is faster.
+    Frame-time ratio ``baseline / other`` per scenario, image size and magnification, for every
+    other renderer of the run: below 1 means the baseline is faster. The baseline is the
+    sweep's ``[report] baseline``, recorded in the run manifest; by default the sweep's first
+    renderer.
 ``failures``
     Number of failed cases per renderer (only when some failed).
+``not_run``
+    Cases that did not run, per renderer and status (``skipped``: not installed here;
+    ``unsupported``: beyond its capabilities), with the reason (only when there are some).
 
 :func:`write_report` saves each table as CSV and Markdown in the run directory, plus the
 speed-versus-error scatter plot ``report_speed_error.png`` (log time axis).
@@ -27,11 +32,8 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from vrbench.results import read_manifest, read_results
+from vrbench.results import CaseStatus, read_manifest, read_results
 
-#: Renderers the ratio table compares ``raycast`` with, when present.
-PEERS = ("vtk-fixedpoint", "volpack")
-BASELINE = "raycast"
 PLOT_FILE = "report_speed_error.png"
 ERROR_METRICS = ("rmse", "psnr", "ssim", "flip")
 
@@ -45,12 +47,23 @@ class Report:
     ratios: pd.DataFrame
     failures: pd.DataFrame
     manifest: dict = field(default_factory=dict)
+    not_run: pd.DataFrame = field(default_factory=pd.DataFrame)
+    baseline: str | None = None  #: the renderer the ratio table divides by
+    notes: list[str] = field(default_factory=list)  #: why a table is empty, when it is
 
     def tables(self) -> dict[str, pd.DataFrame]:
         """``{file stem: table}`` of the non-empty tables, in report order."""
         out = {"report_table3_frame_times": self.table3, "report_errors": self.errors,
-               "report_ratios": self.ratios, "report_failures": self.failures}
+               "report_ratios": self.ratios, "report_failures": self.failures,
+               "report_not_run": self.not_run}
         return {k: v for k, v in out.items() if len(v)}
+
+    def title(self, stem: str) -> str:
+        """The heading of the table ``stem`` (the ratio table's names its baseline)."""
+        if stem == "report_ratios" and self.baseline:
+            return (f"Frame-time ratio {self.baseline} / other renderer (below 1: "
+                    f"{self.baseline} is faster)")
+        return TITLES[stem]
 
 
 def renderer_labels(df: pd.DataFrame) -> pd.Series:
@@ -74,7 +87,7 @@ def renderer_labels(df: pd.DataFrame) -> pd.Series:
 
 
 def _ok(df: pd.DataFrame) -> pd.DataFrame:
-    ok = df[df["error"].isna() & df["time_median_s"].notna()].copy()
+    ok = df[(df["status"] == CaseStatus.OK.value) & df["time_median_s"].notna()].copy()
     ok["label"] = renderer_labels(ok) if len(ok) else pd.Series(dtype=object)
     return ok
 
@@ -109,16 +122,37 @@ def error_table(df: pd.DataFrame) -> pd.DataFrame:
     return t.rename_axis(index=["scenario", "renderer"]).reset_index()
 
 
-def ratio_table(df: pd.DataFrame, baseline: str = BASELINE,
-                peers: tuple[str, ...] = PEERS) -> pd.DataFrame:
-    """Frame-time ratios ``baseline / peer`` per scenario, image size and magnification.
+def run_renderers(df: pd.DataFrame, manifest: dict | None = None) -> list[str]:
+    """The renderers of a run in the sweep's order (the manifest's), then any others in the
+    order they first appear in the table."""
+    listed = list(((manifest or {}).get("report") or {}).get("renderers") or [])
+    present = list(dict.fromkeys(df["renderer"].astype(str)))
+    return [r for r in listed if r in present] + [r for r in present if r not in listed]
 
-    Each side is the mean over views of the median frame time; a renderer with several
-    parameter points gives one column per point.
+
+def run_baseline(df: pd.DataFrame, manifest: dict | None = None) -> str | None:
+    """The run's report baseline: the manifest's (the sweep's ``[report] baseline``), else the
+    first renderer of the run; None for an empty table."""
+    baseline = ((manifest or {}).get("report") or {}).get("baseline")
+    if baseline:
+        return str(baseline)
+    renderers = run_renderers(df, manifest)
+    return renderers[0] if renderers else None
+
+
+def ratio_table(df: pd.DataFrame, baseline: str,
+                others: list[str] | None = None) -> pd.DataFrame:
+    """Frame-time ratios ``baseline / other`` per scenario, image size and magnification.
+
+    ``others`` defaults to every other renderer with finished cases, in table order. Each side
+    is the mean over views of the median frame time; a renderer with several parameter points
+    gives one column per point.
     """
     ok = _ok(df)
     if not len(ok) or baseline not in set(ok["renderer"]):
         return pd.DataFrame()
+    peers = [r for r in (others if others is not None else dict.fromkeys(ok["renderer"]))
+             if r != baseline]
     keys = ["scenario", "width", "height", "magnification"]
     mean = ok.groupby(keys + ["renderer", "label"])["time_median_s"].mean().reset_index()
     base = mean[mean["renderer"] == baseline]
@@ -144,7 +178,7 @@ def ratio_table(df: pd.DataFrame, baseline: str = BASELINE,
 
 def failure_table(df: pd.DataFrame) -> pd.DataFrame:
     """Failed cases per (renderer, scenario) with the first error message."""
-    bad = df[df["error"].notna()]
+    bad = df[df["status"] == CaseStatus.FAILED.value]
     if not len(bad):
         return pd.DataFrame()
     g = bad.groupby(["renderer", "scenario"])
@@ -152,11 +186,33 @@ def failure_table(df: pd.DataFrame) -> pd.DataFrame:
     return t.reset_index()
 
 
+def not_run_table(df: pd.DataFrame) -> pd.DataFrame:
+    """Cases that did not run, per (renderer, status, reason): ``skipped`` (not installed)
+    and ``unsupported`` (beyond the renderer's capabilities), with the scenarios concerned."""
+    rest = df[df["status"].isin([CaseStatus.SKIPPED.value, CaseStatus.UNSUPPORTED.value])]
+    if not len(rest):
+        return pd.DataFrame()
+    rest = rest.assign(reason=rest["reason"].fillna(""))
+    g = rest.groupby(["renderer", "status", "reason"], sort=True)
+    t = pd.DataFrame({"cases": g.size(),
+                      "scenarios": g["scenario"].agg(lambda s: ", ".join(sorted(set(s))))})
+    return t.reset_index()[["renderer", "status", "cases", "scenarios", "reason"]]
+
+
 def build_report(run_dir) -> Report:
     """Read a run directory and build every table."""
     df = read_results(run_dir)
-    return Report(frame_time_table(df), error_table(df), ratio_table(df), failure_table(df),
-                  read_manifest(run_dir))
+    manifest = read_manifest(run_dir)
+    baseline = run_baseline(df, manifest)
+    notes = []
+    ratios = pd.DataFrame()
+    if baseline is not None:
+        ratios = ratio_table(df, baseline, run_renderers(df, manifest))
+        if not len(ratios) and len(run_renderers(df, manifest)) > 1:
+            notes.append(f"no frame-time ratios: the baseline {baseline!r} has no finished "
+                         "case in common with another renderer")
+    return Report(frame_time_table(df), error_table(df), ratios, failure_table(df), manifest,
+                  not_run_table(df), baseline, notes)
 
 
 # -- output -------------------------------------------------------------------------------------
@@ -187,8 +243,11 @@ def to_markdown(df: pd.DataFrame) -> str:
 TITLES = {
     "report_table3_frame_times": "Table 3: mean frame time over the views (seconds)",
     "report_errors": "Error against the reference (mean over views, sizes, magnifications)",
-    "report_ratios": "Frame-time ratio raycast / peer (below 1: raycast is faster)",
+    "report_ratios": "Frame-time ratio baseline / other renderer (below 1: the baseline is "
+                     "faster)",
     "report_failures": "Failed cases",
+    "report_not_run": "Cases not run (skipped: not installed here; unsupported: beyond the "
+                      "renderer's capabilities)",
 }
 
 
@@ -261,9 +320,11 @@ def write_report(run_dir, report: Report | None = None) -> list[Path]:
         csv = run_dir / f"{stem}.csv"
         table.to_csv(csv, index=False)
         md = run_dir / f"{stem}.md"
-        md.write_text(f"## {TITLES[stem]}\n\n" + to_markdown(table))
+        md.write_text(f"## {report.title(stem)}\n\n" + to_markdown(table))
         written += [csv, md]
-        parts.append(f"## {TITLES[stem]}\n\n" + to_markdown(table))
+        parts.append(f"## {report.title(stem)}\n\n" + to_markdown(table))
+    for note in report.notes:
+        parts.append(f"Note: {note}.\n")
     plot = speed_error_plot(read_results(run_dir), run_dir / PLOT_FILE)
     if plot is not None:
         written.append(plot)
@@ -284,12 +345,14 @@ def print_report(report: Report, console=None) -> None:
         if not console.is_terminal:  # a pipe or a log file: do not squeeze into 80 columns
             console = Console(width=160)
     for stem, table in report.tables().items():
-        t = Table(title=TITLES[stem], title_justify="left")
+        t = Table(title=report.title(stem), title_justify="left")
         for c in table.columns:
             numeric = pd.api.types.is_numeric_dtype(table[c])
             t.add_column(str(c), justify="right" if numeric else "left")
         for row in table.itertuples(index=False):
             t.add_row(*(_fmt(v) for v in row))
         console.print(t)
+    for note in report.notes:
+        console.print(f"note: {note}")
     if not report.tables():
         console.print("no finished cases to report")

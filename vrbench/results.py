@@ -116,16 +116,26 @@ def canonical_json(value: Any) -> str:
     return json.dumps(value, sort_keys=True, separators=(",", ":"), default=str)
 
 
+def _status_from_error(error) -> str:
+    """The status of a row that names none (schema version 1): failed when it has an error."""
+    failed = error is not None and error == error  # NaN != NaN
+    return CaseStatus.FAILED.value if failed else CaseStatus.OK.value
+
+
 def results_frame(rows: Iterable[dict[str, Any]]) -> pd.DataFrame:
     """Build the results table from row dicts: required columns first, then counters, sorted.
 
-    Missing required columns are filled with their missing value; dtypes are normalised so
+    Missing required columns are filled with their missing value, and a row without a
+    ``status`` gets ``failed`` when it has an ``error``, else ``ok``; dtypes are normalised so
     that tables built at different times concatenate and compare.
     """
     df = pd.DataFrame(list(rows))
     for c in REQUIRED_COLUMNS:
         if c not in df.columns:
             df[c] = float("nan") if c in _FLOAT_COLUMNS else None
+    if len(df):
+        df["status"] = [s if isinstance(s, str) and s else _status_from_error(e)
+                        for s, e in zip(df["status"], df["error"], strict=True)]
     counters = sorted(c for c in df.columns if c.startswith(COUNTER_PREFIX))
     extra = sorted(c for c in df.columns if c not in REQUIRED_COLUMNS and c not in counters)
     df = df[list(REQUIRED_COLUMNS) + counters + extra]
@@ -163,8 +173,7 @@ def read_results(path: str | os.PathLike) -> pd.DataFrame:
                            "re-run, or resume from a copy") from None
     if "status" not in df.columns and "error" in df.columns:  # schema version 1
         df.insert(df.columns.get_loc("repeats") if "repeats" in df.columns else 0, "status",
-                  [CaseStatus.FAILED.value if e is not None and e == e else CaseStatus.OK.value
-                   for e in df["error"]])
+                  [_status_from_error(e) for e in df["error"]])
         df.insert(df.columns.get_loc("status") + 1, "reason", None)
     missing = [c for c in REQUIRED_COLUMNS if c not in df.columns]
     if missing:
