@@ -114,10 +114,17 @@ def test_ratios_cover_every_renderer_and_baseline_comes_from_the_manifest(tmp_pa
         report.ratios.columns)
     assert report.ratios["raycast step=1.0 / splat3000"].to_numpy() == pytest.approx(2.0)
     assert not any("vtk-fixedpoint" in c or "mip" in c for c in report.ratios.columns)
-    # the sweep's [report] baseline, recorded in the manifest, wins
+    # the manifest's renderer order (the sweep's) decides the default ...
+    write_manifest(tmp_path / "manifest.json",
+                   {"report": {"baseline": None, "renderers": ["splat3000", "raycast"]}})
+    assert build_report(tmp_path).baseline == "splat3000"
+    # ... and the sweep's [report] baseline, recorded in the manifest, wins
+    write_manifest(tmp_path / "manifest.json",
+                   {"report": {"baseline": "volpack", "renderers": ["raycast", "volpack"]}})
+    assert build_report(tmp_path).baseline == "volpack"
     write_manifest(tmp_path / "manifest.json",
                    {"report": {"baseline": "splat3000",
-                               "renderers": ["splat3000", "raycast", "volpack"]}})
+                               "renderers": ["raycast", "volpack", "splat3000"]}})
     report = build_report(tmp_path)
     assert report.baseline == "splat3000" == run_baseline(df, report.manifest)
     assert report.ratios["splat3000 / volpack"].to_numpy() == pytest.approx(2.0)
