@@ -64,6 +64,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="index into the 24 stored random views, a named view, or x,y,z")
     s.add_argument("--size", type=int, default=256, help="image width and height (default 256)")
     s.add_argument("--magnification", "-m", type=float, default=1.0)
+    s.add_argument("--repeats", type=int, default=1,
+                   help="timed renders after the warm-up (default 1); the median is shown")
     s.add_argument("--output", "-o", required=True, help="output .exr or .png")
 
     s = sub.add_parser("run", help="run a sweep and write results.parquet")

@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import json
 import sys
-import time
 from pathlib import Path
 from typing import Any
 
@@ -54,14 +53,20 @@ def parse_params(items: list[str], params_model) -> dict[str, Any]:
 
 
 def main(args) -> int:
-    """Render one view of a scenario with one renderer and write an EXR or PNG."""
+    """Render one view of a scenario with one renderer and write an EXR or PNG.
+
+    Timed as everywhere in vrbench (:mod:`vrbench.timing`): ``prepare``, one warm-up render
+    (``compile_s``), then ``--repeats`` timed renders; the image written is the last one.
+    """
     from rich.console import Console
     from rich.table import Table
 
     from vrbench.config import data_dir
+    from vrbench.measuring import check_image, counters_of, error_text, make_camera
+    from vrbench.planning import renderer_unavailable, renderer_unsupported
     from vrbench.plugins import PluginError, default_renderer_registry
-    from vrbench.runner import error_text, make_camera, render_timed
     from vrbench.scenario import ScenarioError, load_scenario
+    from vrbench.timing import measure
     from vrbench.views import resolve_view
 
     out_path = Path(args.output)
@@ -69,16 +74,23 @@ def main(args) -> int:
     if suffix not in (".exr", ".png"):
         print(f"vrbench render: --output {out_path} must end in .exr or .png", file=sys.stderr)
         return 2
-    if args.size < 1 or not args.magnification > 0:
-        print("vrbench render: --size must be >= 1 and --magnification > 0", file=sys.stderr)
+    repeats = int(getattr(args, "repeats", 1) or 1)
+    if args.size < 1 or not args.magnification > 0 or repeats < 1:
+        print("vrbench render: --size and --repeats must be >= 1 and --magnification > 0",
+              file=sys.stderr)
         return 2
     try:
         cls = default_renderer_registry().get(args.renderer)
-        reason = cls.unavailable_reason()
+        reason = renderer_unavailable(cls)
         if reason is not None:
             raise PluginError(f"renderer {args.renderer!r} is unavailable here: {reason}")
         params = cls.make_params(parse_params(args.param, cls.Params))
         scenario = load_scenario(args.scenario)
+        unsupported = renderer_unsupported(cls, scenario)
+        if unsupported:
+            raise PluginError(f"renderer {args.renderer!r} cannot render {args.scenario}: "
+                              + "; ".join(unsupported) + " (see its capabilities in "
+                              "`vrbench plugins`)")
         view_name, direction = resolve_view(args.view)
     except (PluginError, ScenarioError, ParamError) as exc:
         print(f"vrbench render: {exc}", file=sys.stderr)
@@ -96,29 +108,29 @@ def main(args) -> int:
         print(f"vrbench render: cannot load the volume of {args.scenario}: {error_text(exc)}",
               file=sys.stderr)
         return 2
+    unsupported = renderer_unsupported(cls, scenario, volume.spacing)
+    if unsupported:
+        print(f"vrbench render: renderer {args.renderer!r} cannot render {args.scenario}: "
+              + "; ".join(unsupported), file=sys.stderr)
+        return 2
     size = int(args.size)
     camera = make_camera(scenario, volume, direction, args.magnification)
-    renderer = cls()
-    t0 = time.perf_counter()
-    prepared = renderer.prepare(volume, scenario, params)
-    prepare_s = time.perf_counter() - t0
-    t0 = time.perf_counter()
-    renderer.render(prepared, camera, size, size)  # warm-up: compiles land here
-    compile_s = time.perf_counter() - t0
-    frames = render_timed(renderer, prepared, camera, size, size, 1, args.renderer)
+    m = measure(cls(), volume, scenario, params, camera, size, size, repeats)
+    image = check_image(m.output.image, size, size, args.renderer)
+    counters = counters_of(m.output)
     params_dict = params.model_dump(mode="json")
 
     out_path.parent.mkdir(parents=True, exist_ok=True)
     if suffix == ".exr":
-        write_exr(out_path, frames.image, {
+        write_exr(out_path, image, {
             "scenario": scenario.name, "scenario_file": str(args.scenario),
             "renderer": args.renderer, "params": params_dict, "view": view_name,
             "view_direction": list(direction), "magnification": float(args.magnification),
             "width": size, "height": size, "camera": camera.describe(),
-            "view_matrix": camera.view_matrix().ravel().tolist(), "prepare_s": prepare_s,
-            "compile_s": compile_s, "time_median_s": frames.median, "counters": frames.counters})
+            "view_matrix": camera.view_matrix().ravel().tolist(), "prepare_s": m.prepare_s,
+            "compile_s": m.compile_s, **m.frames.columns(), "counters": counters})
     else:
-        write_png(out_path, frames.image, scenario.background)
+        write_png(out_path, image, scenario.background)
 
     console = Console()
     t = Table(title=f"{args.renderer} on {scenario.name}, view {view_name}, "
@@ -126,10 +138,13 @@ def main(args) -> int:
     t.add_column("measure")
     t.add_column("value", justify="right")
     t.add_row("params", json.dumps(params_dict, sort_keys=True))
-    t.add_row("prepare_s", f"{prepare_s:.4f}")
-    t.add_row("compile_s (warm-up frame)", f"{compile_s:.4f}")
-    t.add_row("frame_s", f"{frames.median:.4f}")
-    for k, v in sorted(frames.counters.items()):
+    t.add_row("prepare_s", f"{m.prepare_s:.4f}")
+    t.add_row("compile_s (warm-up render)", f"{m.compile_s:.4f}")
+    t.add_row(f"frame_s (median of {m.frames.repeats})", f"{m.frames.median:.4f}")
+    if m.frames.repeats > 1:
+        t.add_row("frame_s min", f"{m.frames.min:.4f}")
+        t.add_row("frame_s spread (max - min)", f"{m.frames.spread:.4f}")
+    for k, v in sorted(counters.items()):
         t.add_row(f"counter {k}", f"{v:g}")
     console.print(t)
     console.print(f"wrote {out_path}")

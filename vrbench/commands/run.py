@@ -42,12 +42,27 @@ def main(args) -> int:
     report = build_report(out)
     write_report(out, report)
     print_report(report)
+    for line in summary_lines(result):
+        err.print(line, markup=False, highlight=False)
+    ran = result.failed + result.status_counts.get("ok", 0)
+    return 1 if result.failed and result.failed == ran else 0
+
+
+def summary_lines(result) -> list[str]:
+    """The run's summary: one line of counts by status, then each renderer that was skipped
+    or unsupported once, with its reason (the install hint, the unsupported features)."""
+    counts = result.status_counts
     refs = result.manifest.get("reference", {}).get("cache", {})
-    err.print(f"{result.new_cases} case(s) run, {result.skipped_cases} already done, "
-              f"{len(result.errors)} failed; references: {result.references_rendered} rendered, "
-              f"{refs.get('hits', 0)} from the cache ({refs.get('root')}). "
-              f"Results: {out / 'results.parquet'}")
-    return 1 if result.errors and len(result.errors) == result.new_cases else 0
+    lines = [f"{result.new_cases} case(s): {counts.get('ok', 0)} ok, {result.failed} failed, "
+             f"{counts.get('skipped', 0)} skipped, {counts.get('unsupported', 0)} unsupported"
+             f"{f'; {result.skipped_cases} already done' if result.skipped_cases else ''}; "
+             f"references: {result.references_rendered} rendered, {refs.get('hits', 0)} from "
+             f"the cache ({refs.get('root')}). Results: {Path(result.out) / 'results.parquet'}"]
+    for (renderer, status), reasons in sorted(result.not_run.items()):
+        for reason, n in reasons.items():
+            what = "not installed here" if status == "skipped" else "cannot render the scene"
+            lines.append(f"{status}: {renderer} ({n} case(s)), {what}: {reason}")
+    return lines
 
 
 def _split(text: str | None, kind):

@@ -3,7 +3,9 @@
 A TOML file with a top-level ``scenarios`` key is a sweep (:mod:`vrbench.sweep`); any other is a
 scenario (:mod:`vrbench.scenario`). Validation goes beyond the schema where it can without
 loading data: dataset ids and params are checked against the dataset registry, renderer names
-and parameter grids against the renderer plugins, and ``data.file`` paths for existence.
+and parameter grids against the renderer plugins, and ``data.file`` paths for existence. A
+sweep's (renderer, scenario) pairs beyond the renderer's declared capabilities are listed as
+``unsupported`` (the run records them so, it does not fail them): they are not problems.
 """
 
 from __future__ import annotations
@@ -36,6 +38,8 @@ class FileCheck:
     name: str | None = None
     problems: list[str] = field(default_factory=list)
     notes: list[str] = field(default_factory=list)
+    #: (renderer, scenario) pairs of a sweep the renderer cannot render, with the reasons.
+    unsupported: list[str] = field(default_factory=list)
 
     @property
     def ok(self) -> bool:
@@ -209,7 +213,32 @@ def check_sweep_file(path: Path, regs: _Registries | None = None) -> FileCheck:
                     check, regs)
     for i, r in enumerate(sweep.renderers):
         _check_renderer(f"renderers[{i}]", r.name, r.param_grid(), check, regs)
+    _list_unsupported(sweep, check, regs)
     return check
+
+
+def _list_unsupported(sweep, check: FileCheck, regs: _Registries) -> None:
+    """Record each (renderer, scenario) pair of the sweep beyond the renderer's capabilities,
+    the reference's included (its cases would get no reference image)."""
+    from vrbench.planning import renderer_unsupported
+
+    scenarios = []
+    for i, path in enumerate(sweep.scenario_paths()):
+        try:
+            scenarios.append((sweep.scenarios[i], load_scenario(path)))
+        except ScenarioError:  # reported as a problem already
+            pass
+    entries = [("reference", sweep.reference.renderer)] + [
+        (f"renderers[{i}]", r.name) for i, r in enumerate(sweep.renderers)]
+    for where, name in dict.fromkeys(entries):
+        try:
+            cls = regs.renderers.get(name)
+        except Exception:  # unknown or broken: reported above
+            continue
+        for file, scenario in scenarios:
+            reasons = renderer_unsupported(cls, scenario)
+            if reasons:
+                check.unsupported.append(f"{where} {name!r} x {file}: " + "; ".join(reasons))
 
 
 def check_file(path: str | Path, regs: _Registries | None = None) -> FileCheck:
@@ -239,6 +268,8 @@ def validate_main(args) -> int:
                 print("      " + p.replace("\n", "\n      "))
         for n in c.notes:
             print(f"      note: {n}")
+        for u in c.unsupported:
+            print(f"      unsupported: {u}")
     for n in dict.fromkeys(regs.notes):
         print(f"note: {n}")
     bad = sum(not c.ok for c in checks)
