@@ -352,7 +352,8 @@ class RendererRegistry:
             ``name``, ``value``, ``distribution``, ``version``, ``status`` (``"ok"``,
             ``"unavailable"``, ``"broken"`` or ``"collision"``), ``error`` (why broken or
             colliding), ``hint`` (``Renderer.unavailable_reason()`` when unavailable),
-            ``summary``, ``traits`` (dict), ``params`` (list of ``{name, type, default,
+            ``summary``, ``traits`` (dict), ``capabilities`` (dict of
+            :class:`vrbench.capabilities.Capabilities`), ``params`` (list of ``{name, type, default,
             required, description}``) and ``params_schema`` (the params model's JSON schema,
             defaults included). Fields that need the class are ``None`` when it did not load.
 
@@ -368,7 +369,8 @@ class RendererRegistry:
         info: dict[str, Any] = {
             "name": name, "value": first.value, "distribution": first.distribution,
             "version": first.version, "status": "ok", "error": None, "hint": None,
-            "summary": None, "traits": None, "params": None, "params_schema": None,
+            "summary": None, "traits": None, "capabilities": None, "params": None,
+            "params_schema": None,
         }
         if len(claims) > 1:
             info.update(status="collision", error=str(PluginCollisionError(name, claims)),
@@ -386,6 +388,14 @@ class RendererRegistry:
             info["traits"] = cls.traits.model_dump(mode="json")
         except Exception as exc:
             problems.append(f"traits are not a RendererTraits model ({type(exc).__name__}: {exc})")
+        from vrbench.capabilities import Capabilities
+
+        caps = getattr(cls, "capabilities", None)
+        if isinstance(caps, Capabilities):
+            info["capabilities"] = {k: sorted(v) if isinstance(v, list) else v
+                                    for k, v in caps.model_dump(mode="json").items()}
+        else:
+            problems.append(f"capabilities are not a Capabilities model (got {caps!r})")
         try:
             info["params_schema"] = cls.Params.model_json_schema()
             info["params"] = describe_params(cls.Params)

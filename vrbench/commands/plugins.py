@@ -1,4 +1,5 @@
-"""``vrbench plugins``: list renderer plugins with their status, traits and parameters.
+"""``vrbench plugins``: list renderer plugins with their status, traits, capabilities and
+parameters.
 
 Imports each plugin's renderer class (a light module) but none of its kernels, so it runs
 without importing numba. A broken or colliding plugin is listed with its error and does not
@@ -38,6 +39,22 @@ def _trait_text(key: str, value: Any) -> str:
     return str(value)
 
 
+def capability_lines(caps: dict[str, Any]) -> list[str]:
+    """One ``name: value`` line per capability (lists comma-separated)."""
+    out = []
+    for key, value in caps.items():
+        if isinstance(value, list | tuple):
+            text = ", ".join(str(v) for v in value)
+        elif value is None:
+            text = "any number" if key == "max_lights" else "-"
+        elif isinstance(value, bool):
+            text = "yes" if value else "no"
+        else:
+            text = str(value)
+        out.append(f"{key.replace('_', ' ') + ':':22}{text}")
+    return out
+
+
 def format_text(plugins: list[dict[str, Any]]) -> str:
     """Human-readable listing of :func:`collect`'s result."""
     if not plugins:
@@ -63,6 +80,10 @@ def format_text(plugins: list[dict[str, Any]]) -> str:
             for key, label in TRAIT_LABELS:
                 if key in traits:
                     lines.append(f"      {label + ':':18}{_trait_text(key, traits[key])}")
+        caps = p.get("capabilities")
+        if caps:
+            lines.append("    capabilities:")
+            lines.extend(f"      {line}" for line in capability_lines(caps))
         params = p.get("params")
         if params is not None:
             if not params:
