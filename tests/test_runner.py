@@ -62,6 +62,50 @@ class BoomRenderer(Renderer):
 '''
 
 
+STATUS_MODULE = '''
+import os
+from vrbench.capabilities import Capabilities, Projection
+from vrbench.renderer import Renderer, RendererTraits, RenderOutput
+import numpy as np
+
+TRAITS = RendererTraits(algorithm="test", classification="post", kernel="none",
+                        acceleration="none", precision="float32")
+
+class OrthoRenderer(Renderer):
+    """Draws parallel projections only; raises if ever asked for another."""
+    name = "ortho"
+    traits = TRAITS
+    capabilities = Capabilities(projections={Projection.ORTHOGRAPHIC})
+
+    def prepare(self, volume, scenario, params):
+        assert scenario.camera.projection == "orthographic", "asked for a perspective scene"
+        return None
+
+    def render(self, prepared, camera, width, height):
+        return RenderOutput(np.zeros((height, width, 4), np.float32), {})
+
+class AbsentRenderer(OrthoRenderer):
+    """Not installed unless VRBENCH_TEST_ABSENT_INSTALLED is set."""
+    name = "absent"
+    capabilities = Capabilities()
+
+    def prepare(self, volume, scenario, params):
+        return None
+
+    @classmethod
+    def unavailable_reason(cls):
+        if os.environ.get("VRBENCH_TEST_ABSENT_INSTALLED"):
+            return None
+        return "libabsent not found:   apt-get install libabsent1"
+'''
+
+PERSPECTIVE = SCENARIO.format(
+    name="persp", data='dataset = "sphere_shell"\nparams = { resolution = 16 }') + """
+[camera]
+projection = "perspective"
+"""
+
+
 def write_sweep(folder, *, renderers='[[renderers]]\nname = "raycast"\nparams = { step = 1.0 }',
                 scenarios=("shell.toml",), sizes=(16, 24), repeats=2, name="tiny"):
     """A sweep over tiny scenes (16^3 sphere shell, blobs) in ``folder``."""
@@ -69,6 +113,7 @@ def write_sweep(folder, *, renderers='[[renderers]]\nname = "raycast"\nparams = 
         name="shell", data='dataset = "sphere_shell"\nparams = { resolution = 16 }'))
     (folder / "blobs.toml").write_text(SCENARIO.format(
         name="blobs", data='dataset = "blobs"\nparams = { resolution = 16, seed = 1 }'))
+    (folder / "persp.toml").write_text(PERSPECTIVE)
     (folder / "missing.toml").write_text(SCENARIO.format(
         name="missing", data='file = "no_such_volume_16x16x16_uint8.raw"'))
     text = textwrap.dedent(f"""\
@@ -283,3 +328,91 @@ def test_reference_key_follows_renderer_source(tmp_path, monkeypatch):
     module.write_text(BOOM_MODULE.replace("width == 24", "width == 25"))
     mod = importlib.reload(mod)
     assert renderer_version(mod.BoomRenderer) != before
+
+
+def status_registry(tmp_path, monkeypatch):
+    (tmp_path / "vrbench_test_status.py").write_text(STATUS_MODULE)
+    monkeypatch.syspath_prepend(str(tmp_path))
+    return RendererRegistry(list(discover_entry_points()) + [
+        EntryPoint("ortho", "vrbench_test_status:OrthoRenderer", "vrbench.renderers"),
+        EntryPoint("absent", "vrbench_test_status:AbsentRenderer", "vrbench.renderers")])
+
+
+def test_unsupported_and_skipped_cases_are_recorded_not_failed(tmp_path, refdir, monkeypatch):
+    from vrbench.commands.run import summary_lines
+
+    monkeypatch.delenv("VRBENCH_TEST_ABSENT_INSTALLED", raising=False)
+    registry = status_registry(tmp_path, monkeypatch)
+    renderers = ('[[renderers]]\nname = "raycast"\n\n[[renderers]]\nname = "ortho"\n\n'
+                 '[[renderers]]\nname = "absent"')
+    sweep = write_sweep(tmp_path, renderers=renderers, scenarios=("shell.toml", "persp.toml"),
+                        sizes=(16,), repeats=1)
+    out = tmp_path / "run"
+    res = run_sweep(sweep, out, reference_dir=refdir, registry=registry, progress=False)
+    df = res.results
+    assert len(df) == 3 * 2 * 2  # renderers x scenarios x views
+    status = {(r, s): set(g["status"]) for (r, s), g in df.groupby(["renderer", "scenario"])}
+    assert status[("raycast", "test/shell")] == status[("raycast", "test/persp")] == {"ok"}
+    assert status[("ortho", "test/shell")] == {"ok"}
+    assert status[("ortho", "test/persp")] == {"unsupported"}
+    assert status[("absent", "test/shell")] == status[("absent", "test/persp")] == {"skipped"}
+    assert res.failed == 0 and not res.errors and df["error"].isna().all()
+    unsupported = df[df["status"] == "unsupported"]
+    assert (unsupported["reason"] == "camera.projection = 'perspective': ortho supports "
+            "'orthographic' only").all()
+    assert unsupported["time_median_s"].isna().all() and unsupported["image"].isna().all()
+    skipped = df[df["status"] == "skipped"]
+    assert (skipped["reason"] == "libabsent not found: apt-get install libabsent1").all()
+    # the summary names the missing renderer once, with its hint, and counts by status
+    lines = summary_lines(res)
+    assert lines[0].startswith("12 case(s): 6 ok, 0 failed, 4 skipped, 2 unsupported")
+    hints = [ln for ln in lines if "libabsent1" in ln]
+    assert hints == ["skipped: absent (4 case(s)), not installed here: libabsent not found: "
+                     "apt-get install libabsent1"]
+    assert sum("ortho" in ln for ln in lines) == 1
+
+    # once the renderer is installed, resuming runs exactly the skipped cases
+    monkeypatch.setenv("VRBENCH_TEST_ABSENT_INSTALLED", "1")
+    registry = status_registry(tmp_path, monkeypatch)
+    res = run_sweep(sweep, out, resume=True, reference_dir=refdir, registry=registry,
+                    progress=False)
+    assert res.new_cases == 4 + 2 and res.status_counts == {"ok": 4, "unsupported": 2}
+    again = read_results(out)
+    assert len(again) == 12 and len(again.drop_duplicates(list(CASE_KEY))) == 12
+    assert set(again.loc[again["renderer"] == "absent", "status"]) == {"ok"}
+
+
+def test_quick_start_without_the_peers_ends_with_0_failed(tmp_path, monkeypatch, capsys):
+    """The README's first command on a fresh machine (no VTK, no VolPack), at tiny size: the
+    peers' cases are skipped with their install hints, each said once, and nothing failed."""
+    from pathlib import Path
+
+    from vrbench_renderers.volpack import VolPackRenderer
+    from vrbench_renderers.vtk_fixedpoint import VTKFixedPointRenderer
+
+    from vrbench.cli import main
+
+    hints = {VTKFixedPointRenderer: "the vtk package is not installed: pip install "
+             "vrbench[peers]", VolPackRenderer: "VolPack shared library (libvolpack.so.1) not "
+             "found: apt-get install libvolpack1"}
+    for cls, hint in hints.items():
+        monkeypatch.setattr(cls, "unavailable_reason", classmethod(lambda c, h=hint: h))
+    repo = Path(__file__).resolve().parents[1]
+    text = (repo / "scenarios" / "quick.toml").read_text()
+    assert "image_sizes = [64, 128]" in text
+    text = text.replace("image_sizes = [64, 128]", "image_sizes = [8]")
+    text = text.replace('"procedural/', f'"{repo}/scenarios/procedural/')
+    sweep = tmp_path / "quick.toml"
+    sweep.write_text(text)
+    out = tmp_path / "run"
+    rc = main(["run", str(sweep), "--out", str(out), "--reference-cache",
+               str(tmp_path / "refs")])
+    err = capsys.readouterr().err
+    assert rc == 0, err
+    df = read_results(out)
+    assert set(df["status"]) == {"ok", "skipped"}
+    assert (df.loc[df["renderer"] == "raycast", "status"] == "ok").all()
+    assert " 0 failed" in err and "18 skipped" in err
+    for hint in hints.values():
+        assert err.count(hint) == 1, err
+    assert "RendererUnavailable" not in err and "Failed cases" not in err

@@ -8,15 +8,12 @@ from pathlib import Path
 
 def main(args) -> int:
     """Run the sweep into ``args.out`` and print the report; 2 on a usage error, 130 on Ctrl-C."""
-    from rich.console import Console
-
     from vrbench.plugins import PluginError
     from vrbench.report import build_report, print_report, write_report
     from vrbench.results import ResultsError
     from vrbench.runner import RunError, Selection, run_sweep
     from vrbench.scenario import ScenarioError
 
-    err = Console(stderr=True)
     renderers = [r.strip() for r in args.renderers.split(",") if r.strip()] if args.renderers \
         else None
     try:
@@ -42,8 +39,8 @@ def main(args) -> int:
     report = build_report(out)
     write_report(out, report)
     print_report(report)
-    for line in summary_lines(result):
-        err.print(line, markup=False, highlight=False)
+    for line in summary_lines(result):  # plain lines: a hint is never wrapped or styled
+        print(line, file=sys.stderr)
     ran = result.failed + result.status_counts.get("ok", 0)
     return 1 if result.failed and result.failed == ran else 0
 
