@@ -95,3 +95,24 @@ def test_render_matches_runner_image(scenario, tmp_path):
     prepared = r.prepare(vol, scen, r.make_params({}))
     img = r.render(prepared, make_camera(scen, vol, resolve_view("3")[1], 1.0), 16, 16).image
     np.testing.assert_array_equal(read_exr(out)[0], img)
+
+
+def test_render_refuses_a_scene_beyond_the_renderers_capabilities(tmp_path, capsys):
+    scenario = tmp_path / "persp.toml"
+    scenario.write_text(SCENARIO + '[camera]\nprojection = "perspective"\n')
+    out = tmp_path / "x.exr"
+    assert main(["render", str(scenario), "-r", "volpack", "--size", "8", "-o", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert "cannot render" in err and "camera.projection = 'perspective'" in err
+    assert "'orthographic' only" in err and not out.exists()
+
+
+def test_render_repeats_report_median_min_and_spread(scenario, tmp_path, capsys):
+    out = tmp_path / "img.exr"
+    assert main(["render", str(scenario), "-r", "raycast", "--size", "8", "--repeats", "3",
+                 "-o", str(out)]) == 0
+    text = capsys.readouterr().out
+    assert "frame_s (median of 3)" in text and "spread" in text
+    meta = read_exr(out)[1]
+    assert meta["repeats"] == 3 and meta["time_min_s"] <= meta["time_median_s"]
+    assert meta["compile_s"] > 0

@@ -140,3 +140,16 @@ def test_schema_prints_scenario_and_sweep_schemas(capsys):
     assert main(["schema", "--sweep"]) == 0
     sweep = json.loads(capsys.readouterr().out)
     assert sweep["title"] == "Sweep" and "views" in sweep["properties"]
+
+
+def test_validate_sweep_lists_unsupported_pairs_without_failing(files, capsys):
+    (files / "persp.toml").write_text(GOOD.replace('name = "good"', 'name = "persp"')
+                                      + '[camera]\nprojection = "perspective"\n')
+    text = (files / "sweep.toml").read_text().replace("16, -16", "16").replace(
+        '"good.toml", "bad.toml"', '"good.toml", "persp.toml"')
+    (files / "sweep.toml").write_text(text + '[[renderers]]\nname = "volpack"\n')
+    assert main(["validate", str(files / "sweep.toml")]) == 0
+    out = capsys.readouterr().out
+    lines = [ln.strip() for ln in out.splitlines() if "unsupported:" in ln]
+    assert lines == ["unsupported: renderers[1] 'volpack' x persp.toml: camera.projection = "
+                     "'perspective': volpack supports 'orthographic' only"]

@@ -84,6 +84,11 @@ class OrthoRenderer(Renderer):
     def render(self, prepared, camera, width, height):
         return RenderOutput(np.zeros((height, width, 4), np.float32), {})
 
+class FakeReference(OrthoRenderer):
+    name = "fakeref"
+    traits = TRAITS.model_copy(update={"reference": True})
+    reference_tolerance = 0.125
+
 class AbsentRenderer(OrthoRenderer):
     """Not installed unless VRBENCH_TEST_ABSENT_INSTALLED is set."""
     name = "absent"
@@ -169,6 +174,9 @@ def test_small_sweep_writes_table_images_and_manifest(tmp_path, refdir):
     assert manifest["machine"]["cpu_model"]
     assert manifest["numba"]["num_threads"] >= 1
     assert "tolerance" in manifest["reference"]
+    assert manifest["reference"]["tolerance"] is None  # raycast is no reference renderer
+    assert manifest["report"] == {"baseline": "raycast", "renderers": ["raycast"]}
+    assert set(df["status"]) == {"ok"} and df["reason"].isna().all()
 
 
 def test_failures_are_recorded_and_other_cases_complete(tmp_path, refdir, monkeypatch):
@@ -335,7 +343,27 @@ def status_registry(tmp_path, monkeypatch):
     monkeypatch.syspath_prepend(str(tmp_path))
     return RendererRegistry(list(discover_entry_points()) + [
         EntryPoint("ortho", "vrbench_test_status:OrthoRenderer", "vrbench.renderers"),
-        EntryPoint("absent", "vrbench_test_status:AbsentRenderer", "vrbench.renderers")])
+        EntryPoint("absent", "vrbench_test_status:AbsentRenderer", "vrbench.renderers"),
+        EntryPoint("fakeref", "vrbench_test_status:FakeReference", "vrbench.renderers")])
+
+
+def test_reference_tolerance_is_the_reference_renderers_attribute(tmp_path, monkeypatch):
+    from vrbench_renderers.reference import REFERENCE_TOLERANCE
+
+    from vrbench.runner import reference_tolerance
+
+    registry = status_registry(tmp_path, monkeypatch)
+    assert reference_tolerance(registry, "fakeref") == 0.125
+    assert reference_tolerance(registry, "reference") == REFERENCE_TOLERANCE
+    assert reference_tolerance(registry, "raycast") is None  # not marked as a reference
+    assert reference_tolerance(registry, "nope") is None
+    sweep = write_sweep(tmp_path, sizes=(16,), repeats=1)
+    sweep.write_text(sweep.read_text().replace('renderer = "raycast"\nparams = { step = 0.25 }',
+                                               'renderer = "fakeref"'))
+    res = run_sweep(sweep, tmp_path / "run", reference_dir=tmp_path / "refs",
+                    registry=registry, progress=False)
+    assert res.manifest["reference"]["tolerance"] == 0.125
+    assert res.manifest["reference"]["renderer"] == "fakeref"
 
 
 def test_unsupported_and_skipped_cases_are_recorded_not_failed(tmp_path, refdir, monkeypatch):

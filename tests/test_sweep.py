@@ -126,3 +126,21 @@ def test_every_sweep_field_has_a_description():
                for name, prop in m.get("properties", {}).items() if "description" not in prop]
     assert missing == []
     assert all(m.get("additionalProperties") is False for m in models)
+
+
+def test_report_baseline_defaults_to_the_first_renderer_and_must_be_one():
+    two = [{"name": "raycast"}, {"name": "splat3000"}]
+    assert sweep_from_dict(base(renderers=two)).baseline == "raycast"
+    s = sweep_from_dict(base(renderers=two, report={"baseline": "splat3000"}))
+    assert s.baseline == "splat3000"
+    text = problems(base(renderers=two, report={"baseline": "volpack"}))
+    assert "report" in text and "'volpack' is not one of the sweep's renderers" in text
+    assert "raycast, splat3000" in text
+    assert "report.basline" in problems(base(report={"basline": "raycast"}))
+
+
+def test_hash_leaves_out_the_report_section():
+    two = [{"name": "raycast"}, {"name": "splat3000"}]
+    a = sweep_from_dict(base(renderers=two))
+    b = sweep_from_dict(base(renderers=two, report={"baseline": "splat3000"}))
+    assert sweep_hash(a) == sweep_hash(b)  # how a run is reported is not what it measures

@@ -22,6 +22,7 @@ from __future__ import annotations
 import json
 import os
 import platform
+import re
 import subprocess
 import sys
 from collections.abc import Iterable
@@ -189,8 +190,9 @@ def case_key(row: dict[str, Any] | pd.Series) -> tuple:
 
 
 # -- manifest -----------------------------------------------------------------------------------
-_PACKAGES = ("vrbench", "numpy", "numba", "llvmlite", "pandas", "pyarrow", "pydantic",
-             "OpenImageIO", "scikit-image", "flip-evaluator", "matplotlib", "rich", "vtk")
+#: Packages whose versions every manifest records; plugins add theirs (distribution_packages).
+CORE_PACKAGES = ("vrbench", "numpy", "numba", "llvmlite", "pandas", "pyarrow", "pydantic",
+             "OpenImageIO", "scikit-image", "flip-evaluator", "matplotlib", "rich")
 
 
 def cpu_model() -> str:
@@ -204,7 +206,7 @@ def cpu_model() -> str:
     return platform.processor() or "unknown"
 
 
-def package_versions(names: Iterable[str] = _PACKAGES) -> dict[str, str | None]:
+def package_versions(names: Iterable[str] = CORE_PACKAGES) -> dict[str, str | None]:
     """Installed versions of the packages that affect results (``None`` when absent)."""
     out = {}
     for name in names:
@@ -213,6 +215,26 @@ def package_versions(names: Iterable[str] = _PACKAGES) -> dict[str, str | None]:
         except metadata.PackageNotFoundError:
             out[name] = None
     return out
+
+
+def distribution_packages(distributions: Iterable[str]) -> list[str]:
+    """The distributions and every package they require, extras included (names only).
+
+    The runner passes the distributions of the run's renderer plugins, so the manifest
+    records the versions of what a plugin wraps (VTK, say) without the core naming it.
+    """
+    out: list[str] = []
+    for dist in distributions:
+        out.append(dist)
+        try:
+            requires = metadata.requires(dist) or []
+        except metadata.PackageNotFoundError:
+            continue
+        for req in requires:
+            name = re.match(r"[A-Za-z0-9][A-Za-z0-9._-]*", req.strip())
+            if name:
+                out.append(name.group(0))
+    return list(dict.fromkeys(out))
 
 
 def git_commit(path: str | os.PathLike | None = None) -> dict[str, Any]:

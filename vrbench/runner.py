@@ -41,6 +41,7 @@ from vrbench.planning import (
 from vrbench.reference_cache import ReferenceCache, volume_identity
 from vrbench.references import RunReferences
 from vrbench.results import (
+    CORE_PACKAGES,
     MANIFEST_FILE,
     RAN_STATUSES,
     RESULTS_FILE,
@@ -48,6 +49,7 @@ from vrbench.results import (
     CaseStatus,
     ResultsError,
     case_key,
+    distribution_packages,
     git_commit,
     machine_info,
     numba_info,
@@ -123,6 +125,17 @@ def reference_tolerance(registry, name: str) -> float | None:
     return float(tol) if tol is not None else None
 
 
+def _plugin_distributions(registry, names) -> list[str]:
+    """The distributions that provide the renderers ``names`` (unknown ones are left out)."""
+    out = []
+    for name in dict.fromkeys(names):
+        try:
+            out.append(registry.record(name).distribution)
+        except Exception:  # unknown or colliding: the plan reports it
+            continue
+    return list(dict.fromkeys(out))
+
+
 def build_manifest(plan: Plan, *, renderers: Sequence[str] | None, cache: ReferenceCache,
                    registry=None, previous: dict[str, Any] | None = None,
                    selection: Selection | None = None) -> dict[str, Any]:
@@ -147,7 +160,8 @@ def build_manifest(plan: Plan, *, renderers: Sequence[str] | None, cache: Refere
                       "cache": cache.stats()},
         "report": {"baseline": plan.baseline, "renderers": sweep_renderers},
         "machine": machine_info(),
-        "packages": package_versions(),
+        "packages": package_versions(list(CORE_PACKAGES) + distribution_packages(
+            _plugin_distributions(registry, [*sweep_renderers, plan.reference_renderer]))),
         "numba": numba_info(),
         "git": git_commit(),
         "n_cases_planned": plan.n_cases,
