@@ -1,8 +1,9 @@
 """Shared helpers of the benchmark suite and the performance scripts (not part of vrbench).
 
 Loading a scenario's volume, choosing a renderer's parameters by meaning (step length,
-threads), the fixed view directions, and timing renderers side by side: prepare, then per
-view a warm-up render each (which includes any JIT compile) and the timed renders.
+threads), the fixed view directions, and timing renderers side by side with the steps of
+vrbench's one timing protocol (:mod:`vrbench.timing`): prepare, then per view a warm-up render
+each and the timed renders. The first view's warm-up is ``compile_s``, as in the runner.
 """
 
 from __future__ import annotations
@@ -10,7 +11,6 @@ from __future__ import annotations
 import json
 import os
 import statistics
-import time
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -96,13 +96,22 @@ def renderer_params(cls, *, step: float | None = None, threads: int | None = Non
 
 @dataclass
 class Timing:
-    """What :func:`time_renderers` measured for one renderer on one scene."""
+    """What :func:`time_renderers` measured for one renderer on one scene.
+
+    ``compile_s`` is the first warm-up render after prepare (:mod:`vrbench.timing`);
+    ``warm_up_s`` holds every view's warm-up render, the first one being ``compile_s``.
+    """
 
     prepare_s: float
-    first_render_s: list[float] = field(default_factory=list)  # per view, includes compile
+    warm_up_s: list[float] = field(default_factory=list)  # per view; [0] is compile_s
     frame_s: list[list[float]] = field(default_factory=list)  # per view, timed repeats
     counters: list[dict] = field(default_factory=list)  # per view, from the last repeat
     images: list[np.ndarray] = field(default_factory=list)  # per view
+
+    @property
+    def compile_s(self) -> float | None:
+        """The first render after prepare (``None`` before any view was timed)."""
+        return self.warm_up_s[0] if self.warm_up_s else None
 
     @property
     def median_frame_s(self) -> float:
@@ -122,24 +131,21 @@ def time_renderers(renderers: dict, volume, scenario, params: dict, cameras, wid
     other. Turns per view still give both renderers the same spells of a shared machine.
     ``renderers`` and ``params`` map a name to an instance and to its validated params.
     """
+    from vrbench.timing import time_frames, time_prepare, warm_up
+
     names = list(renderers)
     timings, prepared = {}, {}
     for name in names:
-        t0 = time.perf_counter()
-        prepared[name] = renderers[name].prepare(volume, scenario, params[name])
-        timings[name] = Timing(prepare_s=time.perf_counter() - t0)
+        prepared[name], prepare_s = time_prepare(renderers[name], volume, scenario,
+                                                 params[name])
+        timings[name] = Timing(prepare_s=prepare_s)
     for view, camera in enumerate(cameras):
         for name in (names if view % 2 == 0 else names[::-1]):
             renderer, state, timing = renderers[name], prepared[name], timings[name]
-            t0 = time.perf_counter()
-            out = renderer.render(state, camera, width, height)
-            timing.first_render_s.append(time.perf_counter() - t0)
-            frames = []
-            for _ in range(repeats):
-                t0 = time.perf_counter()
-                out = renderer.render(state, camera, width, height)
-                frames.append(time.perf_counter() - t0)
-            timing.frame_s.append(frames)
+            _, seconds = warm_up(renderer, state, camera, width, height)
+            timing.warm_up_s.append(seconds)
+            out, frames = time_frames(renderer, state, camera, width, height, repeats)
+            timing.frame_s.append(list(frames.times))
             timing.counters.append({k: float(v) for k, v in (out.counters or {}).items()})
             timing.images.append(np.asarray(out.image))
     return timings

@@ -163,19 +163,17 @@ cls = default_renderer_registry().get("raycast")
 scenario = scenario_from_dict(json.loads(sys.argv[1]), source="<compile probe>")
 volume = marschner_lobb(resolution=24)
 camera = Camera.looking_at_volume((0.3, 0.5, 0.8), volume.shape, volume.spacing)
+from vrbench.timing import time_prepare, warm_up
 renderer = cls()
 params = cls.make_params({"step": 1.0})
 times = []
 for _ in range(2):
-    t0 = time.perf_counter()
-    prepared = renderer.prepare(volume, scenario, params)
-    t1 = time.perf_counter()
-    renderer.render(prepared, camera, 32, 32)
-    t2 = time.perf_counter()
-    times.append((t1 - t0, t2 - t1))
-print(json.dumps({"first_prepare_s": times[0][0], "first_render_s": times[0][1],
+    prepared, prepare_s = time_prepare(renderer, volume, scenario, params)
+    _, render_s = warm_up(renderer, prepared, camera, 32, 32)
+    times.append((prepare_s, render_s))
+print(json.dumps({"first_prepare_s": times[0][0], "compile_s": times[0][1],
                   "second_prepare_s": times[1][0], "second_render_s": times[1][1],
-                  "compile_s": sum(times[0]) - sum(times[1])}))
+                  "jit_overhead_s": sum(times[0]) - sum(times[1])}))
 """
 
 
@@ -183,8 +181,9 @@ def measure_compile(threads: int) -> dict:
     """raycast's JIT compile time: cold (fresh cache dir) and warm (cache hit), subprocesses."""
     probe = dict(BUILTIN_SCENES["marschner_lobb"])
     probe["data"] = {"dataset": "marschner_lobb", "params": {"resolution": 24}}
-    result = {"probe": "marschner_lobb 24^3, shaded, 32x32, step 1; compile_s = (first prepare"
-                       " + first render) - (second prepare + second render)"}
+    result = {"probe": "marschner_lobb 24^3, shaded, 32x32, step 1; compile_s = the first render "
+                       "after prepare (vrbench.timing); jit_overhead_s = (first prepare + first "
+                       "render) - (second prepare + second render) in one process"}
     with tempfile.TemporaryDirectory(prefix="vrbench-numba-cache-") as cache:
         env = dict(os.environ, NUMBA_CACHE_DIR=cache, NUMBA_NUM_THREADS=str(threads))
         for label in ("cold", "warm"):
@@ -266,7 +265,8 @@ def run_scene(scene, args, registry, reference_params) -> dict:
         per_view = [statistics.median(v) for v in timing.frame_s]
         entry.update({
             "params": params.model_dump(mode="json"), "params_set": applied_of[name],
-            "prepare_s": timing.prepare_s, "first_render_s": timing.first_render_s,
+            "prepare_s": timing.prepare_s, "compile_s": timing.compile_s,
+            "warm_up_s": timing.warm_up_s,
             "frame_s": timing.frame_s, "median_frame_s": timing.median_frame_s,
             "median_frame_s_per_view": per_view, "counters": timing.counters,
         })
@@ -283,7 +283,7 @@ def run_scene(scene, args, registry, reference_params) -> dict:
             entry["us_per_hit_ray_core"] = statistics.median(
                 t * args.threads / h * 1e6 for t, h in zip(per_view, hits, strict=True))
         print(f"  {name}: median {timing.median_frame_s * 1e3:.1f} ms "
-              f"(prepare {timing.prepare_s:.2f} s, first render {timing.first_render_s[0]:.2f} s)",
+              f"(prepare {timing.prepare_s:.2f} s, compile_s {timing.compile_s:.2f} s)",
               flush=True)
     if len(timings) == len(RENDERERS):  # per view: medians of the two turns, side by side
         a, b = (timings[n].frame_s for n in RENDERERS)
@@ -371,9 +371,9 @@ def print_table(results: dict) -> None:
         for label in ("cold", "warm"):
             c = comp.get(label, {})
             print(f"raycast compile {label}: "
-                  + (f"{c['compile_s']:.2f} s (first prepare {c['first_prepare_s']:.2f} s + "
-                     f"first render {c['first_render_s']:.2f} s)" if "compile_s" in c
-                     else c.get("error", "-")))
+                  + (f"JIT overhead {c['jit_overhead_s']:.2f} s (first prepare "
+                     f"{c['first_prepare_s']:.2f} s, compile_s {c['compile_s']:.2f} s)"
+                     if "jit_overhead_s" in c else c.get("error", "-")))
 
 
 def main(argv=None) -> int:

@@ -1,18 +1,18 @@
 """Frame time of every available renderer on every paper scenario (pytest-benchmark).
 
 One view, magnification 1, ``--bench-size`` pixels square (256 by default), the renderer's
-default parameters. The volume is prepared and a warm-up render is done *before* timing, so
-JIT compile and caches are excluded from the timed rounds; the warm-up and prepare times are
-stored in ``benchmark.extra_info`` (``compile_s`` = warm-up render minus the median frame).
+default parameters. Timed by vrbench's one protocol (:mod:`vrbench.timing`): ``prepare``, one
+warm-up render (``compile_s``: the first render after prepare, JIT compile included), then the
+timed rounds, here pytest-benchmark's. ``prepare_s``, ``compile_s`` and the rounds' median,
+min and spread are stored in ``benchmark.extra_info``.
 """
 
 from __future__ import annotations
 
-import statistics
-import time
-
 import numpy as np
 from _bench_support import view_directions
+
+from vrbench.timing import FrameTimes, time_prepare, warm_up
 
 ROUNDS = 5
 
@@ -28,17 +28,13 @@ def test_render(benchmark, scene, renderer_class, image_size):
         projection=scenario.camera.projection, fov_deg=scenario.camera.fov_deg,
         up=scenario.camera.up)
 
-    t0 = time.perf_counter()
-    prepared = renderer.prepare(volume, scenario, params)
-    prepare_s = time.perf_counter() - t0
-    t0 = time.perf_counter()
-    first = renderer.render(prepared, camera, image_size, image_size)
-    first_render_s = time.perf_counter() - t0
+    prepared, prepare_s = time_prepare(renderer, volume, scenario, params)
+    first, compile_s = warm_up(renderer, prepared, camera, image_size, image_size)
 
     out = benchmark.pedantic(renderer.render, args=(prepared, camera, image_size, image_size),
-                             warmup_rounds=1, rounds=ROUNDS, iterations=1)
+                             warmup_rounds=0, rounds=ROUNDS, iterations=1)
 
-    median_s = statistics.median(benchmark.stats.stats.data) if benchmark.stats else None
+    frames = FrameTimes(tuple(benchmark.stats.stats.data)) if benchmark.stats else None
     benchmark.extra_info.update({
         "scenario": scenario.name,
         "renderer": renderer_class.name,
@@ -47,8 +43,8 @@ def test_render(benchmark, scene, renderer_class, image_size):
         "view_direction": [float(x) for x in camera.view_direction],
         "params": params.model_dump(mode="json"),
         "prepare_s": prepare_s,
-        "first_render_s": first_render_s,
-        "compile_s": max(0.0, first_render_s - median_s) if median_s is not None else None,
+        "compile_s": compile_s,
+        **(frames.columns() if frames is not None else {}),
         "counters": {k: float(v) for k, v in (out.counters or {}).items()},
     })
     image = np.asarray(out.image)
