@@ -219,6 +219,26 @@ def test_describe_lists_traits_params_and_status(site):
     assert "desc  [ok]  desc-dist 4.0" in text
     assert "pre-classified" in text and "step = 0.75" in text
     assert "unavailable: needs libfoo" in text
+    # capabilities: the defaults, listed by name
+    assert d["capabilities"]["projections"] == ["orthographic", "perspective"]
+    assert d["capabilities"]["max_lights"] is None
+    assert "capabilities:" in text and "max lights:           any number" in text
+
+
+def test_describe_reports_capabilities_that_are_not_a_model_as_broken(site):
+    mod = unique("fake_caps")
+    source = renderer_module("caps").replace(
+        "    Params = Params\n", "    Params = Params\n    capabilities = {'projections': "
+        "['orthographic']}\n")
+    make_dist(site, "caps-dist", "1.0", {"caps": f"{mod}:FakeRenderer"}, {mod: source})
+    d = RendererRegistry.from_paths([site]).describe("caps")
+    assert d["status"] == "broken" and "capabilities are not a Capabilities model" in d["error"]
+
+
+def test_builtin_capabilities_are_listed():
+    d = default_renderer_registry().describe("volpack")
+    assert d["capabilities"]["projections"] == ["orthographic"]
+    assert d["capabilities"]["max_lights"] == 6
 
 
 def test_default_registry_lists_the_builtins():
