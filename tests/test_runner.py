@@ -225,7 +225,7 @@ def test_resume_finishes_without_duplicates_or_rerendering(tmp_path, refdir):
 
     kept = {r["image"]: (out / r["image"]).stat().st_mtime_ns for _, r in partial.iterrows()}
     res = run_sweep(sweep, out, resume=True, reference_dir=refdir, progress=False)
-    assert res.new_cases == 4 and res.skipped_cases == 4
+    assert res.new_cases == 4 and res.already_done == 4
     full = read_results(out)
     assert len(full) == 8 and len(full.drop_duplicates(list(CASE_KEY))) == 8
     assert {p: (out / p).stat().st_mtime_ns for p in kept} == kept  # not re-rendered

@@ -72,22 +72,27 @@ __all__ = [
 class RunResult:
     """What :func:`run_sweep` produced.
 
-    ``new_cases`` counts the rows this call wrote (any status), ``skipped_cases`` the planned
-    cases already done in a resumed run (they are not the ``skipped`` status: see
-    :attr:`status_counts`). ``errors`` are the ``failed`` rows' errors; ``not_run`` maps
-    ``(renderer, status)`` of the ``skipped`` and ``unsupported`` rows to their reasons (one
-    entry per distinct reason), for a summary that names each once.
+    ``new_cases`` counts the rows this call wrote (any status), ``already_done`` the planned
+    cases a resumed run found done (``skipped_cases`` is its old name; they are not the
+    ``skipped`` status, see :attr:`status_counts`). ``errors`` are the ``failed`` rows'
+    errors; ``not_run`` maps ``(renderer, status)`` of the ``skipped`` and ``unsupported`` rows
+    to their reasons (one entry per distinct reason), for a summary that names each once.
     """
 
     out: Path
     results: pd.DataFrame
     manifest: dict[str, Any]
     new_cases: int = 0
-    skipped_cases: int = 0
+    already_done: int = 0
     references_rendered: int = 0
     errors: list[str] = field(default_factory=list)
     status_counts: Counter = field(default_factory=Counter)
     not_run: dict[tuple[str, str], dict[str, int]] = field(default_factory=dict)
+
+    @property
+    def skipped_cases(self) -> int:
+        """Old name of :attr:`already_done`."""
+        return self.already_done
 
     @property
     def failed(self) -> int:
@@ -285,7 +290,7 @@ def run_sweep(sweep_file, out, *, quick: bool = False, resume: bool = False,
         return volumes[group.scenario_file]
 
     pending_total = sum(1 for g in plan.groups for c in g.cases if _done_key(g, c) not in done)
-    result.skipped_cases = plan.n_cases - pending_total
+    result.already_done = plan.n_cases - pending_total
 
     from rich.console import Console
     from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn

@@ -52,7 +52,7 @@ def summary_lines(result) -> list[str]:
     refs = result.manifest.get("reference", {}).get("cache", {})
     lines = [f"{result.new_cases} case(s): {counts.get('ok', 0)} ok, {result.failed} failed, "
              f"{counts.get('skipped', 0)} skipped, {counts.get('unsupported', 0)} unsupported"
-             f"{f'; {result.skipped_cases} already done' if result.skipped_cases else ''}; "
+             f"{f'; {result.already_done} already done' if result.already_done else ''}; "
              f"references: {result.references_rendered} rendered, {refs.get('hits', 0)} from "
              f"the cache ({refs.get('root')}). Results: {Path(result.out) / 'results.parquet'}"]
     for (renderer, status), reasons in sorted(result.not_run.items()):
