@@ -435,12 +435,14 @@ def test_quick_start_without_the_peers_ends_with_0_failed(tmp_path, monkeypatch,
     out = tmp_path / "run"
     rc = main(["run", str(sweep), "--out", str(out), "--reference-cache",
                str(tmp_path / "refs")])
-    err = capsys.readouterr().err
+    printed, err = capsys.readouterr()
     assert rc == 0, err
     df = read_results(out)
     assert set(df["status"]) == {"ok", "skipped"}
     assert (df.loc[df["renderer"] == "raycast", "status"] == "ok").all()
     assert " 0 failed" in err and "18 skipped" in err
-    for hint in hints.values():
-        assert err.count(hint) == 1, err
-    assert "RendererUnavailable" not in err and "Failed cases" not in err
+    for hint in hints.values():  # said once, in the summary
+        assert err.count(hint) == 1 and hint not in printed, err
+    assert "Table 3" in printed and "Failed cases" not in printed
+    assert "RendererUnavailable" not in printed + err
+    assert (out / "report_not_run.md").is_file()  # the record keeps them

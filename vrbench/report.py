@@ -335,8 +335,8 @@ def write_report(run_dir, report: Report | None = None) -> list[Path]:
     return written
 
 
-def print_report(report: Report, console=None) -> None:
-    """Print the tables with rich."""
+def print_report(report: Report, console=None, *, leave_out: tuple[str, ...] = ()) -> None:
+    """Print the tables with rich, except those whose file stems ``leave_out`` names."""
     from rich.console import Console
     from rich.table import Table
 
@@ -345,6 +345,8 @@ def print_report(report: Report, console=None) -> None:
         if not console.is_terminal:  # a pipe or a log file: do not squeeze into 80 columns
             console = Console(width=160)
     for stem, table in report.tables().items():
+        if stem in leave_out:
+            continue
         t = Table(title=report.title(stem), title_justify="left")
         for c in table.columns:
             numeric = pd.api.types.is_numeric_dtype(table[c])

@@ -38,7 +38,7 @@ def main(args) -> int:
     out = Path(args.out)
     report = build_report(out)
     write_report(out, report)
-    print_report(report)
+    print_report(report, leave_out=("report_not_run",))  # the summary below names them once
     for line in summary_lines(result):  # plain lines: a hint is never wrapped or styled
         print(line, file=sys.stderr)
     ran = result.failed + result.status_counts.get("ok", 0)
