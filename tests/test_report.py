@@ -183,3 +183,16 @@ def test_markdown_escapes_and_formats():
     df = pd.DataFrame({"a": ["x|y"], "b": [0.000012345], "c": [float("nan")]})
     md = to_markdown(df)
     assert "x\\|y" in md and "1.234e-05" in md and md.splitlines()[1] == "|---|---|---|"
+
+
+def test_an_empty_ratio_table_says_why(tmp_path):
+    df = _third_party_rows()
+    write_results(tmp_path / "results.parquet", df[df["renderer"] != "volpack"]
+                  .loc[lambda d: d["renderer"] != "splat3000"])
+    report = build_report(tmp_path)
+    assert report.ratios.empty
+    assert report.notes == ["no frame-time ratios: no renderer besides the baseline 'raycast' "
+                            "finished a case"]
+    write_manifest(tmp_path / "manifest.json", {"report": {"baseline": "vtk-fixedpoint"}})
+    assert build_report(tmp_path).notes == [
+        "no frame-time ratios: the baseline 'vtk-fixedpoint' finished no case"]

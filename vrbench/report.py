@@ -208,7 +208,15 @@ def build_report(run_dir) -> Report:
     ratios = pd.DataFrame()
     if baseline is not None:
         ratios = ratio_table(df, baseline, run_renderers(df, manifest))
-        if not len(ratios) and len(run_renderers(df, manifest)) > 1:
+        finished = set(df.loc[df["status"] == CaseStatus.OK.value, "renderer"])
+        if len(ratios):
+            pass
+        elif baseline not in finished:
+            notes.append(f"no frame-time ratios: the baseline {baseline!r} finished no case")
+        elif not finished - {baseline}:
+            notes.append(f"no frame-time ratios: no renderer besides the baseline {baseline!r} "
+                         "finished a case")
+        else:
             notes.append(f"no frame-time ratios: the baseline {baseline!r} has no finished "
                          "case in common with another renderer")
     return Report(frame_time_table(df), error_table(df), ratios, failure_table(df), manifest,
