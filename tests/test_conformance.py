@@ -8,6 +8,7 @@ import pytest
 from pydantic import ConfigDict, Field
 
 from vrbench.camera import world_to_index_transform
+from vrbench.capabilities import Capabilities, ShadingModel
 from vrbench.classification import correct_opacity, evaluate_transfer_function
 from vrbench.plugins import default_renderer_registry
 from vrbench.renderer import Renderer, RendererParams, RendererTraits, RenderOutput
@@ -44,6 +45,7 @@ class NumpyRaymarcher(Renderer):
     summary = "test renderer"
     traits = RendererTraits(algorithm="raycasting", classification="post", kernel="trilinear",
                             acceleration="none", precision="float64")
+    capabilities = Capabilities(shading_models={ShadingModel.NONE})
     Params = NumpyParams
 
     def prepare(self, volume, scenario, params):
@@ -169,6 +171,20 @@ class BadTraits(NumpyRaymarcher):
     traits = {"algorithm": "raycasting"}
 
 
+class BadCapabilities(NumpyRaymarcher):
+    capabilities = {"projections": ["orthographic"]}
+
+
+class ClaimsPhongButIgnoresIt(NumpyRaymarcher):
+    """Renders the shaded scene exactly like the unshaded one, yet declares Phong."""
+
+    capabilities = Capabilities()
+
+
+class ReferenceWithoutTolerance(NumpyRaymarcher):
+    traits = NumpyRaymarcher.traits.model_copy(update={"reference": True})
+
+
 class Unavailable(NumpyRaymarcher):
     @classmethod
     def unavailable_reason(cls):
@@ -201,6 +217,9 @@ def test_kit_passes_a_correct_renderer():
     (AcceptsUnknownParams, ["Params forbid unknown fields", "unknown params rejected"]),
     (NeedsParams, ["every parameter has a default", "step"]),
     (BadTraits, ["traits are a RendererTraits"]),
+    (BadCapabilities, ["capabilities are a Capabilities model"]),
+    (ClaimsPhongButIgnoresIt, ["declared Phong shading changes the image"]),
+    (ReferenceWithoutTolerance, ["a reference renderer declares its tolerance"]),
     (Unavailable, ["available here", "libfoo1"]),
 ])
 def test_kit_catches_a_broken_renderer(renderer, needles):

@@ -11,7 +11,9 @@ author sees all problems at once. The same scenes are available as pytest fixtur
 
 What is checked
     Contract: a ``Renderer`` subclass with a ``name``; ``traits`` a valid
-    :class:`~vrbench.renderer.RendererTraits`; ``Params`` a
+    :class:`~vrbench.renderer.RendererTraits`; ``capabilities`` a
+    :class:`~vrbench.capabilities.Capabilities` (a reference renderer also a positive
+    ``reference_tolerance``); ``Params`` a
     :class:`~vrbench.renderer.RendererParams` model whose defaults build and that rejects unknown
     parameters. Frames, on a 24^3 :func:`~vrbench.datasets.procedural.sphere_shell` with an
     unshaded and a Phong + headlight scene, from axis and oblique views, at a non-square size
@@ -22,7 +24,8 @@ What is checked
     orthographic magnification-1 view are empty (the shell does not reach them); rendering the
     same frame twice gives identical bits, also after rendering another view in between (render
     must not change the prepared state); preparing twice gives the same frame; neither prepare
-    nor render modifies the volume.
+    nor render modifies the volume. The Phong scene is rendered only when the capabilities
+    declare Phong, and must then differ from the unshaded one.
 """
 
 from __future__ import annotations
@@ -37,6 +40,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from vrbench.camera import Camera
+from vrbench.capabilities import Capabilities
 from vrbench.renderer import Renderer, RendererParams, RendererTraits, RenderOutput
 from vrbench.scenario import Scenario, scenario_from_dict
 from vrbench.volume import Volume
@@ -251,6 +255,14 @@ def _resolve(renderer, registry, check: _Checker) -> type[Renderer] | None:
     return renderer if ok else None
 
 
+def _unsupported(cls, scenario) -> list[str] | None:
+    """``cls.unsupported_reasons(scenario)``, a raising check being its own reason."""
+    try:
+        return cls.unsupported_reasons(scenario)
+    except Exception as exc:
+        return [f"unsupported_reasons() raised {_describe_exception(exc)}"]
+
+
 def _check_contract(cls: type[Renderer], params: dict | None,
                     check: _Checker) -> RendererParams | None:
     name = getattr(cls, "name", None)
@@ -271,6 +283,17 @@ def _check_contract(cls: type[Renderer], params: dict | None,
             check("traits validate", True)
         except Exception as exc:
             check("traits validate", False, f"traits do not validate: {exc}")
+
+    caps = getattr(cls, "capabilities", None)
+    check("capabilities are a Capabilities model", isinstance(caps, Capabilities),
+          lambda: "class attribute `capabilities` must be a vrbench.capabilities.Capabilities, "
+          f"got {type(caps).__name__} {caps!r}")
+    if getattr(traits, "reference", False):
+        tol = getattr(cls, "reference_tolerance", None)
+        check("a reference renderer declares its tolerance",
+              isinstance(tol, int | float) and math.isfinite(tol) and tol > 0,
+              lambda: f"traits.reference is True but reference_tolerance is {tol!r}; set it to "
+              "the RMSE below which its images are converged (the run manifest records it)")
 
     P = getattr(cls, "Params", None)
     if not check("Params is a RendererParams model",
@@ -501,7 +524,11 @@ def _run_checks(renderer, params, registry, allow_unavailable, views, check: _Ch
 
     # 1. the unshaded scene: generic checks, something visible, determinism, no state change
     unshaded = unshaded_scenario()
+    check("declares support for the kit's unshaded orthographic scene",
+          not _unsupported(cls, unshaded),
+          lambda: f"unsupported_reasons() says: {_unsupported(cls, unshaded)}")
     prepared, images = frames(unshaded, "unshaded", premultiplied=True)
+    unshaded_images = dict(images)
     for v, img in images.items():
         if img is not None and img.shape == (height, width, 4):
             alpha = np.nan_to_num(img[..., 3].astype(np.float64))
@@ -536,8 +563,19 @@ def _run_checks(renderer, params, registry, allow_unavailable, views, check: _Ch
         del prepared2
     del prepared
 
-    # 2. the shaded scene (Phong + headlight): generic checks (shaded colours may exceed alpha)
-    frames(shaded_scenario(), "shaded", premultiplied=False)
+    # 2. the shaded scene (Phong + headlight): generic checks (shaded colours may exceed alpha),
+    # when the renderer declares Phong; then shading must change the image (capabilities that
+    # mean what they say)
+    shaded = shaded_scenario()
+    if not _unsupported(cls, shaded):
+        _, shaded_images = frames(shaded, "shaded", premultiplied=False)
+        pairs = [(shaded_images[v], unshaded_images[v]) for v in shaded_images
+                 if shaded_images[v] is not None and unshaded_images.get(v) is not None]
+        if pairs:
+            check("declared Phong shading changes the image",
+                  not all(a.shape == b.shape and np.array_equal(a, b) for a, b in pairs),
+                  "the Phong scene rendered exactly like the unshaded one; a renderer that "
+                  "ignores shading declares Capabilities(shading_models={'none'})")
 
     # 3. all-transparent transfer function: nothing at all
     _, images = frames(transparent_scenario(), "transparent-TF", premultiplied=True)
