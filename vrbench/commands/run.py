@@ -8,15 +8,12 @@ from pathlib import Path
 
 def main(args) -> int:
     """Run the sweep into ``args.out`` and print the report; 2 on a usage error, 130 on Ctrl-C."""
-    from rich.console import Console
-
     from vrbench.plugins import PluginError
     from vrbench.report import build_report, print_report, write_report
     from vrbench.results import ResultsError
     from vrbench.runner import RunError, Selection, run_sweep
     from vrbench.scenario import ScenarioError
 
-    err = Console(stderr=True)
     renderers = [r.strip() for r in args.renderers.split(",") if r.strip()] if args.renderers \
         else None
     try:
@@ -41,13 +38,28 @@ def main(args) -> int:
     out = Path(args.out)
     report = build_report(out)
     write_report(out, report)
-    print_report(report)
+    print_report(report, leave_out=("report_not_run",))  # the summary below names them once
+    for line in summary_lines(result):  # plain lines: a hint is never wrapped or styled
+        print(line, file=sys.stderr)
+    ran = result.failed + result.status_counts.get("ok", 0)
+    return 1 if result.failed and result.failed == ran else 0
+
+
+def summary_lines(result) -> list[str]:
+    """The run's summary: one line of counts by status, then each renderer that was skipped
+    or unsupported once, with its reason (the install hint, the unsupported features)."""
+    counts = result.status_counts
     refs = result.manifest.get("reference", {}).get("cache", {})
-    err.print(f"{result.new_cases} case(s) run, {result.skipped_cases} already done, "
-              f"{len(result.errors)} failed; references: {result.references_rendered} rendered, "
-              f"{refs.get('hits', 0)} from the cache ({refs.get('root')}). "
-              f"Results: {out / 'results.parquet'}")
-    return 1 if result.errors and len(result.errors) == result.new_cases else 0
+    lines = [f"{result.new_cases} case(s): {counts.get('ok', 0)} ok, {result.failed} failed, "
+             f"{counts.get('skipped', 0)} skipped, {counts.get('unsupported', 0)} unsupported"
+             f"{f'; {result.already_done} already done' if result.already_done else ''}; "
+             f"references: {result.references_rendered} rendered, {refs.get('hits', 0)} from "
+             f"the cache ({refs.get('root')}). Results: {Path(result.out) / 'results.parquet'}"]
+    for (renderer, status), reasons in sorted(result.not_run.items()):
+        for reason, n in reasons.items():
+            what = "not installed here" if status == "skipped" else "cannot render the scene"
+            lines.append(f"{status}: {renderer} ({n} case(s)), {what}: {reason}")
+    return lines
 
 
 def _split(text: str | None, kind):
