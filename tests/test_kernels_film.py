@@ -6,11 +6,11 @@ import math
 
 import numpy as np
 import pytest
-from vrbench_renderers._film import filter_image, gaussian_taps
 from vrbench_renderers.raycast import RaycastRenderer
 
 from vrbench.camera import Camera
 from vrbench.datasets.procedural import sphere_shell
+from vrbench.kernels.film import filter_image, gaussian_taps
 from vrbench.scenario import scenario_from_dict
 
 
@@ -83,3 +83,12 @@ def test_raycast_applies_the_filter_to_its_point_samples():
     assert np.abs(filtered - points).max() > 0.05  # it does change the silhouette pixels
     wide = render(filter_sigma=1.0, filter_radius=3.0)
     np.testing.assert_allclose(wide, filter_image(points, gaussian_taps(1.0, 3.0)), atol=1e-7)
+
+
+def test_box_taps_are_the_offsets_strictly_inside_the_radius():
+    from vrbench.kernels.film import box_taps
+
+    assert box_taps(0.5).tolist() == [1.0]
+    assert box_taps(1.5).tolist() == [1.0, 1.0, 1.0]
+    with pytest.raises(ValueError, match="radius > 0"):
+        box_taps(0.0)

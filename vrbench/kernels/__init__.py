@@ -1,0 +1,59 @@
+"""vrbench.kernels: numba building blocks for volume renderers (public API for plugin authors).
+
+Importing this package imports numba (vrbench itself never does: ``import vrbench`` stays fast
+and compiles nothing). Every kernel is ``@njit(cache=True)``: compiled on first call, then
+loaded from numba's on-disk cache. Kernels take arrays, ints and floats only and compute in
+the precision of their float arguments (:mod:`~vrbench.kernels.precision`): the same kernel
+serves a float32 renderer and a float64 reference.
+
+Modules, one concept each:
+
+- :mod:`~vrbench.kernels.geometry`: ray against the voxel-centre box (:func:`ray_box`), the
+  camera's pixel rays (:func:`pixel_ray`), projecting points and boxes to the image.
+- :mod:`~vrbench.kernels.sampling`: the cell of a point, the trilinear value, the
+  central-difference gradient (interpolated; one-sided at the grid's border).
+- :mod:`~vrbench.kernels.transfer`: lookup-table classification, exact piecewise-linear
+  transfer functions, opacity correction, transparent value ranges.
+- :mod:`~vrbench.kernels.occupancy`: empty cells and bricks under the transfer function
+  (min-max bricks, cell bit masks, block distances, the border bricks of the occupied space).
+- :mod:`~vrbench.kernels.shading`: the paper's Phong model (eq. 9) for any number of lights.
+- :mod:`~vrbench.kernels.compositing`: *over*, front to back and back to front; early
+  termination.
+- :mod:`~vrbench.kernels.film`: reconstruction filters from point samples to pixels.
+- :mod:`~vrbench.kernels.bounds`: per-view, per-pixel depth bounds from occupied bricks.
+
+Calling pattern: call the kernels as plain functions from your own ``@njit`` kernels (no
+``inline="always"``). numba compiles each building block once per argument types and LLVM
+inlines the small ones where that pays; ``inline="always"`` would instead copy a block's IR
+into every call site, multiplying compile time. The raycaster's earlier note that helpers
+called from ``inline="always"`` kernels rendered wrong images under numba 0.68 did not
+reproduce (``tests/test_kernels_calling.py`` keeps the attempt: a shared helper called from
+``inline="always"`` functions inside a ``prange`` kernel gives the same bits as plain calls
+and as Python), so plain calls are used throughout. For example::
+
+    from numba import njit, prange
+    from vrbench.kernels import compositing, sampling, transfer
+
+    @njit(cache=True, parallel=True)
+    def my_rays(data, lut, lo, scale, ...):
+        for r in prange(n):
+            ...
+            v = sampling.trilinear(data, i0, j0, k0, fx, fy, fz)
+            a, cr_, cg_, cb_ = transfer.lookup(lut, v, lo, scale)
+            cr, cg, cb, ca = compositing.over_front_to_back(cr, cg, cb, ca, cr_, cg_, cb_, a)
+"""
+
+from vrbench.kernels import (  # noqa: F401  (the public modules)
+    bounds,
+    compositing,
+    film,
+    geometry,
+    occupancy,
+    precision,
+    sampling,
+    shading,
+    transfer,
+)
+
+__all__ = ["bounds", "compositing", "film", "geometry", "occupancy", "precision", "sampling",
+           "shading", "transfer"]
