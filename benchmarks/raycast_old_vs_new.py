@@ -113,6 +113,9 @@ class _Worker:
 def main(argv=None) -> int:
     import numpy as np
 
+    if "--worker" in (sys.argv[1:] if argv is None else argv):
+        _worker()
+        return 0
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--old", type=Path, required=True)
     ap.add_argument("--new", type=Path, required=True)
@@ -126,11 +129,7 @@ def main(argv=None) -> int:
     ap.add_argument("--param", action="append", default=[], help="raycast KEY=VALUE")
     ap.add_argument("--image-dir", type=Path, default=Path("/tmp/raycast_old_vs_new"))
     ap.add_argument("--out", type=Path, default=None)
-    ap.add_argument("--worker", action="store_true", help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
-    if args.worker:
-        _worker()
-        return 0
     params = {}
     for item in args.param:
         k, _, v = item.partition("=")

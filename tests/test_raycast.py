@@ -37,7 +37,7 @@ def _camera(vol, view=VIEW, projection="orthographic", magnification=1.0):
 
 def _render(vol, sc, cam, w, h, **params):
     """Render with raycast; the film filter is off unless asked for, because these tests check
-    the ray integrator's point samples (the filter has its own tests in test_film.py)."""
+    the ray integrator's point samples (the filter has its own tests in test_kernels_film.py)."""
     params.setdefault("pixel_filter", "none")
     r = RaycastRenderer()
     return r.render(r.prepare(vol, sc, r.make_params(params)), cam, w, h)
@@ -254,44 +254,16 @@ def test_view_bounds_do_not_change_the_image(projection):
     assert marched_less >= 4  # the bounds do spare rays
 
 
-@pytest.mark.parametrize("projection", ["orthographic", "perspective"])
-def test_kernel_rays_are_the_camera_rays_bit_for_bit(projection):
-    from vrbench_renderers import _raycast_kernels as rk
-
-    shape, spacing = (9, 12, 7), (0.9, 1.0, 1.4)
-    for view in [(0.3, -0.8, 0.5), (0.0, 0.0, 1.0), (-1.0, 2.0, 0.1)]:
-        cam = Camera.looking_at_volume(view, shape, spacing, magnification=1.3,
-                                       projection=projection,
-                                       fov_deg=40.0 if projection == "perspective" else None)
-        w, h = 11, 7
-        u, v = Camera.ndc(w, h)
-        scale, offset = world_to_index_transform(shape, spacing)
-        packed = np.concatenate([cam.eye, cam.right, cam.up, cam.forward])
-        o, d = rk.view_rays(np.ascontiguousarray(u[0]), np.ascontiguousarray(v[:, 0]), packed,
-                            cam.half_extent, int(projection == "perspective"), scale, offset)
-        origins, dirs = cam.pixel_rays(w, h)
-        assert (o == origins * scale + offset).all()
-        assert (d == dirs).all()
-
-
-def test_block_distance_is_the_chebyshev_distance():
-    from vrbench_renderers import _raycast_kernels as rk
-
-    rng = np.random.default_rng(7)
-    empty = (rng.random((7, 9, 11)) > 0.03).astype(np.uint8)
-    empty[3, 4, 5] = 0
-    got = rk.block_distance(empty, 5)
-    occ = np.argwhere(empty == 0)
-    grid = np.indices(empty.shape).reshape(3, -1).T
-    cheb = np.abs(grid[:, None, :] - occ[None, :, :]).max(axis=-1).min(axis=1)
-    np.testing.assert_array_equal(got.ravel(), np.minimum(cheb, 5))
+# The kernel's rays and the block distances are tested with vrbench.kernels
+# (tests/test_kernels_geometry.py, tests/test_kernels_occupancy.py).
 
 
 def test_depth_bounds_contain_every_occupied_sample():
     """Brute force: every lattice point inside an occupied block lies within its pixel's
     bounds, and pixels whose rays meet no occupied block are unbounded-empty."""
-    from vrbench_renderers import _raycast_kernels as rk
     from vrbench_renderers.raycast import BLOCK
+
+    from vrbench.kernels.bounds import view_depth_bounds
 
     vol = sphere_shell(24)
     sc = _scenario([[0.6, 0.0], [0.8, 0.0], [1.0, 0.9]], projection="perspective")
@@ -302,10 +274,10 @@ def test_depth_bounds_contain_every_occupied_sample():
         cam = _camera(vol, view=(0.4, 0.2, -0.7), projection=projection, magnification=1.2)
         w = h = 20
         scale, offset = world_to_index_transform(vol.shape, vol.spacing)
-        tmin, tmax = rk.view_depth_bounds(
+        tmin, tmax = view_depth_bounds(
             prep.boxes, np.asarray(vol.spacing, dtype=float), offset,
             np.concatenate([cam.eye, cam.right, cam.up, cam.forward]), cam.half_extent,
-            int(projection == "perspective"), w, h, float(min(w, h)), 1e-3 * vol.voxel)
+            int(projection == "perspective"), w, h, 1e-3 * vol.voxel, 1e-3)
         origins, dirs = cam.pixel_rays(w, h)
         t = np.arange(0.0, 4 * cam.eye_distance, 0.05)
         n = np.array(vol.dims)

@@ -65,18 +65,18 @@ One ray per pixel centre (the rays of ``camera.pixel_rays``), in float32 per-sam
   (bit for bit :meth:`vrbench.camera.Camera.pixel_rays`); the image is processed in bands of
   rows, dynamically scheduled over the threads.
 
-- **Film** (``pixel_filter``). The ray through a pixel centre is a point sample; the pixel
-  is the weighted mean of the samples under the film's reconstruction filter, by default
-  pbrt-v4's Gaussian (sigma 0.5 px, radius 1.5 px; ``_film.py``), ``"none"`` keeps the point
-  samples. The reference renderer area-averages each pixel, and point samples alias against
-  that at silhouettes and in sub-pixel shading. Measured with ``benchmarks/raycast_vs_vtk.py
-  --repeats 9`` (256^2, step 1, 2 threads, median of 3 views, no ramp refinement), RMSE
-  against the reference without / with the filter: aneurism 0.0198 / 0.0164, cthead 0.0199 / 0.0145,
-  Marschner-Lobb 0.0584 / 0.0518; SSIM and FLIP improve on every one of the 9 views too. The
-  filter costs about 0.26 ms of a 256^2 frame at 2 threads. It is not free of cost in
-  accuracy everywhere: on the quick sweep's smooth sphere shell at 64^2 and 128^2 it raises
-  the RMSE from 0.0044 to 0.0050 and FLIP from 0.015 to 0.020 (there is little aliasing to
-  remove, and the Gaussian is wider than the reference's box pixel).
+- **Film** (``pixel_filter``). The ray through a pixel centre is a point sample; the pixel is
+  the weighted mean of the samples under the film's reconstruction filter, by default pbrt-v4's
+  Gaussian (sigma 0.5 px, radius 1.5 px; :mod:`vrbench.kernels.film`), ``"none"`` keeps the
+  point samples. The reference renderer area-averages each pixel, and point samples alias
+  against that at silhouettes and in sub-pixel shading. Measured with
+  ``benchmarks/raycast_vs_vtk.py --repeats 9`` (256^2, step 1, 2 threads, median of 3 views, no
+  ramp refinement), RMSE against the reference without / with the filter: aneurism 0.0198 /
+  0.0164, cthead 0.0199 / 0.0145, Marschner-Lobb 0.0584 / 0.0518; SSIM and FLIP improve on every
+  one of the 9 views too. The filter costs about 0.26 ms of a 256^2 frame at 2 threads. It is
+  not free of cost in accuracy everywhere: on the quick sweep's smooth sphere shell at 64^2 and
+  128^2 it raises the RMSE from 0.0044 to 0.0050 and FLIP from 0.015 to 0.020 (there is little
+  aliasing to remove, and the Gaussian is wider than the reference's box pixel).
 - **Adaptive anti-aliasing** (``antialias``). ``"none"`` (the default): one ray per pixel
   centre. ``"adaptive"``: after that pass, a pixel whose premultiplied R, G, B or A differs
   from that of one of its ``aa_neighbours`` (4 or 8) neighbours by more than
@@ -165,7 +165,7 @@ class RaycastParams(RendererParams):
                             "per axis of a re-traced pixel (2 = 2x2).")
     pixel_filter: Literal["gaussian", "none"] = Field(
         "gaussian", description="Reconstruction filter of the film, applied to the ray samples "
-        "(see _film.py): 'gaussian' is pbrt-v4's default (sigma filter_sigma, radius "
+        "(see vrbench.kernels.film): 'gaussian' is pbrt-v4's default (sigma filter_sigma, radius "
         "filter_radius pixels, renormalised at the border); 'none' returns the point samples "
         "at the pixel centres.")
     filter_sigma: float = Field(0.5, gt=0, le=4, description="pixel_filter 'gaussian': standard "
@@ -185,10 +185,10 @@ class RaycastPrepared:
     distance : ndarray
         uint8 ``(nbz, nby, nbx)``: per block of ``BLOCK`` cells, 0 when its value range has
         non-zero opacity, else the L-infinity distance in blocks to the nearest such block
-        (capped; ``_raycast_kernels.block_distance``). A dummy when skipping is off.
+        (capped; ``vrbench.kernels.occupancy.block_distance``). A dummy when skipping is off.
     cells : ndarray
-        uint8 bit mask of the occupied cells (``_raycast_kernels.occupied_cell_bits``; a dummy
-        when skipping is off).
+        uint8 bit mask of the occupied cells
+        (``vrbench.kernels.occupancy.occupied_cell_bits``; a dummy when skipping is off).
     boxes : ndarray
         float64 ``(M, 6)`` index-space boxes of the bricks (1, 2 or 4 blocks across, see
         ``MAX_BOUND_BOXES``) on the border of the non-empty blocks (projected per view to bound
@@ -223,8 +223,7 @@ class RaycastRenderer(Renderer):
     def prepare(self, volume, scenario, params) -> RaycastPrepared:
         """Build the lookup table and the empty-space structures (blocks, cells, bricks)."""
         from vrbench.classification import build_lookup_table
-        from vrbench_renderers import _common_kernels as ck
-        from vrbench_renderers import _raycast_kernels as rk
+        from vrbench.kernels import occupancy
 
         if min(volume.shape) < 2:
             raise ValueError(f"raycast needs at least 2 voxels along every axis, got "
@@ -233,13 +232,13 @@ class RaycastRenderer(Renderer):
         lut = build_lookup_table(scenario.classification, volume)
         if params.skip_empty:
             alpha = np.ascontiguousarray(lut.rgba[:, 3])
-            minmax = ck.brick_min_max(data, BLOCK)
-            empty = rk.empty_bricks_from_lut(minmax, alpha, lut.lo, lut.scale)
-            distance = rk.block_distance(empty, DISTANCE_CAP)
-            cells = rk.occupied_cell_bits(data, alpha, lut.lo, lut.scale)
+            minmax = occupancy.brick_min_max(data, BLOCK)
+            empty = occupancy.empty_bricks_from_lut(minmax, alpha, lut.lo, lut.scale)
+            distance = occupancy.block_distance(empty, DISTANCE_CAP)
+            cells = occupancy.occupied_cell_bits(data, alpha, lut.lo, lut.scale)
             nx, ny, nz = volume.dims
             for group in (1, 2, 4):
-                boxes = rk.occupied_brick_boxes(empty, group, BLOCK, nx, ny, nz)
+                boxes = occupancy.border_brick_boxes(empty, group, BLOCK, nx, ny, nz)
                 if boxes.shape[0] <= MAX_BOUND_BOXES:
                     break
         else:
@@ -257,10 +256,11 @@ class RaycastRenderer(Renderer):
 
         from vrbench.camera import Camera, world_to_index_transform
         from vrbench.classification import shading_arrays
+        from vrbench.kernels import bounds
+        from vrbench.kernels.shading import integer_exponent
         from vrbench_renderers import _raycast_kernels as rk
 
         vol, sc, prm = prepared.volume, prepared.scenario, prepared.params
-        nz, ny, nx = vol.shape
         ucols, vrows = Camera.ndc_axes(width, height)
         n = width * height
         scale, offset = world_to_index_transform(vol.shape, vol.spacing)
@@ -277,7 +277,6 @@ class RaycastRenderer(Renderer):
         else:
             ldirs64 = np.zeros((0, 3), dtype=np.float64)
             ldirs = lcols = np.zeros((0, 3), dtype=np.float32)
-        hx, hy, hz = (float(h) for h in vol.spacing)
         if prm.jitter:
             jitter = np.random.default_rng(prm.seed).random(n)
         else:
@@ -286,40 +285,42 @@ class RaycastRenderer(Renderer):
         boxes = prepared.boxes if bounded else np.zeros((0, 6), dtype=np.float64)
         adaptive = prm.antialias == "adaptive"
         # sub-rays lie within the pixel's footprint: their bounds pad the boxes by half a pixel
-        rect, sub_rect, trange, start, members = rk.project_boxes(
+        rect, sub_rect, trange, start, members = bounds.project_boxes(
             boxes, np.asarray(vol.spacing, dtype=np.float64), offset, cam, half, persp, width,
-            height, float(min(width, height)), 1e-3 * ds, BAND, 1e-3,
-            0.5 + 1e-3 if adaptive else 0.0)
+            height, 1e-3 * ds, BAND, 1e-3, 0.5 + 1e-3 if adaptive else 0.0)
         image = np.empty((height, width, 4), dtype=np.float32)
         counters = np.zeros((height, rk.N_COUNTERS), dtype=np.int64)
-        lighting = (float(sh.ka), float(sh.kd), float(sh.ks), float(sh.ns), float(sh.ambient))
         short = float(min(width, height))
-        flags = np.zeros((1, 1), dtype=np.uint8)
+        hx, hy, hz = (float(h) for h in vol.spacing)
+        grid = rk.Grid(prepared.data, hx, hy, hz)
+        rays = rk.Rays(ucols, vrows, cam, half, persp,
+                       np.ascontiguousarray(scale, dtype=np.float64),
+                       np.ascontiguousarray(offset, dtype=np.float64), jitter, short)
+        march = rk.Marching(float(ds), float(ds / prepared.lut.unit_distance),
+                            float(prm.termination), int(prm.refine), float(prm.refine_threshold))
+        tf = rk.Classification(prepared.lut.rgba, float(prepared.lut.lo),
+                               float(prepared.lut.scale))
+        lighting = rk.Lighting(int(sh.shaded), float(sh.ka), float(sh.kd), float(sh.ks),
+                               float(sh.ns), float(sh.ambient), integer_exponent(float(sh.ns)),
+                               ldirs, ldirs64, lcols, float(prepared.gradient_tolerance ** 2))
 
-        def trace(nsub, rect, src, out, counters):
+        def trace(aa, rect, out, counters):
+            skipping = rk.Skipping(int(prm.skip_empty), prepared.distance, BLOCK, prepared.cells,
+                                   int(bounded), BAND, rect, trange, start, members)
             with parallel_chunksize(1):  # dynamic scheduling: balanced, robust to a busy core
-                rk.render_view(prepared.data, int(sh.shaded), nx, ny, nz, hx, hy, hz, ucols,
-                               vrows, cam, half, persp,
-                               np.ascontiguousarray(scale, dtype=np.float64),
-                               np.ascontiguousarray(offset, dtype=np.float64), jitter, float(ds),
-                               prepared.lut.rgba, float(prepared.lut.lo),
-                               float(prepared.lut.scale), float(ds / prepared.lut.unit_distance),
-                               float(prm.termination), int(prm.refine), float(prm.refine_threshold),
-                               prepared.distance, BLOCK,
-                               int(prm.skip_empty), prepared.cells, int(bounded), BAND, *rect,
-                               *lighting, ldirs, ldirs64, lcols,
-                               float(prepared.gradient_tolerance ** 2), nsub, short,
-                               float(prm.aa_threshold), int(prm.aa_neighbours), src, flags,
-                               out, counters)
+                rk.render_view(grid, rays, march, tf, lighting, skipping, aa, out, counters)
 
-        trace(0, (rect, trange, start, members), image, image, counters)
+        no_flags = np.zeros((1, 1), dtype=np.uint8)
+        trace(rk.Antialiasing(0, float(prm.aa_threshold), int(prm.aa_neighbours), image,
+                              no_flags), rect, image, counters)
         total = counters.sum(axis=0)
         aa = {"rays_antialiased": 0.0, "subrays": 0.0}
         if adaptive:
             flags = np.zeros((height, width), dtype=np.uint8)
             sub_counters = np.zeros((height, rk.N_COUNTERS), dtype=np.int64)
             src, image = image, image.copy()
-            trace(int(prm.aa_samples), (sub_rect, trange, start, members), src, image,
+            trace(rk.Antialiasing(int(prm.aa_samples), float(prm.aa_threshold),
+                                  int(prm.aa_neighbours), src, flags), sub_rect, image,
                   sub_counters)
             sub = sub_counters.sum(axis=0)
             total = total + sub
@@ -327,7 +328,7 @@ class RaycastRenderer(Renderer):
             aa = {"rays_antialiased": float(n_aa),
                   "subrays": float(n_aa * prm.aa_samples ** 2)}
         if prm.pixel_filter == "gaussian":
-            from vrbench_renderers._film import filter_image, gaussian_taps
+            from vrbench.kernels.film import filter_image, gaussian_taps
 
             image = filter_image(image, gaussian_taps(prm.filter_sigma, prm.filter_radius))
         return RenderOutput(image=image, counters={
