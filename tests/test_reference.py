@@ -74,6 +74,8 @@ def test_depth_bounds_cover_every_occupied_brick():
     """Bounds are conservative: a ray's occupied bricks all lie inside its pixel's [tlo, thi]."""
     from vrbench_renderers import _reference_kernels as rk
 
+    from vrbench.kernels.geometry import ray_box
+
     rr = ReferenceRenderer()
     vol, sc, _ = _shell_case()
     prep = rr.prepare(vol, sc, rr.make_params({"supersampling": 1}))
@@ -89,7 +91,7 @@ def test_depth_bounds_cover_every_occupied_brick():
         for c in range(12):
             po = o[r, c] * scale + offset
             pd = d[r, c] * scale
-            t0, t1 = rk.ray_box(*po, *pd, *vol.shape[::-1])
+            t0, t1 = ray_box(*po, *pd, *vol.shape[::-1])
             s, e = rk.occupied_run(*po, *pd, t0, t1, occ, 8)
             if np.isfinite(s):
                 assert tlo[r, c] <= s + 1e-6 and e - 1e-6 <= thi[r, c]
@@ -103,17 +105,17 @@ def test_analytic_gradient_matches_finite_differences():
         h = vol.analytic.half_extent
         rng = np.random.default_rng(0)
         for x, y, z in rng.uniform(2, 30, size=(20, 3)):
-            _, gx, gy, gz = rk.sample_field(mode, vol.data, np.zeros((1, 1, 1, 3)), 1, x, y, z,
+            _, gx, gy, gz = rk.sample_field(mode, vol.data, 1, x, y, z,
                                             fp, *h, 1.0, 1.0, 1.0, 1.0)
             e = 1e-5
-            num = [(rk.sample_field(mode, vol.data, np.zeros((1, 1, 1, 3)), 0, *(p + d), fp,
+            num = [(rk.sample_field(mode, vol.data, 0, *(p + d), fp,
                                     *h, 1.0, 1.0, 1.0, 1.0)[0]
-                    - rk.sample_field(mode, vol.data, np.zeros((1, 1, 1, 3)), 0, *(p - d), fp,
+                    - rk.sample_field(mode, vol.data, 0, *(p - d), fp,
                                       *h, 1.0, 1.0, 1.0, 1.0)[0]) / (2 * e)
                    for p in [np.array([x, y, z])] for d in np.eye(3) * e]
             np.testing.assert_allclose([gx, gy, gz], num, atol=1e-6)
         # the analytic value agrees with the grid at a grid point
-        v = rk.sample_field(mode, vol.data, np.zeros((1, 1, 1, 3)), 0, 7.0, 9.0, 11.0, fp,
+        v = rk.sample_field(mode, vol.data, 0, 7.0, 9.0, 11.0, fp,
                             *h, 1.0, 1.0, 1.0, 1.0)[0]
         assert abs(v - vol.data[11, 9, 7]) < 1e-6
 

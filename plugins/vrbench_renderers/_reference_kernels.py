@@ -1,5 +1,10 @@
 """numba kernels of the ``reference`` renderer (float64 throughout; imported lazily).
 
+Built on :mod:`vrbench.kernels` (trilinear values and central-difference gradients, exact
+piecewise-linear transfer functions, Phong, front-to-back compositing); this module holds the
+reference's own parts: the analytic fields, the DDA over occupied bricks and the adaptive
+quadrature of :func:`render_rays`.
+
 Field modes: :data:`MODE_GRID` (trilinear values, interpolated central-difference gradients),
 :data:`MODE_MARSCHNER_LOBB` and :data:`MODE_SPHERE_SHELL` (the continuous procedural fields of
 :mod:`vrbench.datasets.procedural` and their analytic gradients, in unit coordinates
@@ -13,57 +18,32 @@ import math
 import numpy as np
 from numba import njit, prange
 
-from vrbench_renderers._common_kernels import ray_box
+from vrbench.kernels import compositing, geometry, sampling, shading, transfer
 
 MODE_GRID, MODE_MARSCHNER_LOBB, MODE_SPHERE_SHELL = 0, 1, 2
 
 
 @njit(cache=True)
-def interp_pl(xs, ys, col, v):
-    """Piecewise-linear ``ys[:, col]`` over ``xs`` at ``v``, constant beyond the ends."""
-    n = xs.shape[0]
-    if v <= xs[0]:
-        return ys[0, col]
-    if v >= xs[n - 1]:
-        return ys[n - 1, col]
-    lo = 0
-    hi = n - 1
-    while hi - lo > 1:
-        mid = (lo + hi) // 2
-        if xs[mid] <= v:
-            lo = mid
-        else:
-            hi = mid
-    f = (v - xs[lo]) / (xs[hi] - xs[lo])
-    return ys[lo, col] + f * (ys[hi, col] - ys[lo, col])
+def sample_field(mode, data, shaded, x, y, z, fparams, hx, hy, hz, vscale, sx, sy, sz):
+    """Value and world-frame gradient at index coordinates ``(x, y, z)``.
 
-
-@njit(cache=True)
-def sample_field(mode, data, grad, shaded, x, y, z, fparams, hx, hy, hz, vscale, sx, sy, sz):
-    """Value and world-frame gradient at index coordinates ``(x, y, z)``."""
+    :data:`MODE_GRID`: trilinear value of ``data`` (float64) and the interpolated
+    central-difference gradient (spacing ``sx, sy, sz``); else the analytic field in unit
+    coordinates (half extents ``hx, hy, hz``, values times ``vscale``). The gradient is 0
+    unless ``shaded``.
+    """
     if mode == MODE_GRID:
         nz, ny, nx = data.shape
-        i0 = min(max(int(x), 0), nx - 2)
-        j0 = min(max(int(y), 0), ny - 2)
-        k0 = min(max(int(z), 0), nz - 2)
+        i0 = sampling.cell_of(x, nx)
+        j0 = sampling.cell_of(y, ny)
+        k0 = sampling.cell_of(z, nz)
         fx = x - i0
         fy = y - j0
         fz = z - k0
-        v = 0.0
-        gx = 0.0
-        gy = 0.0
-        gz = 0.0
-        for dk in range(2):
-            wz = fz if dk else 1.0 - fz
-            for dj in range(2):
-                wy = fy if dj else 1.0 - fy
-                for di in range(2):
-                    w = (fx if di else 1.0 - fx) * wy * wz
-                    v += w * data[k0 + dk, j0 + dj, i0 + di]
-                    if shaded:
-                        gx += w * grad[k0 + dk, j0 + dj, i0 + di, 0]
-                        gy += w * grad[k0 + dk, j0 + dj, i0 + di, 1]
-                        gz += w * grad[k0 + dk, j0 + dj, i0 + di, 2]
+        v = sampling.trilinear(data, i0, j0, k0, fx, fy, fz)
+        if not shaded:
+            return v, 0.0, 0.0, 0.0
+        gx, gy, gz = sampling.central_gradient(data, i0, j0, k0, fx, fy, fz, sx, sy, sz)
         return v, gx, gy, gz
     # unit coordinates of the analytic field: world p = (index - (n-1)/2) * spacing
     nz, ny, nx = data.shape
@@ -107,69 +87,6 @@ def sample_field(mode, data, grad, shaded, x, y, z, fparams, hx, hy, hz, vscale,
             dqy = dv * qy
             dqz = dv * qz
     return vscale * v, vscale * dqx / hx, vscale * dqy / hy, vscale * dqz / hz
-
-
-@njit(cache=True)
-def tf_alpha(op_x, op_a, v):
-    """Opacity of the piecewise-linear transfer function at ``v``."""
-    return interp_pl(op_x, op_a, 0, v)
-
-
-@njit(cache=True)
-def tf_alpha_range(op_x, op_a, lo, hi):
-    """``max - min`` of the piecewise-linear opacity over the value interval ``[lo, hi]``."""
-    a0 = interp_pl(op_x, op_a, 0, lo)
-    a1 = interp_pl(op_x, op_a, 0, hi)
-    amin = min(a0, a1)
-    amax = max(a0, a1)
-    for i in range(op_x.shape[0]):
-        if lo < op_x[i] < hi:
-            amin = min(amin, op_a[i, 0])
-            amax = max(amax, op_a[i, 0])
-    return amax - amin
-
-
-@njit(cache=True)
-def shade_sample(sr, sg, sb, gx, gy, gz, vx, vy, vz, gtol, ka, kd, ks, ns, ambient,
-                 light_dirs, light_cols):
-    """Phong (paper eq. 9, two-sided, summed over lights) of the classified colour ``s``."""
-    g = math.sqrt(gx * gx + gy * gy + gz * gz)
-    amb = ka * ambient
-    if g <= gtol:
-        return sr * amb, sg * amb, sb * amb
-    nxn = gx / g
-    nyn = gy / g
-    nzn = gz / g
-    if nxn * vx + nyn * vy + nzn * vz < 0.0:
-        nxn = -nxn
-        nyn = -nyn
-        nzn = -nzn
-    dr = amb
-    dg = amb
-    db = amb
-    pr = 0.0
-    pg = 0.0
-    pb = 0.0
-    for li in range(light_dirs.shape[0]):
-        lx = light_dirs[li, 0]
-        ly = light_dirs[li, 1]
-        lz = light_dirs[li, 2]
-        ndl = max(nxn * lx + nyn * ly + nzn * lz, 0.0)
-        hxv = lx + vx
-        hyv = ly + vy
-        hzv = lz + vz
-        hn = math.sqrt(hxv * hxv + hyv * hyv + hzv * hzv)
-        ndh = 0.0
-        if hn > 0.0:
-            ndh = max((nxn * hxv + nyn * hyv + nzn * hzv) / hn, 0.0)
-        spec = ks * ndh ** ns if ndh > 0.0 else 0.0
-        dr += kd * ndl * light_cols[li, 0]
-        dg += kd * ndl * light_cols[li, 1]
-        db += kd * ndl * light_cols[li, 2]
-        pr += spec * light_cols[li, 0]
-        pg += spec * light_cols[li, 1]
-        pb += spec * light_cols[li, 2]
-    return sr * dr + pr, sg * dg + pg, sb * db + pb
 
 
 @njit(cache=True)
@@ -258,7 +175,7 @@ def occupied_run(ox, oy, oz, dx, dy, dz, t, tend, occ, brick):
 
 
 @njit(cache=True, parallel=True)
-def render_rays(mode, data, grad, shaded, fparams, hx, hy, hz, vscale, sx, sy, sz,
+def render_rays(mode, data, shaded, fparams, hx, hy, hz, vscale, sx, sy, sz,
                 po, pd, tlo, thi, ds, max_depth, alpha_tol, op_x, op_a, col_x, col_rgb,
                 unit_distance, termination, occ, brick, skip, ka, kd, ks, ns, ambient,
                 light_dirs, light_cols, gtol, order, out, counters):
@@ -275,8 +192,10 @@ def render_rays(mode, data, grad, shaded, fparams, hx, hy, hz, vscale, sx, sy, s
     Only segments meeting an occupied brick of ``occ`` (when ``skip``) and the per-ray
     parameter range ``[tlo, thi]`` (depth bounds from occupied bricks) are integrated;
     everything else has exactly zero opacity, so the image does not depend on either.
-    ``po``/``pd`` are index-space origins and directions with ``t`` in world units; ``out``
-    receives premultiplied RGBA per ray and ``counters`` the samples taken per ray.
+    ``po``/``pd`` are index-space origins and directions with ``t`` in world units; ``data``
+    is float64 (grid mode); ``ns`` is taken with ``pow`` (no repeated squaring: float64
+    throughout); ``out`` receives premultiplied RGBA per ray and ``counters`` the samples
+    taken per ray.
     """
     nz, ny, nx = data.shape
     for r in prange(order.shape[0]):
@@ -301,7 +220,10 @@ def render_rays(mode, data, grad, shaded, fparams, hx, hy, hz, vscale, sx, sy, s
         sfa = np.empty(max_depth + 2)
         sfb = np.empty(max_depth + 2)
         sd = np.empty(max_depth + 2, dtype=np.int64)
-        tb0, tb1 = ray_box(ox, oy, oz, dx, dy, dz, nx, ny, nz)
+        hv = np.empty((light_dirs.shape[0], 3))
+        if shaded:
+            shading.half_vectors(light_dirs, dx * sx, dy * sy, dz * sz, hv)
+        tb0, tb1 = geometry.ray_box(ox, oy, oz, dx, dy, dz, nx, ny, nz)
         ta_ = max(tb0, tlo[p])
         te_ = min(tb1, thi[p])
         done = not (tb1 > tb0 and te_ >= ta_)
@@ -328,9 +250,9 @@ def render_rays(mode, data, grad, shaded, fparams, hx, hy, hz, vscale, sx, sy, s
                 if ta == t_prev:
                     fa = f_prev
                 else:
-                    fa = sample_field(mode, data, grad, 0, ox + ta * dx, oy + ta * dy,
+                    fa = sample_field(mode, data, 0, ox + ta * dx, oy + ta * dy,
                                       oz + ta * dz, fparams, hx, hy, hz, vscale, sx, sy, sz)[0]
-                fb = sample_field(mode, data, grad, 0, ox + tb * dx, oy + tb * dy, oz + tb * dz,
+                fb = sample_field(mode, data, 0, ox + tb * dx, oy + tb * dy, oz + tb * dz,
                                   fparams, hx, hy, hz, vscale, sx, sy, sz)[0]
                 t_prev = tb
                 f_prev = fb
@@ -351,20 +273,21 @@ def render_rays(mode, data, grad, shaded, fparams, hx, hy, hz, vscale, sx, sy, s
                     xm = ox + m * dx
                     ym = oy + m * dy
                     zm = oz + m * dz
-                    fm = sample_field(mode, data, grad, 0, xm, ym, zm, fparams, hx, hy, hz,
+                    fm = sample_field(mode, data, 0, xm, ym, zm, fparams, hx, hy, hz,
                                       vscale, sx, sy, sz)[0]
                     n_samples += 1
-                    am = tf_alpha(op_x, op_a, fm)
+                    am = transfer.piecewise_linear(op_x, op_a, 0, fm)
                     if d < max_depth:
                         # the piece is halved while it would add much to the ray's opacity
                         # (an opaque region's colour is that at its front, not deeper) or
                         # the opacity varies over the values seen at its ends and midpoint
                         heavy = False
                         if am > 0.0:
-                            heavy = (1.0 - ca) * (1.0 - (1.0 - am) ** ((b - a) / unit_distance)) \
-                                > alpha_tol
-                        if heavy or tf_alpha_range(op_x, op_a, min(fa_, fm, fb_),
-                                                   max(fa_, fm, fb_)) > alpha_tol:
+                            heavy = (1.0 - ca) * transfer.correct_opacity(
+                                am, (b - a) / unit_distance) > alpha_tol
+                        amin, amax = transfer.piecewise_linear_range(
+                            op_x, op_a, 0, min(fa_, fm, fb_), max(fa_, fm, fb_))
+                        if heavy or amax - amin > alpha_tol:
                             top += 1
                             sa[top] = m
                             sb_[top] = b
@@ -379,23 +302,20 @@ def render_rays(mode, data, grad, shaded, fparams, hx, hy, hz, vscale, sx, sy, s
                             sd[top] = d + 1
                             continue
                     if am > 0.0:
-                        a_ = 1.0 - (1.0 - am) ** ((b - a) / unit_distance)
-                        rr = interp_pl(col_x, col_rgb, 0, fm)
-                        gg = interp_pl(col_x, col_rgb, 1, fm)
-                        bb = interp_pl(col_x, col_rgb, 2, fm)
+                        a_ = transfer.correct_opacity(am, (b - a) / unit_distance)
+                        rr = transfer.piecewise_linear(col_x, col_rgb, 0, fm)
+                        gg = transfer.piecewise_linear(col_x, col_rgb, 1, fm)
+                        bb = transfer.piecewise_linear(col_x, col_rgb, 2, fm)
                         if shaded:
-                            _, gx, gy, gz = sample_field(mode, data, grad, 1, xm, ym, zm,
+                            _, gx, gy, gz = sample_field(mode, data, 1, xm, ym, zm,
                                                          fparams, hx, hy, hz, vscale,
                                                          sx, sy, sz)
-                            rr, gg, bb = shade_sample(rr, gg, bb, gx, gy, gz, vx, vy, vz, gtol,
-                                                      ka, kd, ks, ns, ambient, light_dirs,
-                                                      light_cols)
-                        w = (1.0 - ca) * a_
-                        cr += w * rr
-                        cg += w * gg
-                        cb += w * bb
-                        ca += w
-                        if ca >= termination:
+                            rr, gg, bb = shading.phong(rr, gg, bb, gx, gy, gz, gtol * gtol,
+                                                       vx, vy, vz, ka * ambient, kd, ks, ns, 0,
+                                                       light_dirs, hv, light_cols)
+                        cr, cg, cb, ca = compositing.over_front_to_back(cr, cg, cb, ca, rr, gg,
+                                                                        bb, a_)
+                        if compositing.terminated(ca, termination):
                             done = True
                             break
                 k += 1
@@ -411,24 +331,3 @@ def render_rays(mode, data, grad, shaded, fparams, hx, hy, hz, vscale, sx, sy, s
         out[p, 2] = cb
         out[p, 3] = ca
         counters[p] = n_samples
-
-
-@njit(cache=True)
-def splat_depth_bounds(rects, trange, tlo, thi):
-    """Per-pixel parameter bounds from the screen rectangles of occupied bricks.
-
-    ``rects[i] = (col0, col1, row0, row1)`` (inclusive, already clipped to the image) is a
-    conservative footprint of brick ``i`` and ``trange[i] = (t0, t1)`` the ray parameters
-    (world units) at which any ray through that footprint can be inside the brick. ``tlo``
-    and ``thi`` (H, W) are lowered/raised in place to the union over the bricks covering each
-    pixel; pixels no brick covers keep ``(inf, -inf)``.
-    """
-    for i in range(rects.shape[0]):
-        t0 = trange[i, 0]
-        t1 = trange[i, 1]
-        for row in range(rects[i, 2], rects[i, 3] + 1):
-            for col in range(rects[i, 0], rects[i, 1] + 1):
-                if t0 < tlo[row, col]:
-                    tlo[row, col] = t0
-                if t1 > thi[row, col]:
-                    thi[row, col] = t1

@@ -21,12 +21,12 @@ It renders the ideal a scenario declares, as closely as a discrete sum can:
 - **Pixels.** ``supersampling`` n (default 5) gives n x n stratified sub-pixel centres per
   pixel (deterministic), averaged; pixels whose sub-rays differ by more than
   ``refine_threshold`` are traced again with 2n x 2n rays and half the step.
-- **Empty space (exact).** Bricks whose value bounds the transfer function maps to exactly
-  zero opacity are skipped: along each ray by a DDA over bricks of 2 cells, and per view by
-  depth bounds from the occupied 8-cell bricks (each projected conservatively: its corners'
-  screen rectangle grown by a pixel, its depth range), so rays whose pixel meets no occupied
-  brick cost nothing and the others start at the first one. The bounds are exact (grid
-  min-max including the trilinear overlap; the exact range of the sphere shell; a
+- **Empty space (exact).** Bricks whose value bounds the transfer function maps to exactly zero
+  opacity are skipped: along each ray by a DDA over bricks of 2 cells, and per view by depth
+  bounds from the occupied 8-cell bricks on the border of the occupied set (each projected
+  exactly and padded by half a pixel, :mod:`vrbench.kernels.bounds`), so rays whose pixel meets
+  no occupied brick cost nothing and the others start at the first one. The bounds are exact
+  (grid min-max including the trilinear overlap; the exact range of the sphere shell; a
   conservative one for Marschner-Lobb), so neither changes the image (tested).
 
 **Self-check.** :func:`convergence_error` renders the case again with every resolution
@@ -106,7 +106,7 @@ class ReferenceParams(RendererParams):
 
 @dataclass
 class ReferencePrepared:
-    """View-independent state: field mode, gradient volume (grid mode, shaded only), bricks."""
+    """View-independent state: field mode, the sampled data (float64 in grid mode), bricks."""
 
     volume: Any
     scenario: Any
@@ -115,18 +115,11 @@ class ReferencePrepared:
     fparams: np.ndarray
     half_extent: tuple[float, float, float]
     value_scale: float
-    gradient: np.ndarray | None
+    data: np.ndarray
     empty: np.ndarray
+    border_boxes: np.ndarray
     occupied: np.ndarray
     gradient_tolerance: float
-
-
-def _tf_zero_over(xs, alphas, lo, hi) -> bool:
-    """Whether the piecewise-linear opacity is exactly zero on the whole interval [lo, hi]."""
-    if np.interp(lo, xs, alphas) != 0 or np.interp(hi, xs, alphas) != 0:
-        return False
-    inside = (xs > lo) & (xs < hi)
-    return not np.any(alphas[inside] != 0)
 
 
 def _brick_index_boxes(shape_zyx, spacing, brick=BRICK):
@@ -145,10 +138,10 @@ def _brick_index_boxes(shape_zyx, spacing, brick=BRICK):
 
 def _brick_bounds(volume, mode, fparams, half, vscale, brick=BRICK) -> np.ndarray:
     """Conservative value bounds per brick of ``brick`` cells, shape (nbz, nby, nbx, 2)."""
-    from vrbench_renderers import _common_kernels as ck
+    from vrbench.kernels.occupancy import brick_min_max
 
     if mode == 0:
-        return ck.brick_min_max(volume.data, brick)
+        return brick_min_max(volume.data, brick)
     (xl, xh), (yl, yh), (zl, zh) = _brick_index_boxes(volume.shape, volume.spacing, brick)
     qx = (xl / half[0], xh / half[0])
     qy = (yl / half[1], yh / half[1])
@@ -197,7 +190,8 @@ class ReferenceRenderer(Renderer):
     Params = ReferenceParams
 
     def prepare(self, volume, scenario, params) -> ReferencePrepared:
-        """Choose the field (analytic or grid), build gradients (grid, shaded) and bricks."""
+        """Choose the field (analytic or grid), the data it samples and the bricks."""
+        from vrbench.kernels.occupancy import border_brick_boxes, empty_bricks_from_control_points
         from vrbench_renderers import _reference_kernels as rk
 
         if min(volume.shape) < 2:
@@ -216,88 +210,62 @@ class ReferenceRenderer(Renderer):
                 fparams = np.array([an.params.get("radius", 0.6), an.params.get("thickness", 0.2)])
             half = tuple(float(h) for h in an.half_extent)
             vscale = float(an.value_scale)
-        gradient = None
-        if scenario.shaded and mode == rk.MODE_GRID:
-            sz_, sy_, sx_ = volume.spacing[2], volume.spacing[1], volume.spacing[0]
-            gz, gy, gx = np.gradient(volume.data.astype(np.float64), sz_, sy_, sx_)
-            gradient = np.ascontiguousarray(np.stack([gx, gy, gz], axis=-1))
-            del gx, gy, gz
+        # grid mode samples float64 values (exact differences for the gradients)
+        data = (np.ascontiguousarray(volume.data, dtype=np.float64) if mode == rk.MODE_GRID
+                else volume.data)
         tf = scenario.classification
         xs = np.array([p[0] for p in tf.opacity], dtype=np.float64)
         al = np.array([p[1] for p in tf.opacity], dtype=np.float64)
         margin = 1e-9 * max(abs(volume.value_range[1] - volume.value_range[0]), 1.0)
 
         def empty_bricks(brick):
-            flat = _brick_bounds(volume, mode, fparams, half, vscale, brick)
-            shape = flat.shape[:3]
-            flat = flat.reshape(-1, 2)
-            return np.array([_tf_zero_over(xs, al, lo - margin, hi + margin) for lo, hi in flat],
-                            dtype=np.uint8).reshape(shape)
+            minmax = np.ascontiguousarray(_brick_bounds(volume, mode, fparams, half, vscale,
+                                                        brick))
+            return empty_bricks_from_control_points(minmax, xs, al[:, None], margin)
 
         empty = empty_bricks(BRICK) if params.depth_bounds else np.zeros((1, 1, 1), np.uint8)
+        nx, ny, nz = volume.dims
+        border = (border_brick_boxes(empty, 1, BRICK, nx, ny, nz) if params.depth_bounds
+                  else np.zeros((0, 6)))
         occupied = (1 - empty_bricks(FINE_BRICK) if params.skip_empty
                     else np.ones((1, 1, 1), np.uint8)).astype(np.uint8)
         span = max(abs(volume.value_range[1] - volume.value_range[0]),
                    float(np.abs(volume.data).max()), 1e-30)
-        return ReferencePrepared(volume, scenario, params, mode, fparams, half, vscale, gradient,
-                                 empty, np.ascontiguousarray(occupied),
+        return ReferencePrepared(volume, scenario, params, mode, fparams, half, vscale, data,
+                                 empty, border, np.ascontiguousarray(occupied),
                                  1e-12 * span / volume.voxel)
 
     def depth_bounds(self, prepared: ReferencePrepared, camera, width, height):
         """Per-pixel ray-parameter bounds ``(tlo, thi)`` (H, W) from the occupied bricks.
 
-        Every occupied brick (``BRICK`` cells; one whose value bounds the transfer function
-        does not map to exactly zero opacity) is projected conservatively: the screen
-        rectangle of its eight corners grown by one pixel, and the parameter range of its
-        corners (orthographic) or centre distance +- half diagonal (perspective). A ray through
-        a pixel can only meet non-zero opacity inside ``[tlo, thi]`` of that pixel; pixels no
-        brick covers get ``(inf, -inf)`` and cost nothing. With ``depth_bounds`` off, or an
-        eye inside a brick's reach, the bounds are ``(-inf, inf)``.
+        The occupied bricks (``BRICK`` cells; those whose value bounds the transfer function
+        does not map to exactly zero opacity) on the border of the occupied set
+        (:func:`vrbench.kernels.occupancy.border_brick_boxes`) are projected exactly
+        (:mod:`vrbench.kernels.bounds`), padded by half a pixel so that every sub-pixel ray is
+        covered. A ray meets such a brick before its first and after its last occupied one,
+        so it can only meet non-zero opacity inside ``[tlo, thi]`` of its pixel; pixels no
+        brick covers get ``(inf, -inf)`` and cost nothing. With ``depth_bounds`` off the
+        bounds are ``(-inf, inf)``.
         """
-        from vrbench_renderers import _reference_kernels as rk
+        from vrbench.camera import world_to_index_transform
+        from vrbench.kernels.bounds import view_depth_bounds
 
         tlo = np.full((height, width), np.inf)
         thi = np.full((height, width), -np.inf)
         if not prepared.params.depth_bounds:
             return tlo * -1.0, thi * -1.0
         vol = prepared.volume
-        (xl, xh), (yl, yh), (zl, zh) = _brick_index_boxes(vol.shape, vol.spacing, BRICK)
-        bz, by, bx = np.nonzero(prepared.empty == 0)
-        if bz.size == 0:
+        boxes = prepared.border_boxes
+        if boxes.shape[0] == 0:
             return tlo, thi
-        corners = np.stack([np.stack([(xl, xh)[i][bx], (yl, yh)[j][by], (zl, zh)[k][bz]], -1)
-                            for i in (0, 1) for j in (0, 1) for k in (0, 1)], axis=1)
-        q = corners - camera.eye  # (nb, 8, 3)
-        cu = q @ camera.right
-        cv = q @ camera.up
-        cz = q @ camera.forward
-        h = camera.half_extent
-        big = 1e-6 * camera.radius + 1e-9
-        if camera.projection == "perspective":
-            if np.any(cz <= big):
-                return tlo * -1.0, thi * -1.0
-            u = cu / (cz * h)
-            v = cv / (cz * h)
-            centre = corners.mean(axis=1)
-            dist = np.linalg.norm(centre - camera.eye, axis=1)
-            rad = 0.5 * np.linalg.norm(corners[:, 7] - corners[:, 0], axis=1)
-            trange = np.stack([np.maximum(dist - rad, 0.0), dist + rad], -1)
-        else:
-            u = cu / h
-            v = cv / h
-            trange = np.stack([cz.min(axis=1), cz.max(axis=1)], -1)
-        trange = trange + np.array([-big, big])
-        short = min(width, height)
-        c0 = np.floor((u.min(axis=1) * short + width) / 2) - 1
-        c1 = np.floor((u.max(axis=1) * short + width) / 2) + 1
-        r0 = np.floor((height - v.max(axis=1) * short) / 2) - 1
-        r1 = np.floor((height - v.min(axis=1) * short) / 2) + 1
-        keep = (c1 >= 0) & (c0 <= width - 1) & (r1 >= 0) & (r0 <= height - 1)
-        rects = np.stack([np.clip(c0, 0, width - 1), np.clip(c1, 0, width - 1),
-                          np.clip(r0, 0, height - 1), np.clip(r1, 0, height - 1)], -1)
-        rk.splat_depth_bounds(np.ascontiguousarray(rects[keep].astype(np.int64)),
-                              np.ascontiguousarray(trange[keep]), tlo, thi)
-        return tlo, thi
+        scale, offset = world_to_index_transform(vol.shape, vol.spacing)
+        cam = np.concatenate([camera.eye, camera.right, camera.up, camera.forward])
+        # pad half a pixel: the bounds hold for every sub-pixel ray through the pixel
+        return view_depth_bounds(boxes, np.asarray(vol.spacing, dtype=np.float64),
+                                 np.ascontiguousarray(offset, dtype=np.float64), cam,
+                                 float(camera.half_extent),
+                                 int(camera.projection == "perspective"), width, height,
+                                 1e-6 * camera.radius + 1e-9, 0.5 + 1e-3)
 
     def _trace(self, prepared: ReferencePrepared, camera, width, height, pixels, n, step,
                bounds):
@@ -340,14 +308,13 @@ class ReferenceRenderer(Renderer):
         col_x = np.array([p[0] for p in tf.color], dtype=np.float64)
         col_rgb = np.array([p[1:] for p in tf.color], dtype=np.float64)
         sh = shading_arrays(sc, camera)
-        grad = prepared.gradient if prepared.gradient is not None else np.zeros((1, 1, 1, 3))
         out = np.empty((nrays, 4), dtype=np.float64)
         counters = np.zeros(nrays, dtype=np.int64)
         tlo = np.repeat(bounds[0].ravel()[pixels], n * n)
         thi = np.repeat(bounds[1].ravel()[pixels], n * n)
         sx, sy, sz = vol.spacing
         hx, hy, hz = prepared.half_extent
-        rk.render_rays(prepared.mode, vol.data, grad, int(sh.shaded), prepared.fparams,
+        rk.render_rays(prepared.mode, prepared.data, int(sh.shaded), prepared.fparams,
                        hx, hy, hz, prepared.value_scale, sx, sy, sz, po, pd, tlo, thi,
                        float(step * vol.voxel), int(prm.max_depth),
                        float(prm.ramp_tolerance * step / prm.step),
