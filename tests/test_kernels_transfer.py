@@ -75,7 +75,7 @@ def test_transparent_ranges_are_exactly_transparent():
         if empty:
             found += 1
             assert max(dense) == 0.0
-        else:  # not transparent: opacity within one entry of margin of the range
-            u0, u1 = int(np.floor(vlo * scale)) - 1, int(np.ceil(vhi * scale)) + 1
-            assert alpha[max(u0, 0):min(u1, 255) + 1].max() > 0
+        # exactly the rule: no non-zero entry within one entry of margin of the range
+        u0, u1 = int(np.floor(vlo * scale)) - 1, int(np.ceil(vhi * scale)) + 1
+        assert empty == (alpha[min(max(u0, 0), 255):min(max(u1, 0), 255) + 1].max() == 0)
     assert found > 5

@@ -187,37 +187,12 @@ def _shade(dens, x, y, z, i0, j0, k0, sr, sg, sb, lit, hv, vx, vy, vz):
                          light_dirs, hv, light_cols)
 
 
-@njit(cache=True, parallel=True)
-def render_view(grid, rays, march, tf, lighting, skipping, aa, image, counters):
-    """Raycast every pixel of one view: post-classified, trilinear, Phong, front to back.
+@njit(cache=True)
+def render_band(q, grid, rays, march, tf, lighting, skipping, aa, image, counters):
+    """Band ``q`` of :func:`render_view`: image rows ``q * band .. q * band + band - 1``.
 
-    The rays are those of :meth:`vrbench.camera.Camera.pixel_rays`, generated here with the
-    same floating-point operations (:func:`vrbench.kernels.geometry.pixel_ray`); ``t`` is in
-    world units. The inputs are the named tuples of this module: ``grid`` (:class:`Grid`),
-    ``rays`` (:class:`Rays`), ``march`` (:class:`Marching`), ``tf``
-    (:class:`Classification`), ``lighting`` (:class:`Lighting`), ``skipping``
-    (:class:`Skipping`) and ``aa`` (:class:`Antialiasing`).
-
-    - Ramp refinement: where the table's opacity at consecutive lattice points ``k - 1``,
-      ``k`` differs by ``jump > refine_threshold`` (a skipped point, and the point after the
-      march, count as 0), the interval is cut into ``m = min(refine, ceil(jump /
-      refine_threshold))`` sub-steps: the ``m - 1`` points between them inside the box are
-      composited first and every sample of the interval uses the exponent
-      ``alpha_exp / m``.
-    - Skipping (``skip`` 1): from a sample in an empty block the ray leaps to the block's exit
-      and at least ``block * (dist - 1)`` cells (L-infinity) further; a sample in an
-      unoccupied cell is not reconstructed. With ``bounded`` 1 a ray marches only over
-      ``[tmin, tmax]`` of its pixel, computed per band of ``band`` rows from the projected
-      boxes. The bands are the parallel work items (schedule them dynamically,
-      ``numba.parallel_chunksize(1)``).
-    - Anti-aliasing pass (``aa.nsub`` > 0): flagged pixels get the mean of ``nsub`` x ``nsub``
-      rays at the centres of their sub-pixels (NDC offsets ``(2 i + 1 - nsub) / (nsub *
-      short)``), each with the pixel's jitter; other pixels are not written, and the depth
-      bounds must cover a pixel's whole footprint. Counters count sub-rays.
-
-    ``image`` float32 (H, W, 4) receives premultiplied RGBA (in the anti-aliasing pass: a copy
-    of ``src``, updated); ``counters`` int64 (H, N_COUNTERS) the per-row work counters (the
-    ``C_*`` constants).
+    The marching loop is compiled as this plain function, called once per band from
+    :func:`render_view`'s parallel loop, so that numba's parallel passes see only the call.
     """
     dens, hx, hy, hz = grid
     ucols, vrows, cam, half, persp, scale, offset, jitter, short = rays
@@ -254,7 +229,6 @@ def render_view(grid, rays, march, tf, lighting, skipping, aa, image, counters):
     ids = 1.0 / ds
     height = vrows.shape[0]
     width = ucols.shape[0]
-    nband = (height + band - 1) // band
     nsr = max(nsub, 1)  # sub-rays per pixel along each axis
     fnorm = np.float32(1.0 / (nsr * nsr))
     thr = np.float32(threshold)
@@ -264,251 +238,288 @@ def render_view(grid, rays, march, tf, lighting, skipping, aa, image, counters):
         for s in range(nsr * nsr):
             sub_u[s] = (2 * (s % nsr) + 1 - nsr) / (nsr * short)
             sub_v[s] = (2 * (s // nsr) + 1 - nsr) / (nsr * short)
-    for q in prange(nband):
-        r_a = q * band
-        r_b = min(r_a + band, height)
-        if nsub > 0:  # sub-ray pass: flag the band's pixels first; nothing to do if none
-            n_flagged = flag_edges(src, r_a, r_b, thr, neighbours, flags)
-            if n_flagged == 0:
+    r_a = q * band
+    r_b = min(r_a + band, height)
+    if nsub > 0:  # sub-ray pass: flag the band's pixels first; nothing to do if none
+        n_flagged = flag_edges(src, r_a, r_b, thr, neighbours, flags)
+        if n_flagged == 0:
+            return
+    hv = np.empty((max(nlights, 1), 3), dtype=np.float32)
+    tmin = np.empty((band, width))
+    tmax = np.empty((band, width))
+    if bounded:
+        per_pixel = False
+        if nsub > 0:
+            # few flagged pixels: test each against the band's boxes rather than scatter
+            # every box over the band (the same minima and maxima either way)
+            area = 0
+            for i in range(start[q], start[q + 1]):
+                bb = members[i]
+                area += ((min(rect[bb, 3], r_b - 1) - max(rect[bb, 2], r_a) + 1)
+                         * (rect[bb, 1] - rect[bb, 0] + 1))
+            per_pixel = 2 * n_flagged * (start[q + 1] - start[q]) < area
+        if per_pixel:
+            bounds.pixel_depth_bounds(q, band, flags, rect, trange, start, members, tmin, tmax)
+        else:
+            bounds.band_depth_bounds(q, band, width, rect, trange, start, members, tmin, tmax)
+    ready = False
+    vx = vy = vz = f0
+    idx = idy = idz = leap = 0.0
+    sxo = syo = szo = 0
+    for row in range(r_a, r_b):
+        n_samples = 0
+        n_visible = 0
+        n_term = 0
+        n_skip = 0
+        n_hit = 0
+        n_marched = 0
+        n_cskip = 0
+        n_refined = 0
+        n_shaded = 0
+        for col in range(width):
+            if nsub > 0 and not flags[row, col]:
                 continue
-        hv = np.empty((max(nlights, 1), 3), dtype=np.float32)
-        tmin = np.empty((band, width))
-        tmax = np.empty((band, width))
-        if bounded:
-            per_pixel = False
-            if nsub > 0:
-                # few flagged pixels: test each against the band's boxes rather than scatter
-                # every box over the band (the same minima and maxima either way)
-                area = 0
-                for i in range(start[q], start[q + 1]):
-                    bb = members[i]
-                    area += ((min(rect[bb, 3], r_b - 1) - max(rect[bb, 2], r_a) + 1)
-                             * (rect[bb, 1] - rect[bb, 0] + 1))
-                per_pixel = 2 * n_flagged * (start[q + 1] - start[q]) < area
-            if per_pixel:
-                bounds.pixel_depth_bounds(q, band, flags, rect, trange, start, members, tmin, tmax)
-            else:
-                bounds.band_depth_bounds(q, band, width, rect, trange, start, members, tmin, tmax)
-        ready = False
-        vx = vy = vz = f0
-        idx = idy = idz = leap = 0.0
-        sxo = syo = szo = 0
-        for row in range(r_a, r_b):
-            n_samples = 0
-            n_visible = 0
-            n_term = 0
-            n_skip = 0
-            n_hit = 0
-            n_marched = 0
-            n_cskip = 0
-            n_refined = 0
-            n_shaded = 0
-            for col in range(width):
-                if nsub > 0 and not flags[row, col]:
-                    continue
-                p = row * width + col
-                jit = jitter[p]
-                sr_ = f0
-                sg_ = f0
-                sb_ = f0
-                sa_ = f0
-                for s in range(nsr * nsr):  # stratified: the centres of the sub-pixels
-                    ox, oy, oz, d0, d1, d2 = geometry.pixel_ray(
-                        ucols[col] + sub_u[s], vrows[row] - sub_v[s], cam, half, persp, scale,
-                        offset)
-                    dx = d0 * scale[0]
-                    dy = d1 * scale[1]
-                    dz = d2 * scale[2]
-                    cr = f0
-                    cg = f0
-                    cb = f0
-                    ca = f0
-                    t0, t1 = geometry.ray_box(ox, oy, oz, dx, dy, dz, nx, ny, nz)
-                    tbox = t0  # sub-samples of refinement stay inside the box
-                    tbox_end = t1
-                    a_prev = f0  # the last lattice point's opacity (0 where skipped)
-                    ended = False  # terminated early
-                    # the pending lattice point (composited once the next one decides
-                    # whether the interval between them is refined)
-                    p_vis = False
-                    p_left = True
-                    pa = pr_ = pg_ = pb_ = f0
-                    px = py = pz = 0.0
-                    pi = pj = pk = 0
-                    if t0 <= t1:
-                        n_hit += 1
-                        if bounded:
-                            t0 = max(t0, tmin[row - r_a, col])
-                            t1 = min(t1, tmax[row - r_a, col])
-                    if t0 <= t1:
-                        n_marched += 1
-                        k = int(math.ceil(t0 / ds - jit))
-                        kend = int(math.floor(t1 / ds - jit))
-                        # per-ray constants; orthographic rays share one direction, so one
-                        # computation per band serves them all (the same bits)
-                        if persp or not ready:
-                            vx = np.float32(-d0)
-                            vy = np.float32(-d1)
-                            vz = np.float32(-d2)
-                            if shaded:
-                                shading.half_vectors(light_dirs64, d0, d1, d2, hv)
-                            # constants of the block walk
-                            idx = 1.0 / dx if dx != 0.0 else 0.0
-                            idy = 1.0 / dy if dy != 0.0 else 0.0
-                            idz = 1.0 / dz if dz != 0.0 else 0.0
-                            sxo = 1 if dx > 0.0 else 0
-                            syo = 1 if dy > 0.0 else 0
-                            szo = 1 if dz > 0.0 else 0
-                            # t per cell of L-infinity index distance
-                            leap = block / max(abs(dx), abs(dy), abs(dz))
-                            ready = True
-                        # Lattice points k .. kend, then one more: the virtual point past the
-                        # march (opacity 0), so that a ramp the march ends in is refined as
-                        # marching on would refine it (keeps the depth bounds exact).
-                        while k <= kend + 1:
-                            kn = k + 1  # the next lattice point
-                            a = f0  # the opacity at k: 0 where k is skipped or virtual
-                            sr = sg = sb = f0
-                            t = (k + jit) * ds
-                            x = ox + t * dx
-                            y = oy + t * dy
-                            z = oz + t * dz
-                            sampled = False
-                            i0 = j0 = k0 = 0
-                            dd = 0
-                            bx = by = bz = 0
-                            if skip and k <= kend:
-                                bx = min(max(int(x), 0) >> shift, nbx - 1)
-                                by = min(max(int(y), 0) >> shift, nby - 1)
-                                bz = min(max(int(z), 0) >> shift, nbz - 1)
-                                dd = dist[bz, by, bx]
-                            if k > kend:
-                                pass
-                            elif dd:
-                                te = math.inf
-                                if dx != 0.0:
-                                    te = min(te, ((bx + sxo) * block - ox) * idx)
-                                if dy != 0.0:
-                                    te = min(te, ((by + syo) * block - oy) * idy)
-                                if dz != 0.0:
-                                    te = min(te, ((bz + szo) * block - oz) * idz)
-                                # first lattice point at or (by a hair) before the block's exit;
-                                # one still inside is simply tested again, so nothing is missed
-                                kl = int(math.ceil(te * ids - jit - 1e-4))
-                                if dd > 1:
-                                    # every point within L-inf (dd - 1) blocks is empty: the
-                                    # first lattice point past t + leap * (dd - 1), or one a
-                                    # hair before
-                                    tl = t + leap * (dd - 1)
-                                    kl = max(kl, int(math.floor(tl * ids - jit - 1e-4)) + 1)
-                                kn = max(k + 1, kl)
-                                n_skip += 1
+            p = row * width + col
+            jit = jitter[p]
+            sr_ = f0
+            sg_ = f0
+            sb_ = f0
+            sa_ = f0
+            for s in range(nsr * nsr):  # stratified: the centres of the sub-pixels
+                ox, oy, oz, d0, d1, d2 = geometry.pixel_ray(
+                    ucols[col] + sub_u[s], vrows[row] - sub_v[s], cam, half, persp, scale,
+                    offset)
+                dx = d0 * scale[0]
+                dy = d1 * scale[1]
+                dz = d2 * scale[2]
+                cr = f0
+                cg = f0
+                cb = f0
+                ca = f0
+                t0, t1 = geometry.ray_box(ox, oy, oz, dx, dy, dz, nx, ny, nz)
+                tbox = t0  # sub-samples of refinement stay inside the box
+                tbox_end = t1
+                a_prev = f0  # the last lattice point's opacity (0 where skipped)
+                ended = False  # terminated early
+                # the pending lattice point (composited once the next one decides
+                # whether the interval between them is refined)
+                p_vis = False
+                p_left = True
+                pa = pr_ = pg_ = pb_ = f0
+                px = py = pz = 0.0
+                pi = pj = pk = 0
+                if t0 <= t1:
+                    n_hit += 1
+                    if bounded:
+                        t0 = max(t0, tmin[row - r_a, col])
+                        t1 = min(t1, tmax[row - r_a, col])
+                if t0 <= t1:
+                    n_marched += 1
+                    k = int(math.ceil(t0 / ds - jit))
+                    kend = int(math.floor(t1 / ds - jit))
+                    # per-ray constants; orthographic rays share one direction, so one
+                    # computation per band serves them all (the same bits)
+                    if persp or not ready:
+                        vx = np.float32(-d0)
+                        vy = np.float32(-d1)
+                        vz = np.float32(-d2)
+                        if shaded:
+                            shading.half_vectors(light_dirs64, d0, d1, d2, hv)
+                        # constants of the block walk
+                        idx = 1.0 / dx if dx != 0.0 else 0.0
+                        idy = 1.0 / dy if dy != 0.0 else 0.0
+                        idz = 1.0 / dz if dz != 0.0 else 0.0
+                        sxo = 1 if dx > 0.0 else 0
+                        syo = 1 if dy > 0.0 else 0
+                        szo = 1 if dz > 0.0 else 0
+                        # t per cell of L-infinity index distance
+                        leap = block / max(abs(dx), abs(dy), abs(dz))
+                        ready = True
+                    # Lattice points k .. kend, then one more: the virtual point past the
+                    # march (opacity 0), so that a ramp the march ends in is refined as
+                    # marching on would refine it (keeps the depth bounds exact).
+                    while k <= kend + 1:
+                        kn = k + 1  # the next lattice point
+                        a = f0  # the opacity at k: 0 where k is skipped or virtual
+                        sr = sg = sb = f0
+                        t = (k + jit) * ds
+                        x = ox + t * dx
+                        y = oy + t * dy
+                        z = oz + t * dz
+                        sampled = False
+                        i0 = j0 = k0 = 0
+                        dd = 0
+                        bx = by = bz = 0
+                        if skip and k <= kend:
+                            bx = min(max(int(x), 0) >> shift, nbx - 1)
+                            by = min(max(int(y), 0) >> shift, nby - 1)
+                            bz = min(max(int(z), 0) >> shift, nbz - 1)
+                            dd = dist[bz, by, bx]
+                        if k > kend:
+                            pass
+                        elif dd:
+                            te = math.inf
+                            if dx != 0.0:
+                                te = min(te, ((bx + sxo) * block - ox) * idx)
+                            if dy != 0.0:
+                                te = min(te, ((by + syo) * block - oy) * idy)
+                            if dz != 0.0:
+                                te = min(te, ((bz + szo) * block - oz) * idz)
+                            # first lattice point at or (by a hair) before the block's exit;
+                            # one still inside is simply tested again, so nothing is missed
+                            kl = int(math.ceil(te * ids - jit - 1e-4))
+                            if dd > 1:
+                                # every point within L-inf (dd - 1) blocks is empty: the
+                                # first lattice point past t + leap * (dd - 1), or one a
+                                # hair before
+                                tl = t + leap * (dd - 1)
+                                kl = max(kl, int(math.floor(tl * ids - jit - 1e-4)) + 1)
+                            kn = max(k + 1, kl)
+                            n_skip += 1
+                        else:
+                            i0 = sampling.cell_of(x, nx)
+                            j0 = sampling.cell_of(y, ny)
+                            k0 = sampling.cell_of(z, nz)
+                            if skip and not occupancy.cell_is_occupied(cells, i0, j0, k0):
+                                n_cskip += 1
                             else:
-                                i0 = sampling.cell_of(x, nx)
-                                j0 = sampling.cell_of(y, ny)
-                                k0 = sampling.cell_of(z, nz)
-                                if skip and not occupancy.cell_is_occupied(cells, i0, j0, k0):
-                                    n_cskip += 1
-                                else:
-                                    a, sr, sg, sb = _classify(dens, x, y, z, i0, j0, k0, lut,
-                                                              flo, fscale)
-                                    n_samples += 1
-                                    sampled = True
-                            m = 1  # sub-steps of the interval (k - 1, k]
-                            jump = abs(a - a_prev)
-                            if refine > 1 and jump > rthr:
-                                m = min(refine, int(math.ceil(jump / rthr)))
-                            # 1. the pending lattice point k - 1: its half-step after it,
-                            #    unless (k - 1, k) is refined, and its half-step before it,
-                            #    unless (k - 2, k - 1) was
-                            wt = np.float32(0.5) * (np.float32(p_left) + np.float32(m == 1))
-                            if p_vis and wt > f0:
-                                n_visible += 1
-                                if shaded:
-                                    n_shaded += 1
-                                    pr_, pg_, pb_ = _shade(dens, px, py, pz, pi, pj, pk, pr_,
-                                                           pg_, pb_, lit, hv, vx, vy, vz)
-                                pa_ = transfer.correct_opacity(pa, fexp * wt)
-                                cr, cg, cb, ca = compositing.over_front_to_back(
-                                    cr, cg, cb, ca, pr_, pg_, pb_, pa_)
-                                if compositing.terminated(ca, fterm):
-                                    n_term += 1
-                                    break
-                            # 2. a refined interval: m sub-samples at the centres of its m
-                            #    parts, ds / m each
-                            if m > 1:
-                                fe = np.float32(alpha_exp / m)
-                                for jsub in range(m):
-                                    ts = (k - 1 + jit + (jsub + 0.5) / m) * ds
-                                    if ts < tbox or ts > tbox_end:
-                                        continue
-                                    xs = ox + ts * dx
-                                    ys = oy + ts * dy
-                                    zs = oz + ts * dz
-                                    i1 = sampling.cell_of(xs, nx)
-                                    j1 = sampling.cell_of(ys, ny)
-                                    k1 = sampling.cell_of(zs, nz)
-                                    a1, r1, g1, b1 = _classify(dens, xs, ys, zs, i1, j1, k1, lut,
-                                                               flo, fscale)
-                                    n_samples += 1
-                                    n_refined += 1
-                                    if a1 > f0:
-                                        n_visible += 1
-                                        if shaded:
-                                            n_shaded += 1
-                                            r1, g1, b1 = _shade(dens, xs, ys, zs, i1, j1, k1, r1,
-                                                                g1, b1, lit, hv, vx, vy, vz)
-                                        a1 = transfer.correct_opacity(a1, fe)
-                                        cr, cg, cb, ca = compositing.over_front_to_back(
-                                            cr, cg, cb, ca, r1, g1, b1, a1)
-                                        if compositing.terminated(ca, fterm):
-                                            ended = True
-                                            break
-                                if ended:
-                                    n_term += 1
-                                    break
-                            # 3. k is pending until the next lattice point decides about (k, k + 1]
-                            a_prev = a
-                            p_vis = sampled and a > f0
-                            p_left = m == 1
-                            if p_vis:
-                                if p_left and a == f1:  # opaque: alpha 1 whatever the rest
+                                a, sr, sg, sb = _classify(dens, x, y, z, i0, j0, k0, lut,
+                                                          flo, fscale)
+                                n_samples += 1
+                                sampled = True
+                        m = 1  # sub-steps of the interval (k - 1, k]
+                        jump = abs(a - a_prev)
+                        if refine > 1 and jump > rthr:
+                            m = min(refine, int(math.ceil(jump / rthr)))
+                        # 1. the pending lattice point k - 1: its half-step after it,
+                        #    unless (k - 1, k) is refined, and its half-step before it,
+                        #    unless (k - 2, k - 1) was
+                        wt = np.float32(0.5) * (np.float32(p_left) + np.float32(m == 1))
+                        if p_vis and wt > f0:
+                            n_visible += 1
+                            if shaded:
+                                n_shaded += 1
+                                pr_, pg_, pb_ = _shade(dens, px, py, pz, pi, pj, pk, pr_,
+                                                       pg_, pb_, lit, hv, vx, vy, vz)
+                            pa_ = transfer.correct_opacity(pa, fexp * wt)
+                            cr, cg, cb, ca = compositing.over_front_to_back(
+                                cr, cg, cb, ca, pr_, pg_, pb_, pa_)
+                            if compositing.terminated(ca, fterm):
+                                n_term += 1
+                                break
+                        # 2. a refined interval: m sub-samples at the centres of its m
+                        #    parts, ds / m each
+                        if m > 1:
+                            fe = np.float32(alpha_exp / m)
+                            for jsub in range(m):
+                                ts = (k - 1 + jit + (jsub + 0.5) / m) * ds
+                                if ts < tbox or ts > tbox_end:
+                                    continue
+                                xs = ox + ts * dx
+                                ys = oy + ts * dy
+                                zs = oz + ts * dz
+                                i1 = sampling.cell_of(xs, nx)
+                                j1 = sampling.cell_of(ys, ny)
+                                k1 = sampling.cell_of(zs, nz)
+                                a1, r1, g1, b1 = _classify(dens, xs, ys, zs, i1, j1, k1, lut,
+                                                           flo, fscale)
+                                n_samples += 1
+                                n_refined += 1
+                                if a1 > f0:
                                     n_visible += 1
                                     if shaded:
                                         n_shaded += 1
-                                        sr, sg, sb = _shade(dens, x, y, z, i0, j0, k0, sr, sg,
-                                                            sb, lit, hv, vx, vy, vz)
-                                    cr, cg, cb, _ = compositing.over_front_to_back(
-                                        cr, cg, cb, ca, sr, sg, sb, f1)
-                                    ca = f1
-                                    n_term += 1
-                                    break
-                                pa = a
-                                pr_ = sr
-                                pg_ = sg
-                                pb_ = sb
-                                px = x
-                                py = y
-                                pz = z
-                                pi = i0
-                                pj = j0
-                                pk = k0
-                            k = kn
-                    sr_ += cr
-                    sg_ += cg
-                    sb_ += cb
-                    sa_ += ca
-                # area average of the sub-rays (one ray: exactly its value, 0 + x = x)
-                image[row, col, 0] = sr_ * fnorm
-                image[row, col, 1] = sg_ * fnorm
-                image[row, col, 2] = sb_ * fnorm
-                image[row, col, 3] = sa_ * fnorm
-            counters[row, C_SAMPLES] = n_samples
-            counters[row, C_VISIBLE] = n_visible
-            counters[row, C_TERMINATED] = n_term
-            counters[row, C_BRICKS_SKIPPED] = n_skip
-            counters[row, C_RAYS_HIT] = n_hit
-            counters[row, C_RAYS_MARCHED] = n_marched
-            counters[row, C_CELLS_SKIPPED] = n_cskip
-            counters[row, C_REFINED] = n_refined
-            counters[row, C_SHADED] = n_shaded
+                                        r1, g1, b1 = _shade(dens, xs, ys, zs, i1, j1, k1, r1,
+                                                            g1, b1, lit, hv, vx, vy, vz)
+                                    a1 = transfer.correct_opacity(a1, fe)
+                                    cr, cg, cb, ca = compositing.over_front_to_back(
+                                        cr, cg, cb, ca, r1, g1, b1, a1)
+                                    if compositing.terminated(ca, fterm):
+                                        ended = True
+                                        break
+                            if ended:
+                                n_term += 1
+                                break
+                        # 3. k is pending until the next lattice point decides about (k, k + 1]
+                        a_prev = a
+                        p_vis = sampled and a > f0
+                        p_left = m == 1
+                        if p_vis:
+                            if p_left and a == f1:  # opaque: alpha 1 whatever the rest
+                                n_visible += 1
+                                if shaded:
+                                    n_shaded += 1
+                                    sr, sg, sb = _shade(dens, x, y, z, i0, j0, k0, sr, sg,
+                                                        sb, lit, hv, vx, vy, vz)
+                                cr, cg, cb, _ = compositing.over_front_to_back(
+                                    cr, cg, cb, ca, sr, sg, sb, f1)
+                                ca = f1
+                                n_term += 1
+                                break
+                            pa = a
+                            pr_ = sr
+                            pg_ = sg
+                            pb_ = sb
+                            px = x
+                            py = y
+                            pz = z
+                            pi = i0
+                            pj = j0
+                            pk = k0
+                        k = kn
+                sr_ += cr
+                sg_ += cg
+                sb_ += cb
+                sa_ += ca
+            # area average of the sub-rays (one ray: exactly its value, 0 + x = x)
+            image[row, col, 0] = sr_ * fnorm
+            image[row, col, 1] = sg_ * fnorm
+            image[row, col, 2] = sb_ * fnorm
+            image[row, col, 3] = sa_ * fnorm
+        counters[row, C_SAMPLES] = n_samples
+        counters[row, C_VISIBLE] = n_visible
+        counters[row, C_TERMINATED] = n_term
+        counters[row, C_BRICKS_SKIPPED] = n_skip
+        counters[row, C_RAYS_HIT] = n_hit
+        counters[row, C_RAYS_MARCHED] = n_marched
+        counters[row, C_CELLS_SKIPPED] = n_cskip
+        counters[row, C_REFINED] = n_refined
+        counters[row, C_SHADED] = n_shaded
+
+
+@njit(cache=True, parallel=True)
+def render_view(grid, rays, march, tf, lighting, skipping, aa, image, counters):
+    """Raycast every pixel of one view: post-classified, trilinear, Phong, front to back.
+
+    The rays are those of :meth:`vrbench.camera.Camera.pixel_rays`, generated here with the
+    same floating-point operations (:func:`vrbench.kernels.geometry.pixel_ray`); ``t`` is in
+    world units. The inputs are the named tuples of this module: ``grid`` (:class:`Grid`),
+    ``rays`` (:class:`Rays`), ``march`` (:class:`Marching`), ``tf``
+    (:class:`Classification`), ``lighting`` (:class:`Lighting`), ``skipping``
+    (:class:`Skipping`) and ``aa`` (:class:`Antialiasing`).
+
+    - Ramp refinement: where the table's opacity at consecutive lattice points ``k - 1``,
+      ``k`` differs by ``jump > refine_threshold`` (a skipped point, and the point after the
+      march, count as 0), the interval is cut into ``m = min(refine, ceil(jump /
+      refine_threshold))`` sub-steps: the ``m - 1`` points between them inside the box are
+      composited first and every sample of the interval uses the exponent
+      ``alpha_exp / m``.
+    - Skipping (``skip`` 1): from a sample in an empty block the ray leaps to the block's exit
+      and at least ``block * (dist - 1)`` cells (L-infinity) further; a sample in an
+      unoccupied cell is not reconstructed. With ``bounded`` 1 a ray marches only over
+      ``[tmin, tmax]`` of its pixel, computed per band of ``band`` rows from the projected
+      boxes. The bands are the parallel work items (schedule them dynamically,
+      ``numba.parallel_chunksize(1)``).
+    - Anti-aliasing pass (``aa.nsub`` > 0): flagged pixels get the mean of ``nsub`` x ``nsub``
+      rays at the centres of their sub-pixels (NDC offsets ``(2 i + 1 - nsub) / (nsub *
+      short)``), each with the pixel's jitter; other pixels are not written, and the depth
+      bounds must cover a pixel's whole footprint. Counters count sub-rays.
+
+    ``image`` float32 (H, W, 4) receives premultiplied RGBA (in the anti-aliasing pass: a copy
+    of ``src``, updated); ``counters`` int64 (H, N_COUNTERS) the per-row work counters (the
+    ``C_*`` constants).
+    """
+    nband = (rays.vrows.shape[0] + skipping.band - 1) // skipping.band
+    for q in prange(nband):
+        # np.int64: inside the parallel loop q is unsigned; one signature, not two
+        render_band(np.int64(q), grid, rays, march, tf, lighting, skipping, aa, image, counters)

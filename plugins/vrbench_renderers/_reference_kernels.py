@@ -174,6 +174,146 @@ def occupied_run(ox, oy, oz, dx, dy, dz, t, tend, occ, brick):
     return math.inf, math.inf
 
 
+@njit(cache=True)
+def _integrate_ray(p, mode, data, shaded, fparams, hx, hy, hz, vscale, sx, sy, sz, po, pd, tlo,
+                   thi, ds, max_depth, alpha_tol, op_x, op_a, col_x, col_rgb,
+                   unit_distance, termination, occ, brick, skip, ka, kd, ks,
+                   ns, ambient, light_dirs, light_cols, gtol, out, counters):
+    """Integrate ray ``p`` of :func:`render_rays` into ``out[p]`` and ``counters[p]``."""
+    nz, ny, nx = data.shape
+    ox = po[p, 0]
+    oy = po[p, 1]
+    oz = po[p, 2]
+    dx = pd[p, 0]
+    dy = pd[p, 1]
+    dz = pd[p, 2]
+    vx = -dx * sx
+    vy = -dy * sy
+    vz = -dz * sz
+    cr = 0.0
+    cg = 0.0
+    cb = 0.0
+    ca = 0.0
+    n_samples = 0
+    # explicit stack of pieces (a, b, f(a), f(b), depth), the front piece on top
+    sa = np.empty(max_depth + 2)
+    sb_ = np.empty(max_depth + 2)
+    sfa = np.empty(max_depth + 2)
+    sfb = np.empty(max_depth + 2)
+    sd = np.empty(max_depth + 2, dtype=np.int64)
+    hv = np.empty((light_dirs.shape[0], 3))
+    if shaded:
+        shading.half_vectors(light_dirs, dx * sx, dy * sy, dz * sz, hv)
+    tb0, tb1 = geometry.ray_box(ox, oy, oz, dx, dy, dz, nx, ny, nz)
+    ta_ = max(tb0, tlo[p])
+    te_ = min(tb1, thi[p])
+    done = not (tb1 > tb0 and te_ >= ta_)
+    nseg = int(math.ceil((tb1 - tb0) / ds)) if not done else 0
+    k = 0
+    tcur = ta_
+    t_prev = math.nan
+    f_prev = 0.0
+    while not done:
+        if skip:
+            rs, re = occupied_run(ox, oy, oz, dx, dy, dz, tcur, te_, occ, brick)
+            if rs == math.inf:
+                break
+        else:
+            rs = tcur
+            re = te_
+        k = max(k, int(math.floor((max(rs, tb0) - tb0) / ds)))
+        while k < nseg:
+            ta = tb0 + k * ds
+            if ta > re:
+                break
+            tb = min(ta + ds, tb1)
+            # field values at the segment ends (the start is shared with the previous one)
+            if ta == t_prev:
+                fa = f_prev
+            else:
+                fa = sample_field(mode, data, 0, ox + ta * dx, oy + ta * dy,
+                                  oz + ta * dz, fparams, hx, hy, hz, vscale, sx, sy, sz)[0]
+            fb = sample_field(mode, data, 0, ox + tb * dx, oy + tb * dy, oz + tb * dz,
+                              fparams, hx, hy, hz, vscale, sx, sy, sz)[0]
+            t_prev = tb
+            f_prev = fb
+            top = 0
+            sa[0] = ta
+            sb_[0] = tb
+            sfa[0] = fa
+            sfb[0] = fb
+            sd[0] = 0
+            while top >= 0:
+                a = sa[top]
+                b = sb_[top]
+                fa_ = sfa[top]
+                fb_ = sfb[top]
+                d = sd[top]
+                top -= 1
+                m = 0.5 * (a + b)
+                xm = ox + m * dx
+                ym = oy + m * dy
+                zm = oz + m * dz
+                fm = sample_field(mode, data, 0, xm, ym, zm, fparams, hx, hy, hz,
+                                  vscale, sx, sy, sz)[0]
+                n_samples += 1
+                am = transfer.piecewise_linear(op_x, op_a, 0, fm)
+                if d < max_depth:
+                    # the piece is halved while it would add much to the ray's opacity
+                    # (an opaque region's colour is that at its front, not deeper) or
+                    # the opacity varies over the values seen at its ends and midpoint
+                    heavy = False
+                    if am > 0.0:
+                        heavy = (1.0 - ca) * transfer.correct_opacity(
+                            am, (b - a) / unit_distance) > alpha_tol
+                    amin, amax = transfer.piecewise_linear_range(
+                        op_x, op_a, 0, min(fa_, fm, fb_), max(fa_, fm, fb_))
+                    if heavy or amax - amin > alpha_tol:
+                        top += 1
+                        sa[top] = m
+                        sb_[top] = b
+                        sfa[top] = fm
+                        sfb[top] = fb_
+                        sd[top] = d + 1
+                        top += 1
+                        sa[top] = a
+                        sb_[top] = m
+                        sfa[top] = fa_
+                        sfb[top] = fm
+                        sd[top] = d + 1
+                        continue
+                if am > 0.0:
+                    a_ = transfer.correct_opacity(am, (b - a) / unit_distance)
+                    rr = transfer.piecewise_linear(col_x, col_rgb, 0, fm)
+                    gg = transfer.piecewise_linear(col_x, col_rgb, 1, fm)
+                    bb = transfer.piecewise_linear(col_x, col_rgb, 2, fm)
+                    if shaded:
+                        _, gx, gy, gz = sample_field(mode, data, 1, xm, ym, zm,
+                                                     fparams, hx, hy, hz, vscale,
+                                                     sx, sy, sz)
+                        rr, gg, bb = shading.phong(rr, gg, bb, gx, gy, gz, gtol * gtol,
+                                                   vx, vy, vz, ka * ambient, kd, ks, ns, 0,
+                                                   light_dirs, hv, light_cols)
+                    cr, cg, cb, ca = compositing.over_front_to_back(cr, cg, cb, ca, rr, gg,
+                                                                    bb, a_)
+                    if compositing.terminated(ca, termination):
+                        done = True
+                        break
+            k += 1
+            if done:
+                break
+        if k >= nseg:
+            break
+        tcur = max(re, tb0 + k * ds)
+        if tcur > te_:
+            break
+    out[p, 0] = cr
+    out[p, 1] = cg
+    out[p, 2] = cb
+    out[p, 3] = ca
+    counters[p] = n_samples
+
+
 @njit(cache=True, parallel=True)
 def render_rays(mode, data, shaded, fparams, hx, hy, hz, vscale, sx, sy, sz,
                 po, pd, tlo, thi, ds, max_depth, alpha_tol, op_x, op_a, col_x, col_rgb,
@@ -197,137 +337,8 @@ def render_rays(mode, data, shaded, fparams, hx, hy, hz, vscale, sx, sy, sz,
     throughout); ``out`` receives premultiplied RGBA per ray and ``counters`` the samples
     taken per ray.
     """
-    nz, ny, nx = data.shape
-    for r in prange(order.shape[0]):
-        p = order[r]
-        ox = po[p, 0]
-        oy = po[p, 1]
-        oz = po[p, 2]
-        dx = pd[p, 0]
-        dy = pd[p, 1]
-        dz = pd[p, 2]
-        vx = -dx * sx
-        vy = -dy * sy
-        vz = -dz * sz
-        cr = 0.0
-        cg = 0.0
-        cb = 0.0
-        ca = 0.0
-        n_samples = 0
-        # explicit stack of pieces (a, b, f(a), f(b), depth), the front piece on top
-        sa = np.empty(max_depth + 2)
-        sb_ = np.empty(max_depth + 2)
-        sfa = np.empty(max_depth + 2)
-        sfb = np.empty(max_depth + 2)
-        sd = np.empty(max_depth + 2, dtype=np.int64)
-        hv = np.empty((light_dirs.shape[0], 3))
-        if shaded:
-            shading.half_vectors(light_dirs, dx * sx, dy * sy, dz * sz, hv)
-        tb0, tb1 = geometry.ray_box(ox, oy, oz, dx, dy, dz, nx, ny, nz)
-        ta_ = max(tb0, tlo[p])
-        te_ = min(tb1, thi[p])
-        done = not (tb1 > tb0 and te_ >= ta_)
-        nseg = int(math.ceil((tb1 - tb0) / ds)) if not done else 0
-        k = 0
-        tcur = ta_
-        t_prev = math.nan
-        f_prev = 0.0
-        while not done:
-            if skip:
-                rs, re = occupied_run(ox, oy, oz, dx, dy, dz, tcur, te_, occ, brick)
-                if rs == math.inf:
-                    break
-            else:
-                rs = tcur
-                re = te_
-            k = max(k, int(math.floor((max(rs, tb0) - tb0) / ds)))
-            while k < nseg:
-                ta = tb0 + k * ds
-                if ta > re:
-                    break
-                tb = min(ta + ds, tb1)
-                # field values at the segment ends (the start is shared with the previous one)
-                if ta == t_prev:
-                    fa = f_prev
-                else:
-                    fa = sample_field(mode, data, 0, ox + ta * dx, oy + ta * dy,
-                                      oz + ta * dz, fparams, hx, hy, hz, vscale, sx, sy, sz)[0]
-                fb = sample_field(mode, data, 0, ox + tb * dx, oy + tb * dy, oz + tb * dz,
-                                  fparams, hx, hy, hz, vscale, sx, sy, sz)[0]
-                t_prev = tb
-                f_prev = fb
-                top = 0
-                sa[0] = ta
-                sb_[0] = tb
-                sfa[0] = fa
-                sfb[0] = fb
-                sd[0] = 0
-                while top >= 0:
-                    a = sa[top]
-                    b = sb_[top]
-                    fa_ = sfa[top]
-                    fb_ = sfb[top]
-                    d = sd[top]
-                    top -= 1
-                    m = 0.5 * (a + b)
-                    xm = ox + m * dx
-                    ym = oy + m * dy
-                    zm = oz + m * dz
-                    fm = sample_field(mode, data, 0, xm, ym, zm, fparams, hx, hy, hz,
-                                      vscale, sx, sy, sz)[0]
-                    n_samples += 1
-                    am = transfer.piecewise_linear(op_x, op_a, 0, fm)
-                    if d < max_depth:
-                        # the piece is halved while it would add much to the ray's opacity
-                        # (an opaque region's colour is that at its front, not deeper) or
-                        # the opacity varies over the values seen at its ends and midpoint
-                        heavy = False
-                        if am > 0.0:
-                            heavy = (1.0 - ca) * transfer.correct_opacity(
-                                am, (b - a) / unit_distance) > alpha_tol
-                        amin, amax = transfer.piecewise_linear_range(
-                            op_x, op_a, 0, min(fa_, fm, fb_), max(fa_, fm, fb_))
-                        if heavy or amax - amin > alpha_tol:
-                            top += 1
-                            sa[top] = m
-                            sb_[top] = b
-                            sfa[top] = fm
-                            sfb[top] = fb_
-                            sd[top] = d + 1
-                            top += 1
-                            sa[top] = a
-                            sb_[top] = m
-                            sfa[top] = fa_
-                            sfb[top] = fm
-                            sd[top] = d + 1
-                            continue
-                    if am > 0.0:
-                        a_ = transfer.correct_opacity(am, (b - a) / unit_distance)
-                        rr = transfer.piecewise_linear(col_x, col_rgb, 0, fm)
-                        gg = transfer.piecewise_linear(col_x, col_rgb, 1, fm)
-                        bb = transfer.piecewise_linear(col_x, col_rgb, 2, fm)
-                        if shaded:
-                            _, gx, gy, gz = sample_field(mode, data, 1, xm, ym, zm,
-                                                         fparams, hx, hy, hz, vscale,
-                                                         sx, sy, sz)
-                            rr, gg, bb = shading.phong(rr, gg, bb, gx, gy, gz, gtol * gtol,
-                                                       vx, vy, vz, ka * ambient, kd, ks, ns, 0,
-                                                       light_dirs, hv, light_cols)
-                        cr, cg, cb, ca = compositing.over_front_to_back(cr, cg, cb, ca, rr, gg,
-                                                                        bb, a_)
-                        if compositing.terminated(ca, termination):
-                            done = True
-                            break
-                k += 1
-                if done:
-                    break
-            if k >= nseg:
-                break
-            tcur = max(re, tb0 + k * ds)
-            if tcur > te_:
-                break
-        out[p, 0] = cr
-        out[p, 1] = cg
-        out[p, 2] = cb
-        out[p, 3] = ca
-        counters[p] = n_samples
+    for r in prange(order.shape[0]):  # the parallel loop only calls: cheap to compile
+        _integrate_ray(order[r], mode, data, shaded, fparams, hx, hy, hz, vscale, sx, sy, sz, po,
+                       pd, tlo, thi, ds, max_depth, alpha_tol, op_x, op_a, col_x, col_rgb,
+                       unit_distance, termination, occ, brick, skip, ka, kd, ks, ns, ambient,
+                       light_dirs, light_cols, gtol, out, counters)

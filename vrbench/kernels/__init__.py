@@ -29,18 +29,30 @@ into every call site, multiplying compile time. The raycaster's earlier note tha
 called from ``inline="always"`` kernels rendered wrong images under numba 0.68 did not
 reproduce (``tests/test_kernels_calling.py`` keeps the attempt: a shared helper called from
 ``inline="always"`` functions inside a ``prange`` kernel gives the same bits as plain calls
-and as Python), so plain calls are used throughout. For example::
+and as Python), so plain calls are used throughout.
+
+Parallel kernels keep their ``prange`` loop down to one call per work item (a band of rows, a
+ray, a slab), the work itself in a plain ``@njit`` function: numba's parallel passes then
+analyse a one-line loop body instead of the whole marching loop, which is most of a large
+kernel's compile time, and the work item is compiled as an ordinary function. Pass the loop index as
+``np.int64(q)``: inside the parallel loop it is unsigned, and an unsigned index would compile
+the callee a second time. For example::
 
     from numba import njit, prange
     from vrbench.kernels import compositing, sampling, transfer
 
+    @njit(cache=True)
+    def my_ray(r, data, lut, lo, scale, out):
+        ...
+        v = sampling.trilinear(data, i0, j0, k0, fx, fy, fz)
+        a, sr, sg, sb = transfer.lookup(lut, v, lo, scale)
+        cr, cg, cb, ca = compositing.over_front_to_back(cr, cg, cb, ca, sr, sg, sb, a)
+        ...
+
     @njit(cache=True, parallel=True)
-    def my_rays(data, lut, lo, scale, ...):
-        for r in prange(n):
-            ...
-            v = sampling.trilinear(data, i0, j0, k0, fx, fy, fz)
-            a, cr_, cg_, cb_ = transfer.lookup(lut, v, lo, scale)
-            cr, cg, cb, ca = compositing.over_front_to_back(cr, cg, cb, ca, cr_, cg_, cb_, a)
+    def my_rays(data, lut, lo, scale, out):
+        for r in prange(out.shape[0]):
+            my_ray(np.int64(r), data, lut, lo, scale, out)
 """
 
 from vrbench.kernels import (  # noqa: F401  (the public modules)

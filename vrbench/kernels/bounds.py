@@ -36,35 +36,52 @@ def project_boxes(boxes, spacing, offset, cam, half, persp, width, height, margi
     rect = np.empty((m, 4), dtype=np.int64)
     rect2 = np.empty((m, 4), dtype=np.int64)
     trange = np.empty((m, 2), dtype=np.float64)
-    for b in prange(m):
-        cf0, cf1, rf0, rf1, t0, t1 = project_box(boxes[b, 0:3], boxes[b, 3:6], spacing, offset,
-                                                 cam, half, persp, width, height, margin)
-        rect[b, 0], rect[b, 1], rect[b, 2], rect[b, 3] = pixel_rect(cf0, cf1, rf0, rf1, pad,
-                                                                    width, height)
-        if pad2 > pad:
-            rect2[b, 0], rect2[b, 1], rect2[b, 2], rect2[b, 3] = pixel_rect(
-                cf0, cf1, rf0, rf1, pad2, width, height)
-        else:
-            rect2[b, 0], rect2[b, 1], rect2[b, 2], rect2[b, 3] = (rect[b, 0], rect[b, 1],
-                                                                  rect[b, 2], rect[b, 3])
-        trange[b, 0] = t0
-        trange[b, 1] = t1
+    for b in prange(m):  # the parallel loop only calls: cheap to compile
+        _project_one(boxes, np.int64(b), spacing, offset, cam, half, persp, width, height,
+                     margin, pad, pad2, rect, rect2, trange)
+    start, members = _bucket_by_band(rect2, band, height)
+    return rect, rect2, trange, start, members
+
+
+@njit(cache=True)
+def _project_one(boxes, b, spacing, offset, cam, half, persp, width, height, margin, pad, pad2,
+                 rect, rect2, trange):
+    """Row ``b`` of :func:`project_boxes`' ``rect``, ``rect2`` and ``trange``."""
+    cf0, cf1, rf0, rf1, t0, t1 = project_box(boxes[b, 0:3], boxes[b, 3:6], spacing, offset,
+                                             cam, half, persp, width, height, margin)
+    rect[b, 0], rect[b, 1], rect[b, 2], rect[b, 3] = pixel_rect(cf0, cf1, rf0, rf1, pad,
+                                                                width, height)
+    if pad2 > pad:
+        rect2[b, 0], rect2[b, 1], rect2[b, 2], rect2[b, 3] = pixel_rect(
+            cf0, cf1, rf0, rf1, pad2, width, height)
+    else:
+        rect2[b, 0], rect2[b, 1], rect2[b, 2], rect2[b, 3] = (rect[b, 0], rect[b, 1],
+                                                              rect[b, 2], rect[b, 3])
+    trange[b, 0] = t0
+    trange[b, 1] = t1
+
+
+@njit(cache=True)
+def _bucket_by_band(rect, band, height):
+    """``(start, members)``: the rows of ``rect`` meeting each band of ``band`` image rows
+    are ``members[start[q]: start[q + 1]]``."""
+    m = rect.shape[0]
     nband = (height + band - 1) // band
     start = np.zeros(nband + 1, dtype=np.int64)
     for b in range(m):
-        if rect2[b, 0] <= rect2[b, 1] and rect2[b, 2] <= rect2[b, 3]:
-            for q in range(rect2[b, 2] // band, rect2[b, 3] // band + 1):
+        if rect[b, 0] <= rect[b, 1] and rect[b, 2] <= rect[b, 3]:
+            for q in range(rect[b, 2] // band, rect[b, 3] // band + 1):
                 start[q + 1] += 1
     for q in range(nband):
         start[q + 1] += start[q]
     fill = start[:-1].copy()
     members = np.empty(start[nband], dtype=np.int64)
     for b in range(m):
-        if rect2[b, 0] <= rect2[b, 1] and rect2[b, 2] <= rect2[b, 3]:
-            for q in range(rect2[b, 2] // band, rect2[b, 3] // band + 1):
+        if rect[b, 0] <= rect[b, 1] and rect[b, 2] <= rect[b, 3]:
+            for q in range(rect[b, 2] // band, rect[b, 3] // band + 1):
                 members[fill[q]] = b
                 fill[q] += 1
-    return rect, rect2, trange, start, members
+    return start, members
 
 
 @njit(cache=True)

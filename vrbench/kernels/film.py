@@ -92,7 +92,6 @@ def filter_image(image, taps):
     float32 array.
     """
     h, w, nc = image.shape
-    reach = taps.shape[0] // 2
     m = w * nc
     flat = image.reshape(h, m)
     rows = np.empty((h, m), dtype=np.float32)
@@ -100,17 +99,26 @@ def filter_image(image, taps):
         filter_line(flat[r], rows[r], taps, w, nc)
     out = np.empty((h, m), dtype=np.float32)
     for r in prange(h):  # vertical pass: whole rows at a time, contiguous
-        wsum = 0.0
-        for k in range(-reach, reach + 1):
-            if 0 <= r + k < h:
-                wsum += taps[k + reach]
-        dst = out[r]
-        for j in range(m):
-            dst[j] = 0.0
-        for k in range(-reach, reach + 1):
-            if 0 <= r + k < h:
-                wk = np.float32(taps[k + reach] / wsum)
-                src = rows[r + k]
-                for j in range(m):
-                    dst[j] += wk * src[j]
+        _filter_column_row(rows, out, taps, np.int64(r))
     return out.reshape(h, w, nc)
+
+
+@njit(cache=True)
+def _filter_column_row(rows, out, taps, r):
+    """Row ``r`` of :func:`filter_image`'s vertical pass over the horizontally filtered
+    ``rows`` (H, M) into ``out``."""
+    h, m = rows.shape
+    reach = taps.shape[0] // 2
+    wsum = 0.0
+    for k in range(-reach, reach + 1):
+        if 0 <= r + k < h:
+            wsum += taps[k + reach]
+    dst = out[r]
+    for j in range(m):
+        dst[j] = 0.0
+    for k in range(-reach, reach + 1):
+        if 0 <= r + k < h:
+            wk = np.float32(taps[k + reach] / wsum)
+            src = rows[r + k]
+            for j in range(m):
+                dst[j] += wk * src[j]

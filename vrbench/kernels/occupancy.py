@@ -18,6 +18,27 @@ from vrbench.kernels.transfer import (
 )
 
 
+@njit(cache=True)
+def _brick_min_max_slab(data, brick, bz, out):
+    """Row ``bz`` of :func:`brick_min_max` (the bricks of one z slab) into ``out``."""
+    nz, ny, nx = data.shape
+    nby, nbx = out.shape[1], out.shape[2]
+    for by in range(nby):
+        for bx in range(nbx):
+            lo = np.inf
+            hi = -np.inf
+            for k in range(bz * brick, min((bz + 1) * brick, nz - 1) + 1):
+                for j in range(by * brick, min((by + 1) * brick, ny - 1) + 1):
+                    for i in range(bx * brick, min((bx + 1) * brick, nx - 1) + 1):
+                        v = data[k, j, i]
+                        if v < lo:
+                            lo = v
+                        if v > hi:
+                            hi = v
+            out[bz, by, bx, 0] = lo
+            out[bz, by, bx, 1] = hi
+
+
 @njit(cache=True, parallel=True)
 def brick_min_max(data, brick):
     """Minimum and maximum value per brick of ``brick`` cells, including the shared face
@@ -28,21 +49,8 @@ def brick_min_max(data, brick):
     nby = max(1, (ny - 1 + brick - 1) // brick)
     nbx = max(1, (nx - 1 + brick - 1) // brick)
     out = np.empty((nbz, nby, nbx, 2), dtype=np.float64)
-    for bz in prange(nbz):
-        for by in range(nby):
-            for bx in range(nbx):
-                lo = np.inf
-                hi = -np.inf
-                for k in range(bz * brick, min((bz + 1) * brick, nz - 1) + 1):
-                    for j in range(by * brick, min((by + 1) * brick, ny - 1) + 1):
-                        for i in range(bx * brick, min((bx + 1) * brick, nx - 1) + 1):
-                            v = data[k, j, i]
-                            if v < lo:
-                                lo = v
-                            if v > hi:
-                                hi = v
-                out[bz, by, bx, 0] = lo
-                out[bz, by, bx, 1] = hi
+    for bz in prange(nbz):  # the parallel loop only calls: cheap to compile
+        _brick_min_max_slab(data, brick, np.int64(bz), out)
     return out
 
 
@@ -79,6 +87,27 @@ def empty_bricks_from_control_points(minmax, xs, alphas, margin):
     return out
 
 
+@njit(cache=True)
+def _cell_bits_slab(data, prefix, lut_lo, lut_scale, k, out):
+    """Slab ``k`` of :func:`occupied_cell_bits` into ``out``."""
+    nz, ny, nx = data.shape
+    for j in range(ny - 1):
+        for i in range(nx - 1):
+            lo = data[k, j, i]
+            hi = lo
+            for dk in range(2):
+                for dj in range(2):
+                    for di in range(2):
+                        v = data[k + dk, j + dj, i + di]
+                        if v < lo:
+                            lo = v
+                        if v > hi:
+                            hi = v
+            if not lut_range_is_transparent(prefix, np.float64(lo), np.float64(hi), lut_lo,
+                                            lut_scale):
+                out[k, j, i >> 3] |= np.uint8(1 << (i & 7))
+
+
 @njit(cache=True, parallel=True)
 def occupied_cell_bits(data, alpha, lut_lo, lut_scale):
     """Bit mask of the cells whose trilinear values can have non-zero opacity in the table.
@@ -94,21 +123,7 @@ def occupied_cell_bits(data, alpha, lut_lo, lut_scale):
     nbytes = (nx - 1 + 7) // 8
     out = np.zeros((nz - 1, ny - 1, nbytes), dtype=np.uint8)
     for k in prange(nz - 1):
-        for j in range(ny - 1):
-            for i in range(nx - 1):
-                lo = data[k, j, i]
-                hi = lo
-                for dk in range(2):
-                    for dj in range(2):
-                        for di in range(2):
-                            v = data[k + dk, j + dj, i + di]
-                            if v < lo:
-                                lo = v
-                            if v > hi:
-                                hi = v
-                if not lut_range_is_transparent(prefix, np.float64(lo), np.float64(hi), lut_lo,
-                                                lut_scale):
-                    out[k, j, i >> 3] |= np.uint8(1 << (i & 7))
+        _cell_bits_slab(data, prefix, lut_lo, lut_scale, np.int64(k), out)
     return out
 
 
