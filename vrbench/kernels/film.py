@@ -1,19 +1,14 @@
-"""The film: how a renderer's one-ray-per-pixel samples become pixel values.
+"""The film: how one sample per pixel centre becomes pixel values (reconstruction filters).
 
-A ray through a pixel centre is a *point sample* of the image; the pixel the reference
-renderer computes is the *area average* over the pixel (its stratified sub-rays). Between the
-two sits the reconstruction filter of the film (Pharr, Jakob and Humphreys, *Physically Based
-Rendering*, 4th ed., section 8.8): each pixel is the weighted mean of the samples within the
-filter's radius, ``I(p) = sum_i w(x_i - p) L(x_i) / sum_i w(x_i - p)``. With one sample per
-pixel centre that is a discrete convolution, renormalised at the image border where samples
-are missing (as pbrt's film divides by the weights of the samples it actually received).
+A ray through a pixel centre is a *point sample* of the image. The film's reconstruction
+filter (Pharr, Jakob and Humphreys, *Physically Based Rendering*, 4th ed., section 8.8) makes
+each pixel the weighted mean of the samples within the filter's radius,
+``I(p) = sum_i w(x_i - p) L(x_i) / sum_i w(x_i - p)``. With one sample per pixel centre that is a
+discrete convolution, renormalised at the image border where samples are missing (as pbrt's
+film divides by the weights of the samples it actually received).
 
-The Gaussian filter is pbrt-v4's default (radius 1.5 pixels, sigma 0.5): separable,
-``w(x) = max(0, g(x) - g(radius))`` per axis with ``g(x) = exp(-x^2 / (2 sigma^2))``, so it
-falls to zero at the radius. With samples on the integer pixel lattice only the offsets -1, 0,
-1 lie inside a radius below 2; the 1D weights are then 0.1011, 0.7978, 0.1011.
-
-The kernels take arrays and scalars only (numba cache) and are imported lazily.
+Filters are separable and given by their 1D weights at the integer offsets ``-R .. R``
+(*taps*): :func:`gaussian_taps` is pbrt-v4's default Gaussian, :func:`box_taps` the box.
 """
 
 from __future__ import annotations
@@ -40,9 +35,19 @@ def gaussian_taps(sigma: float, radius: float) -> np.ndarray:
     return np.maximum(g, 0.0)
 
 
+def box_taps(radius: float) -> np.ndarray:
+    """The 1D weights of a box filter of ``radius`` pixels at the integer offsets strictly
+    inside it (all 1; radius 0.5 or less: the point sample itself)."""
+    if radius <= 0:
+        raise ValueError(f"box filter needs radius > 0, got radius={radius}")
+    reach = math.ceil(radius) - 1
+    return np.ones(2 * reach + 1, dtype=np.float64)
+
+
 @njit(cache=True)
-def _filter_line(src, dst, taps, n, stride):
-    """Filter one line of ``n`` pixels of ``stride`` interleaved channels (flat arrays)."""
+def filter_line(src, dst, taps, n, stride):
+    """Filter one line of ``n`` pixels of ``stride`` interleaved channels (flat arrays ``src``
+    into ``dst``) with the odd-length 1D ``taps``, renormalised at the line's ends."""
     reach = taps.shape[0] // 2
     total = 0.0
     for k in range(taps.shape[0]):
@@ -87,25 +92,33 @@ def filter_image(image, taps):
     float32 array.
     """
     h, w, nc = image.shape
-    reach = taps.shape[0] // 2
     m = w * nc
     flat = image.reshape(h, m)
     rows = np.empty((h, m), dtype=np.float32)
     for r in prange(h):  # horizontal pass, along each row
-        _filter_line(flat[r], rows[r], taps, w, nc)
+        filter_line(flat[r], rows[r], taps, w, nc)
     out = np.empty((h, m), dtype=np.float32)
     for r in prange(h):  # vertical pass: whole rows at a time, contiguous
-        wsum = 0.0
-        for k in range(-reach, reach + 1):
-            if 0 <= r + k < h:
-                wsum += taps[k + reach]
-        dst = out[r]
-        for j in range(m):
-            dst[j] = 0.0
-        for k in range(-reach, reach + 1):
-            if 0 <= r + k < h:
-                wk = np.float32(taps[k + reach] / wsum)
-                src = rows[r + k]
-                for j in range(m):
-                    dst[j] += wk * src[j]
+        _filter_column_row(rows, out, taps, np.int64(r))
     return out.reshape(h, w, nc)
+
+
+@njit(cache=True)
+def _filter_column_row(rows, out, taps, r):
+    """Row ``r`` of :func:`filter_image`'s vertical pass over the horizontally filtered
+    ``rows`` (H, M) into ``out``."""
+    h, m = rows.shape
+    reach = taps.shape[0] // 2
+    wsum = 0.0
+    for k in range(-reach, reach + 1):
+        if 0 <= r + k < h:
+            wsum += taps[k + reach]
+    dst = out[r]
+    for j in range(m):
+        dst[j] = 0.0
+    for k in range(-reach, reach + 1):
+        if 0 <= r + k < h:
+            wk = np.float32(taps[k + reach] / wsum)
+            src = rows[r + k]
+            for j in range(m):
+                dst[j] += wk * src[j]
