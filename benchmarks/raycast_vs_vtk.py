@@ -270,14 +270,14 @@ def run_scene(scene, args, registry, reference_params) -> dict:
             "frame_s": timing.frame_s, "median_frame_s": timing.median_frame_s,
             "median_frame_s_per_view": per_view, "counters": timing.counters,
         })
-        samples = [c.get("samples") for c in timing.counters]
+        samples = [c.get("samples_reconstructed") for c in timing.counters]
         if all(s for s in samples):
             ns = [t * args.threads / s * 1e9 for t, s in zip(per_view, samples, strict=True)]
             entry["ns_per_sample_core"] = statistics.median(ns)
             entry["ns_per_sample_core_per_view"] = ns
-        if any(c.get("rays_antialiased") for c in timing.counters):
+        if any(c.get("raycast_rays_antialiased") for c in timing.counters):
             entry["fraction_antialiased_per_view"] = [
-                c["rays_antialiased"] / (args.size * args.size) for c in timing.counters]
+                c["raycast_rays_antialiased"] / (args.size * args.size) for c in timing.counters]
         hits = [c.get("rays_hit") for c in timing.counters]
         if all(h for h in hits):
             entry["us_per_hit_ray_core"] = statistics.median(

@@ -78,7 +78,8 @@ class NumpyRaymarcher(Renderer):
 
     def render(self, prepared, camera, width, height):
         image = self.composite(prepared, camera, width, height)
-        return RenderOutput(image.astype(np.float32), {"samples": float(width * height)})
+        return RenderOutput(image.astype(np.float32),
+                            {"samples_reconstructed": float(width * height)})
 
 
 # -- deliberately broken renderers --------------------------------------------------------------
@@ -143,6 +144,15 @@ class BadCounters(NumpyRaymarcher):
     def render(self, prepared, camera, width, height):
         return RenderOutput(super().render(prepared, camera, width, height).image,
                             {"samples": "many"})
+
+
+class UnprefixedCounter(NumpyRaymarcher):
+    """Reports a renderer-specific counter under a bare name another renderer could mean
+    differently."""
+
+    def render(self, prepared, camera, width, height):
+        out = super().render(prepared, camera, width, height)
+        return RenderOutput(out.image, dict(out.counters, samples=1.0, numpy_slabs=2.0))
 
 
 class RaisesInRender(NumpyRaymarcher):
@@ -213,6 +223,8 @@ def test_kit_passes_a_correct_renderer():
     (MutatesPrepared, ["render leaves the prepared state unchanged"]),
     (WritesVolume, ["the volume is not modified"]),
     (BadCounters, ["counters are a dict of str -> number", "'many'"]),
+    (UnprefixedCounter, ["counters are standard or carry the renderer's prefix",
+                         "['numpy_slabs', 'samples']", "numpy_raymarcher_<name>"]),
     (RaisesInRender, ["render runs", "RuntimeError: kernel exploded"]),
     (AcceptsUnknownParams, ["Params forbid unknown fields", "unknown params rejected"]),
     (NeedsParams, ["every parameter has a default", "step"]),

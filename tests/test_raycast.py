@@ -60,7 +60,7 @@ def test_matches_numpy_oracle(shaded, projection, step, refine):
     assert out.image.dtype == np.float32 and out.image.shape == (14, 18, 4)
     assert ref[..., 3].max() > 0.5  # the case is not trivially empty
     # refinement happens (or not) where it should: many rays cross the steep ramp
-    assert (out.counters["samples_refined"] > 100) == (refine > 1), out.counters
+    assert (out.counters["raycast_samples_refined"] > 100) == (refine > 1), out.counters
     np.testing.assert_allclose(out.image, ref, atol=1e-5, rtol=0)
 
 
@@ -70,7 +70,7 @@ def test_anisotropic_spacing_matches_oracle():
     sc = _scenario(STEEP, shaded=True)
     cam = _camera(vol)
     out = _render(vol, sc, cam, 16, 16, step=1.0)
-    assert out.counters["samples_refined"] > 0
+    assert out.counters["raycast_samples_refined"] > 0
     np.testing.assert_allclose(out.image, render_naive(vol, sc, cam, 16, 16, refine=4),
                                atol=1e-5, rtol=0)
 
@@ -84,7 +84,7 @@ def test_gradients_at_every_border_match_the_oracle():
     for view in ((1.0, 0.3, 0.2), (-0.2, -1.0, 0.4), (0.3, 0.2, -1.0)):
         cam = _camera(vol, view=view)
         out = _render(vol, sc, cam, 15, 13, step=0.5, refine=4)
-        assert out.counters["samples_shaded"] > 100 and out.counters["samples_refined"] > 0
+        assert out.counters["samples_shaded"] > 100 and out.counters["raycast_samples_refined"] > 0
         ref = render_naive(vol, sc, cam, 15, 13, step=0.5, refine=4)
         np.testing.assert_allclose(out.image, ref, atol=1e-5, rtol=0)
 
@@ -110,7 +110,7 @@ def test_empty_transfer_function_gives_background_only():
     vol = sphere_shell(12)
     out = _render(vol, _scenario([[0.0, 0.0]], shaded=True), _camera(vol), 16, 16)
     assert np.all(out.image == 0)
-    assert out.counters["samples_visible"] == 0
+    assert out.counters["samples_composited"] == 0
 
 
 def test_opaque_transfer_function_is_opaque_where_the_volume_covers_the_pixel():
@@ -175,7 +175,7 @@ def test_rotated_data_with_rotated_view_gives_the_same_image(shaded, antialias):
     b = _render(rot, sc, _camera(rot, view=view_rot), 20, 16, antialias=antialias,
                 aa_threshold=0.05)
     assert a.image[..., 3].max() > 0.5
-    assert (a.counters["rays_antialiased"] > 10) == (antialias == "adaptive")
+    assert (a.counters["raycast_rays_antialiased"] > 10) == (antialias == "adaptive")
     np.testing.assert_allclose(a.image, b.image, atol=1e-5, rtol=0)
 
 
@@ -186,10 +186,10 @@ def test_skip_empty_does_not_change_the_image(projection):
     cam = _camera(vol, projection=projection, magnification=1.3)
     on = _render(vol, sc, cam, 32, 32, skip_empty=True)
     off = _render(vol, sc, cam, 32, 32, skip_empty=False)
-    assert on.counters["bricks_skipped"] > 0 and off.counters["bricks_skipped"] == 0
-    assert on.counters["samples"] < off.counters["samples"]
+    assert on.counters["raycast_block_leaps"] > 0 and off.counters["raycast_block_leaps"] == 0
+    assert on.counters["samples_reconstructed"] < off.counters["samples_reconstructed"]
     assert np.abs(on.image - off.image).max() <= 1e-6
-    assert on.counters["samples_refined"] == off.counters["samples_refined"] > 0
+    assert on.counters["raycast_samples_refined"] == off.counters["raycast_samples_refined"] > 0
     jon = _render(vol, sc, cam, 32, 32, skip_empty=True, jitter=True, seed=5)
     joff = _render(vol, sc, cam, 32, 32, skip_empty=False, jitter=True, seed=5)
     assert np.abs(jon.image - joff.image).max() <= 1e-6
@@ -211,9 +211,9 @@ def test_unshaded_scenes_compute_no_gradients():
     vol = sphere_shell(10)
     cam = _camera(vol)
     unshaded = _render(vol, _scenario(SEMI), cam, 16, 16).counters
-    assert unshaded["samples_visible"] > 0 and unshaded["samples_shaded"] == 0
+    assert unshaded["samples_composited"] > 0 and unshaded["samples_shaded"] == 0
     shaded = _render(vol, _scenario(SEMI, shaded=True), cam, 16, 16).counters
-    assert shaded["samples_shaded"] == shaded["samples_visible"] > 0
+    assert shaded["samples_shaded"] == shaded["samples_composited"] > 0
 
 
 def test_params_and_traits():
@@ -244,11 +244,13 @@ def test_view_bounds_do_not_change_the_image(projection):
             off = _render(vol, sc, cam, 30, 26, jitter=True, seed=3, view_bounds=False)
             assert on.image[..., 3].max() > 0.5, (vol.name, view)
             assert on.image.tobytes() == off.image.tobytes(), (vol.name, view, mag)
-            assert on.counters["samples"] == off.counters["samples"]
-            assert on.counters["samples_refined"] == off.counters["samples_refined"] > 0
+            assert on.counters["samples_reconstructed"] == off.counters["samples_reconstructed"]
+            refined = "raycast_samples_refined"
+            assert on.counters[refined] == off.counters[refined] > 0
             assert on.counters["rays_hit"] == off.counters["rays_hit"]
-            assert on.counters["rays_marched"] <= off.counters["rays_marched"]
-            marched_less += on.counters["rays_marched"] < off.counters["rays_marched"]
+            marched = "raycast_rays_marched"
+            assert on.counters[marched] <= off.counters[marched]
+            marched_less += on.counters[marched] < off.counters[marched]
             plain = _render(vol, sc, cam, 30, 26, jitter=True, seed=3, skip_empty=False)
             assert on.image.tobytes() == plain.image.tobytes(), (vol.name, view, mag)
     assert marched_less >= 4  # the bounds do spare rays
@@ -313,9 +315,9 @@ def test_adaptive_antialiasing_lowers_the_error_against_the_area_averaged_refere
     errors = {}
     for n in (2, 3):
         aa = _render(vol, sc, cam, 28, 28, aa_samples=n, **AA)
-        flagged = aa.counters["rays_antialiased"]
+        flagged = aa.counters["raycast_rays_antialiased"]
         assert 0 < flagged < 28 * 28 / 2
-        assert aa.counters["subrays"] == flagged * n * n
+        assert aa.counters["raycast_subrays"] == flagged * n * n
         changed = np.any(aa.image != plain.image, axis=-1)
         assert 0 < changed.sum() <= flagged  # only re-traced pixels change
         errors[n] = float(np.sqrt(np.mean((aa.image - ref) ** 2)))
@@ -339,9 +341,10 @@ def test_flagged_pixels_lie_next_to_a_contrast_edge():
             jump |= np.abs(plain[..., 3] - a[1 + dr:1 + dr + h, 1 + dc:1 + dc + w]) > 0.5
     assert flagged.sum() > 10
     assert np.all(jump[flagged])  # unshaded, constant colour: only alpha has edges
-    assert aa.counters["rays_antialiased"] == jump.sum()  # and every silhouette pixel is flagged
+    # and every silhouette pixel is flagged
+    assert aa.counters["raycast_rays_antialiased"] == jump.sum()
     four = _render(vol, sc, cam, w, h, antialias="adaptive", aa_threshold=0.5, aa_neighbours=4)
-    assert 0 < four.counters["rays_antialiased"] < aa.counters["rays_antialiased"]
+    assert 0 < four.counters["raycast_rays_antialiased"] < aa.counters["raycast_rays_antialiased"]
 
 
 def test_an_image_without_edges_retraces_nothing():
@@ -352,7 +355,7 @@ def test_an_image_without_edges_retraces_nothing():
     plain = _render(vol, sc, cam, 10, 10)
     aa = _render(vol, sc, cam, 10, 10, **AA)
     assert plain.image[..., 3].min() > 0.3
-    assert aa.counters["rays_antialiased"] == 0 and aa.counters["subrays"] == 0
+    assert aa.counters["raycast_rays_antialiased"] == 0 and aa.counters["raycast_subrays"] == 0
     assert aa.image.tobytes() == plain.image.tobytes()
 
 
@@ -366,18 +369,19 @@ def test_adaptive_antialiasing_is_deterministic_and_exact_with_skipping(projecti
     again = _render(vol, sc, cam, 30, 26, jitter=True, seed=3, **AA)
     off = _render(vol, sc, cam, 30, 26, jitter=True, seed=3, view_bounds=False, **AA)
     plain = _render(vol, sc, cam, 30, 26, jitter=True, seed=3, skip_empty=False, **AA)
-    assert on.counters["rays_antialiased"] > 20
+    assert on.counters["raycast_rays_antialiased"] > 20
     assert on.image.tobytes() == again.image.tobytes() == off.image.tobytes()
     assert on.image.tobytes() == plain.image.tobytes()
-    assert on.counters["samples"] == off.counters["samples"] < plain.counters["samples"]
-    assert on.counters["rays_marched"] < off.counters["rays_marched"]
+    samples = "samples_reconstructed"
+    assert on.counters[samples] == off.counters[samples] < plain.counters[samples]
+    assert on.counters["raycast_rays_marched"] < off.counters["raycast_rays_marched"]
 
 
 def test_antialias_none_is_the_default_and_counts_nothing():
     assert RaycastRenderer.make_params({}).antialias == "none"
     vol = sphere_shell(12)
     out = _render(vol, _scenario(SEMI, shaded=True), _camera(vol), 12, 12)
-    assert out.counters["rays_antialiased"] == 0 == out.counters["subrays"]
+    assert out.counters["raycast_rays_antialiased"] == 0 == out.counters["raycast_subrays"]
     with pytest.raises(ValueError):
         RaycastRenderer.make_params({"antialias": "msaa"})
     with pytest.raises(ValueError):

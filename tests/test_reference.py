@@ -66,7 +66,7 @@ def test_exact_skipping_depth_bounds_and_determinism(projection):
             other = rr.render(rr.prepare(vol, sc, rr.make_params({**prm, **off})), cam, 16, 16)
             assert np.abs(on.image - other.image).max() <= 1e-9, off
             # skipping and bounds only ever save work
-            assert other.counters["samples"] >= on.counters["samples"]
+            assert other.counters["reference_midpoints"] >= on.counters["reference_midpoints"]
         assert on.image.tobytes() == rr.render(on_p, cam, 16, 16).image.tobytes()
 
 

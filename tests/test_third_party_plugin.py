@@ -156,4 +156,4 @@ def test_mip_matches_an_independent_numpy_mip(mip_site, monkeypatch):
         assert want[..., 3].max() > 0.3 and (want[..., 3] == 0).any()  # a non-trivial image
         # the kernel classifies through the 4096-entry table, the oracle exactly
         assert np.abs(got.image - want).max() < 2e-3
-        assert got.counters["rays"] == 13 * 11 and got.counters["samples"] > 0
+        assert got.counters["rays"] == 13 * 11 and got.counters["samples_reconstructed"] > 0

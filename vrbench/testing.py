@@ -41,6 +41,7 @@ import numpy as np
 
 from vrbench.camera import Camera
 from vrbench.capabilities import Capabilities
+from vrbench.counters import renderer_prefix, unknown_counters
 from vrbench.renderer import Renderer, RendererParams, RendererTraits, RenderOutput
 from vrbench.scenario import Scenario, scenario_from_dict
 from vrbench.volume import Volume
@@ -339,7 +340,7 @@ def _check_contract(cls: type[Renderer], params: dict | None,
 
 
 def _check_frame(out: Any, width: int, height: int, *, premultiplied: bool, ctx: str,
-                 check: _Checker) -> np.ndarray | None:
+                 check: _Checker, renderer_name: str = "") -> np.ndarray | None:
     """Generic checks of one frame; returns the image when it is usable for further checks."""
     if not check("render returns a RenderOutput", isinstance(out, RenderOutput),
                  lambda: f"render() returned {type(out).__name__}, expected "
@@ -359,6 +360,11 @@ def _check_frame(out: Any, width: int, height: int, *, premultiplied: bool, ctx:
                 bad = f"counter {k!r} = {v!r} ({type(v).__name__}) is not a finite number"
                 break
     check("counters are a dict of str -> number", bad is None, lambda: bad, ctx)
+    if bad is None and isinstance(counters, dict):
+        unknown = unknown_counters(renderer_name, counters)
+        check("counters are standard or carry the renderer's prefix", not unknown,
+              lambda: f"counters {unknown} are not in vrbench.counters.STANDARD_COUNTERS; "
+              f"name renderer-specific ones {renderer_prefix(renderer_name)}<name>", ctx)
 
     img = out.image
     if not check("image is an ndarray", isinstance(img, np.ndarray),
@@ -510,7 +516,7 @@ def _run_checks(renderer, params, registry, allow_unavailable, views, check: _Ch
             if out is None:
                 continue
             img = _check_frame(out, width, height, premultiplied=premultiplied, ctx=ctx,
-                               check=check)
+                               check=check, renderer_name=report.renderer)
             images[v] = None if img is None else np.array(out.image, copy=True)
             if img is not None:
                 corner = _corners(img)

@@ -97,15 +97,17 @@ One ray per pixel centre (the rays of ``camera.pixel_rays``), in float32 per-sam
   silhouettes); vtk-fixedpoint 0.0169, 0.0188, 0.0510 at 14-22 ms. The default threshold
   0.3 is the cheapest that keeps most of the gain on the silhouettes.
 
-Counters: ``rays`` (pixels), ``rays_hit`` (rays entering the box), ``rays_marched`` (those
-whose depth bounds are not empty), ``samples`` (samples reconstructed, classified and
-composited), ``samples_visible`` (those with opacity > 0), ``rays_terminated_early``,
-``bricks_skipped`` (leaps over empty blocks), ``cells_skipped`` (lattice points in empty
-cells, not reconstructed), ``samples_refined`` (the sub-samples of ramp refinement, also
-counted in ``samples``) and ``samples_shaded`` (gradients reconstructed and lit: the visible
-samples of a shaded scene, 0 for an unshaded one); with adaptive anti-aliasing these include
-the sub-rays, and ``rays_antialiased`` (pixels re-traced) and ``subrays`` (their rays) count
-them (both 0 with ``"none"``).
+Counters (:mod:`vrbench.counters`): ``rays`` (pixels, plus the sub-rays of adaptive
+anti-aliasing), ``rays_hit`` (rays entering the box), ``samples_reconstructed`` (lattice
+points and refinement sub-samples reconstructed and classified), ``samples_composited``
+(those with opacity > 0), ``samples_shaded`` (gradients reconstructed and lit: the composited
+samples of a shaded scene, 0 for an unshaded one), ``samples_skipped`` (lattice points in empty
+cells, not reconstructed), ``rays_terminated_early``; its own: ``raycast_rays_marched`` (rays
+whose depth bounds are not empty), ``raycast_block_leaps`` (leaps over empty blocks),
+``raycast_samples_refined`` (the sub-samples of ramp refinement, also counted in
+``samples_reconstructed``), ``raycast_rays_antialiased`` (pixels re-traced) and
+``raycast_subrays`` (their rays; both 0 with ``"none"``). With adaptive anti-aliasing the
+sample counters include the sub-rays.
 """
 
 from __future__ import annotations
@@ -316,7 +318,7 @@ class RaycastRenderer(Renderer):
         trace(rk.Antialiasing(0, float(prm.aa_threshold), int(prm.aa_neighbours), image,
                               no_flags), rect, image, counters)
         total = counters.sum(axis=0)
-        aa = {"rays_antialiased": 0.0, "subrays": 0.0}
+        aa = {"raycast_rays_antialiased": 0.0, "raycast_subrays": 0.0}
         if adaptive:
             flags = np.zeros((height, width), dtype=np.uint8)
             sub_counters = np.zeros((height, rk.N_COUNTERS), dtype=np.int64)
@@ -327,22 +329,22 @@ class RaycastRenderer(Renderer):
             sub = sub_counters.sum(axis=0)
             total = total + sub
             n_aa = int(flags.sum())
-            aa = {"rays_antialiased": float(n_aa),
-                  "subrays": float(n_aa * prm.aa_samples ** 2)}
+            aa = {"raycast_rays_antialiased": float(n_aa),
+                  "raycast_subrays": float(n_aa * prm.aa_samples ** 2)}
         if prm.pixel_filter == "gaussian":
             from vrbench.kernels.film import filter_image, gaussian_taps
 
             image = filter_image(image, gaussian_taps(prm.filter_sigma, prm.filter_radius))
         return RenderOutput(image=image, counters={
-            "rays": float(n),
+            "rays": float(n) + aa["raycast_subrays"],
             "rays_hit": float(total[rk.C_RAYS_HIT]),
-            "rays_marched": float(total[rk.C_RAYS_MARCHED]),
-            "samples": float(total[rk.C_SAMPLES]),
-            "samples_visible": float(total[rk.C_VISIBLE]),
+            "raycast_rays_marched": float(total[rk.C_RAYS_MARCHED]),
+            "samples_reconstructed": float(total[rk.C_SAMPLES]),
+            "samples_composited": float(total[rk.C_VISIBLE]),
             "rays_terminated_early": float(total[rk.C_TERMINATED]),
-            "bricks_skipped": float(total[rk.C_BRICKS_SKIPPED]),
-            "cells_skipped": float(total[rk.C_CELLS_SKIPPED]),
-            "samples_refined": float(total[rk.C_REFINED]),
+            "raycast_block_leaps": float(total[rk.C_BRICKS_SKIPPED]),
+            "samples_skipped": float(total[rk.C_CELLS_SKIPPED]),
+            "raycast_samples_refined": float(total[rk.C_REFINED]),
             "samples_shaded": float(total[rk.C_SHADED]),
             **aa,
         })

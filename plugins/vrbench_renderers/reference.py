@@ -353,9 +353,7 @@ class ReferenceRenderer(Renderer):
             samples += more
         return image.reshape(height, width, 4), {
             "rays": float(width * height * n * n + refine.size * 4 * n * n),
-            "samples": float(samples), "supersampling": float(n),
-            "pixels_refined": float(refine.size),
-            "analytic": float(prepared.mode != 0)}
+            "reference_midpoints": float(samples), "pixels_refined": float(refine.size)}
 
     def render(self, prepared: ReferencePrepared, camera, width, height) -> RenderOutput:
         """Render one view (float64 internally, returned as float32)."""

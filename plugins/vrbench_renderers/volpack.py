@@ -346,10 +346,10 @@ class VolPackRenderer(Renderer):
         else:
             img = src
         counters = {
-            "view_axis": float(ctx.geti(vp.VP_VIEW_AXIS)),
-            "intermediate_pixels": float(ctx.geti(vp.VP_INTERMEDIATE_WIDTH)
+            "volpack_view_axis": float(ctx.geti(vp.VP_VIEW_AXIS)),
+            "volpack_intermediate_pixels": float(ctx.geti(vp.VP_INTERMEDIATE_WIDTH)
                                          * ctx.geti(vp.VP_INTERMEDIATE_HEIGHT)),
-            "sample_spacing_voxels": _sample_spacing(camera, s),
+            "volpack_sample_spacing_voxels": _sample_spacing(camera, s),
         }
         return RenderOutput(image=img, counters=counters)
 

@@ -113,4 +113,4 @@ class MIPRenderer(Renderer):
                           prepared.lut_lo, prepared.lut_scale, image, samples)
         return RenderOutput(image=image.reshape(height, width, 4),
                             counters={"rays": n, "rays_hit": int((samples > 0).sum()),
-                                      "samples": int(samples.sum())})
+                                      "samples_reconstructed": int(samples.sum())})
