@@ -16,6 +16,9 @@ def main(args) -> int:
         print(f"vrbench report: {exc}", file=sys.stderr)
         return 2
     written = write_report(args.run_dir, report)
+    from vrbench.htmlreport import write_html_report
+
+    written.append(write_html_report(args.run_dir)[0])
     print_report(report)
     print("wrote " + ", ".join(str(p) for p in written), file=sys.stderr)
     return 0
