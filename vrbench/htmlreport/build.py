@@ -108,7 +108,7 @@ def tradeoff_section(run: RunData, out: Outputs) -> str:
     links = out.table(pts, "speed_accuracy_points", "Speed and accuracy per scenario and "
                       f"renderer ({size[0]}x{size[1]}, magnification {mag:g})")
     parts = [f"<p>At {size[0]}x{size[1]}, magnification {mag:g}: one point per renderer and "
-             "parameter setting, mean over views, bars = std over views; ringed points are "
+             "parameter setting, mean over views, bars = range over views; ringed points are "
              "on the Pareto front (nothing else is both faster and more accurate). "
              f"<a href='{links['csv']}'>points CSV</a> · <a href='{links['md']}'>Markdown</a>"
              "</p>"]

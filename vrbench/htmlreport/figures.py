@@ -1,7 +1,7 @@
 """Figures 1 and 2 of the paper: frame time against magnification and against image size.
 
 Both plot the median frame time averaged over the views, one panel per scenario and one line
-per renderer label; error bars are the standard deviation over the views.
+per renderer label; error bars span the minimum to the maximum over the views.
 """
 
 from __future__ import annotations
@@ -10,10 +10,18 @@ import math
 
 import numpy as np
 import pandas as pd
+from matplotlib.ticker import FixedFormatter, FixedLocator, NullLocator
 
 from vrbench.htmlreport.data import RunData
 from vrbench.htmlreport.outputs import pyplot
 from vrbench.htmlreport.tables import over_views
+
+
+def range_bars(t: pd.DataFrame) -> np.ndarray:
+    """Asymmetric error bars from a view table's ``min`` and ``max`` (never below zero)."""
+    lo = (t["mean"] - t["min"]).clip(lower=0).fillna(0).to_numpy()
+    hi = (t["max"] - t["mean"]).clip(lower=0).fillna(0).to_numpy()
+    return np.vstack([lo, hi])
 
 
 def _grid(n: int, width: float = 4.2, height: float = 3.4):
@@ -49,7 +57,7 @@ def magnification_figure(run: RunData, size: tuple[int, int]):
             sub = t[(t["scenario"] == s) & (t["label"] == lab)].sort_values("magnification")
             if not len(sub):
                 continue
-            ax.errorbar(sub["magnification"], sub["mean"], yerr=sub["std"].fillna(0),
+            ax.errorbar(sub["magnification"], sub["mean"], yerr=range_bars(sub),
                         marker="o", ms=4, capsize=3, color=colors[lab], label=lab)
         ax.set_title(s, fontsize=9)
         ax.set_xlabel("magnification")
@@ -58,7 +66,7 @@ def magnification_figure(run: RunData, size: tuple[int, int]):
         ax.grid(True, alpha=0.3)
     _legend(fig, axes)
     fig.suptitle(f"Figure 1: frame time against magnification ({size[0]}x{size[1]}, mean over "
-                 "views, bars: std over views)", fontsize=10)
+                 "views, bars: range over views)", fontsize=10)
     return fig
 
 
@@ -104,17 +112,21 @@ def size_figure(run: RunData, magnification: float):
             sub = sub.sort_values("px")
             k = slopes[(slopes["scenario"] == s) & (slopes["renderer_label"] == lab)]
             text = f"{lab} (slope {k['slope'].iloc[0]:.2f})" if len(k) else lab
-            ax.errorbar(np.sqrt(sub["px"]), sub["mean"], yerr=sub["std"].fillna(0),
+            ax.errorbar(np.sqrt(sub["px"]), sub["mean"], yerr=range_bars(sub),
                         marker="o", ms=4, capsize=3, color=colors[lab], label=text)
         ax.set_xscale("log")
         ax.set_yscale("log")
+        sides = sorted({int(w) for w in t["width"]})
+        ax.xaxis.set_major_locator(FixedLocator(sides))
+        ax.xaxis.set_minor_locator(NullLocator())
+        ax.xaxis.set_major_formatter(FixedFormatter([str(v) for v in sides]))
         ax.set_title(s, fontsize=9)
-        ax.set_xlabel("image side (pixels, log)")
+        ax.set_xlabel("image width (pixels, log)")
         ax.set_ylabel("frame time (s, log)")
         ax.grid(True, which="both", alpha=0.3)
         ax.legend(fontsize=7, loc="upper left")
     fig.suptitle(f"Figure 2: frame time against image size (magnification {magnification:g}; "
-                 "slope: d log time / d log pixels)", fontsize=10)
+                 "bars: range over views; slope: d log time / d log pixels)", fontsize=10)
     fig.tight_layout()
     return fig
 

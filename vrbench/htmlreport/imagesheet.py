@@ -194,7 +194,7 @@ def build_image_sheet(run: RunData, out: Outputs, size, magnification,
         stem = f"{_slug(cell.scenario)}__{_slug(cell.label)}__{_slug(view)}"
         vmax = scale[cell.scenario] or 1e-6
         cell.max_abs_diff = float(np.abs(d).max())
-        _map_figure(d, "RdBu_r", -vmax, vmax, "test - reference (linear luminance)",
+        _map_figure(d, "RdBu_r", -vmax, vmax, "test − ref. (lin. lum.)",
                     out.image_path(stem + "_diff.png"))
         cell.diff = f"images/{stem}_diff.png"
         try:

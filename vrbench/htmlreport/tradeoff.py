@@ -1,8 +1,8 @@
 """Speed against accuracy: per scenario, frame time against error with the Pareto front.
 
 One point per renderer label (renderer x parameter point) at one image size and
-magnification: the mean over views of the frame time and of the error, with the standard
-deviation over views as error bars. A point is on the Pareto front when no other point of
+magnification: the mean over views of the frame time and of the error, with the range over
+views (minimum to maximum) as error bars. A point is on the Pareto front when no other point of
 the scenario is at least as fast and at least as accurate, and strictly better in one.
 """
 
@@ -20,17 +20,20 @@ ERROR_AXES = (("flip", "FLIP (mean over views)"), ("one_minus_ssim", "1 - SSIM (
 
 
 def points(run: RunData, size: tuple[int, int], magnification: float) -> pd.DataFrame:
-    """Per scenario and label: mean and std over views of frame time, FLIP and 1 - SSIM."""
+    """Per scenario and label: mean, std, min and max over views of time, FLIP, 1 - SSIM."""
     sub = run.at(size, magnification).copy()
     sub["one_minus_ssim"] = 1.0 - sub["ssim"]
     rows = []
     for (scen, lab), g in sub.groupby(["scenario", "label"], sort=False):
         row = {"scenario": scen, "renderer_label": lab, "renderer": g["renderer"].iloc[0],
                "params": g["params"].iloc[0], "views": len(g),
-               "time_s": g["time_median_s"].mean(), "time_std_s": g["time_median_s"].std()}
+               "time_s": g["time_median_s"].mean(), "time_std_s": g["time_median_s"].std(),
+               "time_min_s": g["time_median_s"].min(), "time_max_s": g["time_median_s"].max()}
         for col, _ in ERROR_AXES:
             row[col] = g[col].mean()
             row[col + "_std"] = g[col].std()
+            row[col + "_min"] = g[col].min()
+            row[col + "_max"] = g[col].max()
         rows.append(row)
     return pd.DataFrame(rows)
 
@@ -75,8 +78,10 @@ def tradeoff_figure(run: RunData, pts: pd.DataFrame, metric: str, axis_label: st
     for ax, s in zip(axes, scen, strict=True):
         sub = pts[(pts["scenario"] == s) & pts[metric].notna()]
         for _, r in sub.iterrows():
-            ax.errorbar(r["time_s"], r[metric], xerr=_nz(r["time_std_s"]),
-                        yerr=_nz(r[metric + "_std"]), marker="o", ms=6, capsize=3,
+            ax.errorbar(r["time_s"], r[metric],
+                        xerr=_bars(r, "time_s", "time_min_s", "time_max_s"),
+                        yerr=_bars(r, metric, metric + "_min", metric + "_max"), marker="o",
+                        ms=6, capsize=3,
                         color=colors[r["renderer_label"]], label=r["renderer_label"],
                         linestyle="none")
         m = pareto_mask(sub["time_s"].to_numpy(), sub[metric].to_numpy())
@@ -154,7 +159,12 @@ def summary_figure(run: RunData, summary: pd.DataFrame):
                     label=r["renderer_label"], linestyle="none")
     ax.axvline(1.0, color="gray", lw=0.8, ls="--")
     if (s["time_vs_baseline_min"] > 0).all():
+        from matplotlib.ticker import LogLocator, ScalarFormatter
+
         ax.set_xscale("log")
+        ax.xaxis.set_major_locator(LogLocator(base=10, subs=(1.0, 2.0, 5.0)))
+        ax.xaxis.set_major_formatter(ScalarFormatter())
+        ax.xaxis.set_minor_formatter(plt.NullFormatter())
     ax.set_xlabel(f"frame time / {run.baseline} (geometric mean over scenarios; bars: range)")
     ax.set_ylabel("FLIP (mean over scenarios; bars: range)")
     ax.grid(True, which="both", alpha=0.3)
@@ -164,5 +174,8 @@ def summary_figure(run: RunData, summary: pd.DataFrame):
     return fig
 
 
-def _nz(v):
-    return 0.0 if not np.isfinite(v) else float(v)
+def _bars(r, mean: str, lo: str, hi: str) -> list[list[float]]:
+    """Asymmetric bar lengths from a point's min and max (zero where missing)."""
+    low, high = r[mean] - r[lo], r[hi] - r[mean]
+    return [[float(low) if np.isfinite(low) else 0.0], [float(high) if np.isfinite(high)
+                                                         else 0.0]]
