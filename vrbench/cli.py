@@ -18,6 +18,8 @@ HANDLERS = {
     "render": "vrbench.commands.render:main",
     "run": "vrbench.commands.run:main",
     "report": "vrbench.commands.report:main",
+    "compare": "vrbench.commands.compare:main",
+    "advise": "vrbench.commands.advise:main",
 }
 
 
@@ -83,6 +85,26 @@ def build_parser() -> argparse.ArgumentParser:
 
     s = sub.add_parser("report", help="tables (CSV, Markdown) and plots of a run directory")
     s.add_argument("run_dir", help="run directory written by vrbench run")
+
+    s = sub.add_parser("compare", help="frame-time ratios and error changes of two runs; a gate")
+    s.add_argument("run_a", help="run directory before (the baseline)")
+    s.add_argument("run_b", help="run directory after")
+    s.add_argument("--cross-machine", action="store_true",
+                   help="compare runs from different machines or thread counts anyway")
+    s.add_argument("--fail-above", type=float, metavar="RATIO",
+                   help="exit 1 when a renderer x scenario got slower than RATIO (e.g. 1.10)")
+    s.add_argument("--fail-error-above", type=float, metavar="DELTA",
+                   help="exit 1 when a renderer x scenario's mean error rose by more than DELTA")
+    s.add_argument("--error-metric", choices=("flip", "rmse"), default="flip",
+                   help="error metric of --fail-error-above and the printout (default flip)")
+    s.add_argument("--out", metavar="DIR", help="also write the comparison as CSV/Markdown")
+
+    s = sub.add_parser("advise", help="fastest renderer per scenario under an error bound")
+    s.add_argument("run_dir", help="run directory written by vrbench run")
+    bound = s.add_mutually_exclusive_group(required=True)
+    bound.add_argument("--max-flip", type=float, help="largest FLIP allowed on any view")
+    bound.add_argument("--max-rmse", type=float, help="largest RMSE allowed on any view")
+    s.add_argument("--out", metavar="STEM", help="also write STEM.csv and STEM.md")
     return p
 
 
