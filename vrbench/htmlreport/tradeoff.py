@@ -151,9 +151,11 @@ def summary_figure(run: RunData, summary: pd.DataFrame):
     colors = label_colors(run.labels)
     fig, ax = plt.subplots(figsize=(7.5, 4.5))
     for _, r in s.iterrows():
-        xerr = [[r["time_vs_baseline"] - r["time_vs_baseline_min"]],
-                [r["time_vs_baseline_max"] - r["time_vs_baseline"]]]
-        yerr = [[r["flip_mean"] - r["flip_min"]], [r["flip_max"] - r["flip_mean"]]]
+        # clipped at zero: the geometric mean of one ratio can differ from it by rounding
+        xerr = [[max(0.0, r["time_vs_baseline"] - r["time_vs_baseline_min"])],
+                [max(0.0, r["time_vs_baseline_max"] - r["time_vs_baseline"])]]
+        yerr = [[max(0.0, r["flip_mean"] - r["flip_min"])],
+                [max(0.0, r["flip_max"] - r["flip_mean"])]]
         ax.errorbar(r["time_vs_baseline"], r["flip_mean"], xerr=xerr, yerr=yerr, marker="o",
                     ms=7, capsize=3, color=colors[r["renderer_label"]],
                     label=r["renderer_label"], linestyle="none")
@@ -177,5 +179,5 @@ def summary_figure(run: RunData, summary: pd.DataFrame):
 def _bars(r, mean: str, lo: str, hi: str) -> list[list[float]]:
     """Asymmetric bar lengths from a point's min and max (zero where missing)."""
     low, high = r[mean] - r[lo], r[hi] - r[mean]
-    return [[float(low) if np.isfinite(low) else 0.0], [float(high) if np.isfinite(high)
-                                                         else 0.0]]
+    return [[max(0.0, float(low)) if np.isfinite(low) else 0.0],
+            [max(0.0, float(high)) if np.isfinite(high) else 0.0]]
