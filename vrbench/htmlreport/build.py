@@ -155,8 +155,8 @@ def sheet_section(run: RunData, out: Outputs) -> str:
     rows = []
     for scen in sheet.scenarios:
         ref = sheet.references.get(scen)
-        cells = [f"<td>{esc(scen)}</td>",
-                 f"<td>{_img(ref, 'reference ' + scen)}</td>"]
+        ref_html = _img(ref, "reference " + scen, "no reference preview in the run directory")
+        cells = [f"<td>{esc(scen)}</td>", f"<td>{ref_html}</td>"]
         for lab in sheet.labels:
             c = sheet.cells.get((scen, lab))
             if c is None:

@@ -85,7 +85,8 @@ def counters_figure(run: RunData, costs: pd.DataFrame):
             ax.text(0.02, 0.97 - 0.08 * list(costs[costs["counter"] == name]
                                              ["renderer_label"]).index(lab),
                     f"{fit['cost_ns_per_unit']:.3g} ns/unit, r²={fit['r2']:.2f}",
-                    transform=ax.transAxes, fontsize=6.5, color=colors[lab], va="top")
+                    transform=ax.transAxes, fontsize=6.5, color=colors[lab], va="top",
+                    bbox={"facecolor": "white", "alpha": 0.75, "edgecolor": "none", "pad": 1})
         ax.set_title(name, fontsize=9)
         ax.set_xlabel("count per frame", fontsize=8)
         ax.set_ylabel("frame time (s)", fontsize=8)

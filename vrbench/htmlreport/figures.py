@@ -17,6 +17,19 @@ from vrbench.htmlreport.outputs import pyplot
 from vrbench.htmlreport.tables import over_views
 
 
+def tidy_log_axis(ax, which: str = "both") -> None:
+    """Label a log axis at 1, 2 and 5 per decade in plain numbers, minor ticks unlabelled."""
+    from matplotlib.ticker import LogLocator, NullFormatter, StrMethodFormatter
+
+    axes = {"x": [ax.xaxis], "y": [ax.yaxis], "both": [ax.xaxis, ax.yaxis]}[which]
+    for axis in axes:
+        if axis.get_scale() != "log":
+            continue
+        axis.set_major_locator(LogLocator(base=10, subs=(1.0, 2.0, 5.0)))
+        axis.set_major_formatter(StrMethodFormatter("{x:.3g}"))
+        axis.set_minor_formatter(NullFormatter())
+
+
 def range_bars(t: pd.DataFrame) -> np.ndarray:
     """Asymmetric error bars from a view table's ``min`` and ``max`` (never below zero)."""
     lo = (t["mean"] - t["min"]).clip(lower=0).fillna(0).to_numpy()
@@ -116,6 +129,7 @@ def size_figure(run: RunData, magnification: float):
                         marker="o", ms=4, capsize=3, color=colors[lab], label=text)
         ax.set_xscale("log")
         ax.set_yscale("log")
+        tidy_log_axis(ax, "y")
         sides = sorted({int(w) for w in t["width"]})
         ax.xaxis.set_major_locator(FixedLocator(sides))
         ax.xaxis.set_minor_locator(NullLocator())

@@ -166,8 +166,9 @@ def build_image_sheet(run: RunData, out: Outputs, size, magnification,
             ref = reference_preview(run.run_dir, row["image"])
             if png is None or not png.is_file():
                 sheet.missing += 1
-                cell.note = (f"preview {row['image']!s} is not in the run directory"
-                             if png is not None else "the case recorded no image")
+                cell.note = (f"preview {png.relative_to(run.run_dir).as_posix()} is not in "
+                             "the run directory" if png is not None
+                             else "the case recorded no image")
             else:
                 cell.image = (rel / png.relative_to(run.run_dir)).as_posix()
             if ref is not None:

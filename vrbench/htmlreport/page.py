@@ -117,7 +117,8 @@ figcaption{font-size:.85em;color:#555}
 .sheet img{width:180px;display:block;margin:2px auto;image-rendering:pixelated}
 .sheet .maps img{width:190px;image-rendering:auto}
 .missing{width:170px;height:120px;display:flex;align-items:center;justify-content:center;
-background:#f4f4f4;color:#888;font-size:.8em;margin:2px auto;padding:4px}
+background:#f4f4f4;color:#888;font-size:.8em;margin:2px auto;padding:4px;
+word-break:break-all}
 nav a{margin-right:.8em}
 """
 

@@ -12,7 +12,7 @@ import numpy as np
 import pandas as pd
 
 from vrbench.htmlreport.data import RunData
-from vrbench.htmlreport.figures import _grid, label_colors
+from vrbench.htmlreport.figures import _grid, label_colors, tidy_log_axis
 from vrbench.htmlreport.outputs import pyplot
 
 #: (column of the points table, axis label) of the error axes.
@@ -94,6 +94,7 @@ def tradeoff_figure(run: RunData, pts: pd.DataFrame, metric: str, axis_label: st
             ax.set_xscale("log")
         if (sub[metric] > 0).all():
             ax.set_yscale("log")
+        tidy_log_axis(ax)
         ax.set_title(s, fontsize=9)
         ax.set_xlabel("frame time (s)")
         ax.set_ylabel(axis_label)
@@ -161,12 +162,8 @@ def summary_figure(run: RunData, summary: pd.DataFrame):
                     label=r["renderer_label"], linestyle="none")
     ax.axvline(1.0, color="gray", lw=0.8, ls="--")
     if (s["time_vs_baseline_min"] > 0).all():
-        from matplotlib.ticker import LogLocator, ScalarFormatter
-
         ax.set_xscale("log")
-        ax.xaxis.set_major_locator(LogLocator(base=10, subs=(1.0, 2.0, 5.0)))
-        ax.xaxis.set_major_formatter(ScalarFormatter())
-        ax.xaxis.set_minor_formatter(plt.NullFormatter())
+        tidy_log_axis(ax, "x")
     ax.set_xlabel(f"frame time / {run.baseline} (geometric mean over scenarios; bars: range)")
     ax.set_ylabel("FLIP (mean over scenarios; bars: range)")
     ax.grid(True, which="both", alpha=0.3)
