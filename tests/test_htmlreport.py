@@ -251,3 +251,18 @@ def test_page_in_headless_browser(real_run, tmp_path):
     not_white = (pixels < 0.95).any(axis=2).mean()
     assert not_white > 0.02, f"the screenshot is nearly blank ({not_white:.1%} non-white)"
     assert len(np.unique((pixels * 255).astype(np.uint8).reshape(-1, 3), axis=0)) > 50
+
+
+def test_run_without_error_metrics_shows_times_only(real_run, tmp_path):
+    df = read_results(real_run)
+    for m in ("rmse", "psnr", "ssim", "flip"):
+        df[m] = float("nan")
+    run = tmp_path / "timing_only"
+    write_results(run / "results.parquet", df)
+    index = write_html_report(run)[0]
+    text = index.read_text()
+    assert "shows frame times only" in text
+    assert not (run / "report" / "figures" / "speed_vs_flip.png").exists()
+    assert (run / "report" / "figures" / "figure2_time_vs_size.png").is_file()
+    for target in _page_links(index).images:
+        assert (index.parent / target).is_file(), target
