@@ -219,7 +219,8 @@ def counters_section(run: RunData, out: Outputs) -> str:
                         "Frame time against each work counter, with the fitted line per "
                         "renderer.")
             + table_html(best, {"CSV": bl["csv"], "Markdown": bl["md"]},
-                         caption="Best single-counter cost model per renderer (highest r²)")
+                         caption="Best single-counter cost model per renderer (highest r²; below "
+                                 "about 0.5 no single counter explains the frame time)")
             + table_html(costs, {"CSV": links["csv"], "Markdown": links["md"]},
                          caption="Every fit: time = overhead_s + cost_ns_per_unit × 1e-9 × "
                                  "count"))

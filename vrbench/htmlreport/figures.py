@@ -18,14 +18,21 @@ from vrbench.htmlreport.tables import over_views
 
 
 def tidy_log_axis(ax, which: str = "both") -> None:
-    """Label a log axis at 1, 2 and 5 per decade in plain numbers, minor ticks unlabelled."""
+    """Label a log axis in plain numbers, minor ticks unlabelled.
+
+    Labels sit at 1, 2 and 5 per decade when the axis spans under two decades, else at the
+    powers of ten only (call after plotting, so that the limits are known).
+    """
     from matplotlib.ticker import LogLocator, NullFormatter, StrMethodFormatter
 
     axes = {"x": [ax.xaxis], "y": [ax.yaxis], "both": [ax.xaxis, ax.yaxis]}[which]
     for axis in axes:
         if axis.get_scale() != "log":
             continue
-        axis.set_major_locator(LogLocator(base=10, subs=(1.0, 2.0, 5.0)))
+        lo, hi = sorted(ax.get_xlim() if axis is ax.xaxis else ax.get_ylim())
+        decades = math.log10(hi / lo) if lo > 0 else 99.0
+        subs = (1.0, 2.0, 5.0) if decades < 2 else (1.0,)
+        axis.set_major_locator(LogLocator(base=10, subs=subs))
         axis.set_major_formatter(StrMethodFormatter("{x:.3g}"))
         axis.set_minor_formatter(NullFormatter())
 
