@@ -15,7 +15,7 @@ import numpy as np
 import pandas as pd
 
 from vrbench.htmlreport.data import RunData
-from vrbench.htmlreport.figures import label_colors
+from vrbench.htmlreport.figures import label_colors, shared_legend
 from vrbench.htmlreport.outputs import pyplot
 from vrbench.results import COUNTER_PREFIX
 
@@ -92,9 +92,7 @@ def counters_figure(run: RunData, costs: pd.DataFrame):
         ax.set_ylabel("frame time (s)", fontsize=8)
         ax.tick_params(labelsize=7)
         ax.grid(True, alpha=0.3)
-    from vrbench.htmlreport.figures import _legend
-
-    _legend(fig, axes.ravel()[:len(counters)])
+    shared_legend(fig, axes.ravel()[:len(counters)])
     fig.suptitle("Work counters against frame time (line: time = overhead + cost x count)",
                  fontsize=10)
     return fig

@@ -44,7 +44,8 @@ def range_bars(t: pd.DataFrame) -> np.ndarray:
     return np.vstack([lo, hi])
 
 
-def _grid(n: int, width: float = 4.2, height: float = 3.4):
+def panel_grid(n: int, width: float = 4.2, height: float = 3.4):
+    """A figure with ``n`` panels, three per row; returns (figure, flat list of axes)."""
     plt = pyplot()
     cols = min(n, 3)
     rows = math.ceil(n / cols)
@@ -71,7 +72,7 @@ def magnification_figure(run: RunData, size: tuple[int, int]):
         return None
     colors = label_colors(run.labels)
     scen = [s for s in run.scenarios if s in set(t["scenario"])]
-    fig, axes = _grid(len(scen))
+    fig, axes = panel_grid(len(scen))
     for ax, s in zip(axes, scen, strict=True):
         for lab in run.labels:
             sub = t[(t["scenario"] == s) & (t["label"] == lab)].sort_values("magnification")
@@ -84,7 +85,7 @@ def magnification_figure(run: RunData, size: tuple[int, int]):
         ax.set_ylabel("frame time (s)")
         ax.set_ylim(bottom=0)
         ax.grid(True, alpha=0.3)
-    _legend(fig, axes)
+    shared_legend(fig, axes)
     fig.suptitle(f"Figure 1: frame time against magnification ({size[0]}x{size[1]}, mean over "
                  "views, bars: range over views)", fontsize=10)
     return fig
@@ -122,7 +123,7 @@ def size_figure(run: RunData, magnification: float):
     slopes = size_slopes(run, magnification)
     colors = label_colors(run.labels)
     scen = [s for s in run.scenarios if s in set(t["scenario"])]
-    fig, axes = _grid(len(scen))
+    fig, axes = panel_grid(len(scen))
     for ax, s in zip(axes, scen, strict=True):
         for lab in run.labels:
             sub = t[(t["scenario"] == s) & (t["label"] == lab) & (t["mean"] > 0)]
@@ -152,7 +153,8 @@ def size_figure(run: RunData, magnification: float):
     return fig
 
 
-def _legend(fig, axes) -> None:
+def shared_legend(fig, axes) -> None:
+    """One legend for all panels, right of them (each label once, first handle wins)."""
     handles, labels = {}, []
     for ax in axes:
         for h, lab in zip(*ax.get_legend_handles_labels(), strict=True):

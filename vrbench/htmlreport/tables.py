@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import pandas as pd
 
-from vrbench.htmlreport.data import RunData
+from vrbench.htmlreport.data import STATUS_ORDER, RunData
 
 CONDITION = ["size", "width", "height", "magnification"]
 ERROR_METRICS = ("flip", "ssim", "rmse")
@@ -84,8 +84,6 @@ def status_counts(run: RunData) -> pd.DataFrame:
     """Number of cases per renderer label and status (one column per status seen)."""
     df = run.df
     t = df.groupby(["label", "status"]).size().unstack(fill_value=0)
-    from vrbench.htmlreport.data import STATUS_ORDER
-
     cols = [s for s in STATUS_ORDER if s in t.columns] + sorted(
         c for c in t.columns if c not in STATUS_ORDER)
     t = t[cols].reindex([lab for lab in run.labels if lab in t.index])

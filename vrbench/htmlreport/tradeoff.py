@@ -12,7 +12,7 @@ import numpy as np
 import pandas as pd
 
 from vrbench.htmlreport.data import RunData
-from vrbench.htmlreport.figures import _grid, label_colors, tidy_log_axis
+from vrbench.htmlreport.figures import label_colors, panel_grid, shared_legend, tidy_log_axis
 from vrbench.htmlreport.outputs import pyplot
 
 #: (column of the points table, axis label) of the error axes.
@@ -74,7 +74,7 @@ def tradeoff_figure(run: RunData, pts: pd.DataFrame, metric: str, axis_label: st
     if not scen:
         return None
     colors = label_colors(run.labels)
-    fig, axes = _grid(len(scen))
+    fig, axes = panel_grid(len(scen))
     for ax, s in zip(axes, scen, strict=True):
         sub = pts[(pts["scenario"] == s) & pts[metric].notna()]
         for _, r in sub.iterrows():
@@ -99,9 +99,7 @@ def tradeoff_figure(run: RunData, pts: pd.DataFrame, metric: str, axis_label: st
         ax.set_xlabel("frame time (s)")
         ax.set_ylabel(axis_label)
         ax.grid(True, which="both", alpha=0.3)
-    from vrbench.htmlreport.figures import _legend
-
-    _legend(fig, axes)
+    shared_legend(fig, axes)
     fig.suptitle(title, fontsize=10)
     return fig
 
