@@ -40,11 +40,18 @@ class Outputs:
             (self.root / sub).mkdir(parents=True, exist_ok=True)
 
     def table(self, df: pd.DataFrame, stem: str, title: str) -> dict[str, str]:
-        """Write ``df`` as ``tables/STEM.csv`` and ``tables/STEM.md``; their relative paths."""
+        """Write ``df`` as ``tables/STEM.csv`` and ``tables/STEM.md``; their relative paths.
+
+        The Markdown copy leaves out the ``params`` column (full parameter JSON, unreadable in
+        a table; the renderer label names the parameters that vary); the CSV keeps it.
+        """
         csv = self.root / TABLES_DIR / f"{stem}.csv"
         md = self.root / TABLES_DIR / f"{stem}.md"
         df.to_csv(csv, index=False)
-        md.write_text(f"## {title}\n\n" + to_markdown(df))
+        shown = df.drop(columns=[c for c in ("params",) if c in df.columns])
+        note = ("\nFull renderer parameters: the `params` column of the CSV.\n"
+                if len(shown.columns) < len(df.columns) else "")
+        md.write_text(f"## {title}\n\n" + to_markdown(shown) + note)
         self.written += [csv, md]
         return {"csv": f"{TABLES_DIR}/{stem}.csv", "md": f"{TABLES_DIR}/{stem}.md"}
 
