@@ -9,6 +9,11 @@ Field modes: :data:`MODE_GRID` (trilinear values, interpolated central-differenc
 :data:`MODE_MARSCHNER_LOBB` and :data:`MODE_SPHERE_SHELL` (the continuous procedural fields of
 :mod:`vrbench.datasets.procedural` and their analytic gradients, in unit coordinates
 ``q = p / half_extent``).
+
+Gradients (the ``shaded`` argument): :data:`GRADIENT_NONE` (unshaded), :data:`GRADIENT_FIELD`
+(the field's own: central differences in grid mode, analytic in the analytic modes) or
+:data:`GRADIENT_GRID` (central differences of the grid ``data`` in every mode: an analytic
+field's values with the gradients the renderers under test compute).
 """
 
 from __future__ import annotations
@@ -21,6 +26,7 @@ from numba import njit, prange
 from vrbench.kernels import compositing, geometry, sampling, shading, transfer
 
 MODE_GRID, MODE_MARSCHNER_LOBB, MODE_SPHERE_SHELL = 0, 1, 2
+GRADIENT_NONE, GRADIENT_FIELD, GRADIENT_GRID = 0, 1, 2
 
 
 @njit(cache=True)
@@ -30,7 +36,8 @@ def sample_field(mode, data, shaded, x, y, z, fparams, hx, hy, hz, vscale, sx, s
     :data:`MODE_GRID`: trilinear value of ``data`` (float64) and the interpolated
     central-difference gradient (spacing ``sx, sy, sz``); else the analytic field in unit
     coordinates (half extents ``hx, hy, hz``, values times ``vscale``). The gradient is 0
-    unless ``shaded``.
+    unless ``shaded``; ``shaded == GRADIENT_GRID`` takes it from the grid (float64 ``data``)
+    in every mode.
     """
     if mode == MODE_GRID:
         nz, ny, nx = data.shape
@@ -86,6 +93,13 @@ def sample_field(mode, data, shaded, x, y, z, fparams, hx, hy, hz, vscale, sx, s
             dqx = dv * qx
             dqy = dv * qy
             dqz = dv * qz
+    if shaded == GRADIENT_GRID:
+        i0 = sampling.cell_of(x, nx)
+        j0 = sampling.cell_of(y, ny)
+        k0 = sampling.cell_of(z, nz)
+        gx, gy, gz = sampling.central_gradient(data, i0, j0, k0, x - i0, y - j0, z - k0,
+                                               sx, sy, sz)
+        return vscale * v, gx, gy, gz
     return vscale * v, vscale * dqx / hx, vscale * dqy / hy, vscale * dqz / hz
 
 
@@ -288,7 +302,7 @@ def _integrate_ray(p, mode, data, shaded, fparams, hx, hy, hz, vscale, sx, sy, s
                     gg = transfer.piecewise_linear(col_x, col_rgb, 1, fm)
                     bb = transfer.piecewise_linear(col_x, col_rgb, 2, fm)
                     if shaded:
-                        _, gx, gy, gz = sample_field(mode, data, 1, xm, ym, zm,
+                        _, gx, gy, gz = sample_field(mode, data, shaded, xm, ym, zm,
                                                      fparams, hx, hy, hz, vscale,
                                                      sx, sy, sz)
                         rr, gg, bb = shading.phong(rr, gg, bb, gx, gy, gz, gtol * gtol,

@@ -3,9 +3,14 @@
 It renders the ideal a scenario declares, as closely as a discrete sum can:
 
 - **Field.** For a volume with a known :class:`~vrbench.volume.AnalyticField`
-  (``marschner_lobb``, ``sphere_shell``) it samples the continuous function and its analytic
-  gradient (unit coordinates ``q = p / half_extent``), not the grid; otherwise trilinear values
-  and trilinearly interpolated central-difference gradients (world units), in float64.
+  (``marschner_lobb``, ``sphere_shell``) it samples the continuous function (unit coordinates
+  ``q = p / half_extent``), not the grid, unless the ``analytic`` parameter is off; otherwise
+  trilinear values of the grid, in float64.
+- **Gradients** (shaded scenes) as the scene's ``reconstruction.gradient`` says:
+  ``"central_difference"`` (the default) takes central differences of the grid at grid points
+  (world units, one-sided at the border), interpolated trilinearly, whatever the value source,
+  the gradients every renderer under test computes; ``"analytic"`` the analytic gradient of
+  the continuous field (a scene asking for it on a volume without a known field is an error).
 - **Classification.** Exact piecewise-linear evaluation of the control points (no table);
   exact opacity correction ``a' = 1 - (1 - a)^(l / unit_distance)`` for every segment length
   ``l``.
@@ -31,33 +36,10 @@ It renders the ideal a scenario declares, as closely as a discrete sum can:
 
 **Self-check.** :func:`convergence_error` renders the case again with every resolution
 parameter refined by 2 (half ``step``, twice ``supersampling``, half ``ramp_tolerance``) and
-returns the RMSE of RGBA. ``python benchmarks/reference_convergence.py --out
-runs/reference_convergence.json`` measures it on every paper scenario (256 x 256, view 0 of
-the 24 random views, magnification 1, defaults, 2 threads on the 2-core Xeon):
-
-==============  ==========  ==========  ==================  =====
-scenario        s / frame   self-check  raycast step 1      ratio
-==============  ==========  ==========  ==================  =====
-aneurism        7.6         8.45e-4     2.42e-2             28.6
-skull (cthead)  12.6        7.44e-4     1.25e-2             16.8
-marschner_lobb  3.7         1.59e-3     1.27e-1             80.2
-fuel            4.1         5.29e-5     5.35e-3             101.2
-neghip          25.5        1.69e-4     2.76e-3             16.4
-shockwave       4.0         1.36e-5     1.26e-3             92.5
-==============  ==========  ==========  ==================  =====
-
-(raycast step 1 = RMSE of ``raycast`` at step 1, with its film filter and ramp refinement,
-against this reference; ``reports/reference_convergence/defaults.*``.) Every self-check is
-within :data:`REFERENCE_TOLERANCE` and at least 16x below the raycaster's error. The default
-supersampling was 3 until the raycaster's film filter and ramp refinement halved its error
-on the skull: at 3x3 the skull's self-check (1.52e-3, the supersampling of its sub-pixel
-bone and teeth; half the step and ramp tolerance do not move it) was only 8.3x below it,
-4x4 gives 9.4x, 5x5 16.8x, at 2.8x the cost of 3x3. The quick-start sweep keeps 3x3 for its
-small procedural scenes, where it is converged (``reports/reference_convergence/quick.*``,
-128^2: ratios 30.8, 228 and 11.6 for Marschner-Lobb 41^3, the sphere shell and the blobs).
-The former uniform scheme (step 1/16, 4 x 4) took 57 s for the cthead frame.
-``tests/test_reference.py`` checks the same on small cases (Marschner-Lobb 48^2,
-self-check 7.5e-3 vs raycast 1.3e-1; sphere shell 24^2, 1.8e-4 vs 1.0e-2).
+returns the RMSE of RGBA. ``benchmarks/reference_convergence.py`` measures it on every paper
+scenario beside the raycaster's error; ``reports/reference_convergence/`` holds the runs that
+chose the defaults, with their commands. ``tests/test_reference.py`` checks it on small cases
+against :data:`REFERENCE_TOLERANCE`.
 """
 
 from __future__ import annotations
@@ -72,8 +54,7 @@ from vrbench.capabilities import Capabilities, GradientKind
 from vrbench.renderer import Renderer, RendererParams, RendererTraits, RenderOutput
 
 #: Bound on :func:`convergence_error` at the default parameters (RMSE, linear [0, 1] units)
-#: for images of 48^2 pixels and more: the measured worst cases are 4.6e-3 (paper scenarios,
-#: 256^2) and 7.5e-3 (Marschner-Lobb at 48^2, the test case).
+#: for images of 48^2 pixels and more (the measured cases: ``reports/reference_convergence/``).
 REFERENCE_TOLERANCE = 1e-2
 
 BRICK = 8  # bricks of the per-view depth bounds (cells per side)
@@ -95,8 +76,9 @@ class ReferenceParams(RendererParams):
     max_depth: int = Field(10, ge=0, le=30, description="Most halvings of one segment.")
     termination: float = Field(0.999, gt=0, le=1, description="Stop a ray once its opacity "
                                "reaches this value (1 = integrate through the whole volume).")
-    analytic: bool = Field(True, description="Sample the volume's continuous field and its "
-                           "analytic gradient when it has a known one (else: the grid).")
+    analytic: bool = Field(True, description="Sample the volume's continuous field when it has "
+                           "a known one (else: the grid). Gradients follow the scene's "
+                           "reconstruction.gradient: 'analytic' needs this and a known field.")
     skip_empty: bool = Field(True, description="Skip bricks with exactly zero opacity (exact).")
     depth_bounds: bool = Field(True, description="Start and end each ray at the occupied bricks "
                                "its pixel can meet (per-view bounds; exact).")
@@ -107,7 +89,7 @@ class ReferenceParams(RendererParams):
 
 @dataclass
 class ReferencePrepared:
-    """View-independent state: field mode, the sampled data (float64 in grid mode), bricks."""
+    """View-independent state: field mode, gradient kind, the float64 grid values, bricks."""
 
     volume: Any
     scenario: Any
@@ -117,6 +99,7 @@ class ReferencePrepared:
     half_extent: tuple[float, float, float]
     value_scale: float
     data: np.ndarray
+    gradient_kind: int
     empty: np.ndarray
     border_boxes: np.ndarray
     occupied: np.ndarray
@@ -182,7 +165,7 @@ class ReferenceRenderer(Renderer):
 
     name = "reference"
     summary = ("Reference images: float64, exact TF, depth-adaptive steps (1/4 voxel, halved "
-               "across ramps), 3x3 supersampling, analytic fields where known")
+               "across ramps), n x n supersampling (default 5), analytic fields where known")
     traits = RendererTraits(algorithm="raycasting", classification="post", opacity_weighted=True,
                             kernel="trilinear (analytic field where known)",
                             acceleration="exact empty-space skipping and depth bounds, "
@@ -214,9 +197,20 @@ class ReferenceRenderer(Renderer):
                 fparams = np.array([an.params.get("radius", 0.6), an.params.get("thickness", 0.2)])
             half = tuple(float(h) for h in an.half_extent)
             vscale = float(an.value_scale)
-        # grid mode samples float64 values (exact differences for the gradients)
-        data = (np.ascontiguousarray(volume.data, dtype=np.float64) if mode == rk.MODE_GRID
-                else volume.data)
+        gradient_kind = rk.GRADIENT_NONE
+        if scenario.shaded:
+            wanted = scenario.reconstruction.gradient
+            if wanted == GradientKind.ANALYTIC and mode == rk.MODE_GRID:
+                why = ("the analytic parameter is off" if an is not None and an.kind in
+                       ANALYTIC_KINDS else f"dataset {volume.name!r} has no analytic field "
+                       f"the reference knows ({', '.join(sorted(ANALYTIC_KINDS))})")
+                raise ValueError(f"reconstruction.gradient = 'analytic' but {why}: use "
+                                 "gradient = 'central_difference'")
+            gradient_kind = (rk.GRADIENT_FIELD if wanted == GradientKind.ANALYTIC
+                             or mode == rk.MODE_GRID else rk.GRADIENT_GRID)
+        # float64 grid values: exact differences for the gradients (the analytic modes read
+        # only its shape unless their gradients come from the grid)
+        data = np.ascontiguousarray(volume.data, dtype=np.float64)
         tf = scenario.classification
         xs = np.array([p[0] for p in tf.opacity], dtype=np.float64)
         al = np.array([p[1] for p in tf.opacity], dtype=np.float64)
@@ -236,6 +230,7 @@ class ReferenceRenderer(Renderer):
         span = max(abs(volume.value_range[1] - volume.value_range[0]),
                    float(np.abs(volume.data).max()), 1e-30)
         return ReferencePrepared(volume, scenario, params, mode, fparams, half, vscale, data,
+                                 gradient_kind,
                                  empty, border, np.ascontiguousarray(occupied),
                                  1e-12 * span / volume.voxel)
 
@@ -318,7 +313,7 @@ class ReferenceRenderer(Renderer):
         thi = np.repeat(bounds[1].ravel()[pixels], n * n)
         sx, sy, sz = vol.spacing
         hx, hy, hz = prepared.half_extent
-        rk.render_rays(prepared.mode, prepared.data, int(sh.shaded), prepared.fparams,
+        rk.render_rays(prepared.mode, prepared.data, prepared.gradient_kind, prepared.fparams,
                        hx, hy, hz, prepared.value_scale, sx, sy, sz, po, pd, tlo, thi,
                        float(step * vol.voxel), int(prm.max_depth),
                        float(prm.ramp_tolerance * step / prm.step),
