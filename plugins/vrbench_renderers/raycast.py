@@ -11,9 +11,9 @@ One ray per pixel centre (the rays of ``camera.pixel_rays``), in float32 per-sam
 - **Reconstruction.** Trilinear value; when the scene is shaded, the central-difference
   gradient at grid points (world units, one-sided at the borders), interpolated trilinearly.
   The gradient is evaluated from the values at each shaded sample (the 4x4x4 neighbourhood
-  of its cell), not stored: a precomputed gradient volume is three times the data (200 MB at
-  256^3) and its loads were the hottest instructions of a frame, cache misses, where the
-  neighbourhood mostly lies in the cache lines the classification has just read. Unshaded
+  of its cell), not stored: a precomputed gradient volume is three times the data, and its
+  loads miss the cache where the neighbourhood mostly lies in the cache lines the
+  classification has just read (``reports/raycast_design/``). Unshaded
   scenes compute no gradients (the ``samples_shaded`` counter is 0).
 - **Classification.** The 4096-entry table of :func:`vrbench.classification.build_lookup_table`,
   linearly interpolated; opacity correction ``a' = 1 - (1 - a)^(ds / unit_distance)``.
@@ -33,14 +33,7 @@ One ray per pixel centre (the rays of ``camera.pixel_rays``), in float32 per-sam
   point counts as opacity 0, so the decisions are the same with skipping on or off; the point
   after the last one marched counts as 0 too, and sub-samples stay inside the volume's box,
   so the depth bounds stay exact (the tests check both bit for bit, and the numpy oracle
-  implements the same rule). Measured at 256^2, step 1, 3 views, film filter on (RMSE
-  against the reference, median): aneurism 0.0164 without, 0.0125 with the defaults (4,
-  0.2); cthead 0.0145, 0.0108; Marschner-Lobb 256^3 0.0518, 0.0501; for 0.4, 1.2 and 1.1
-  extra samples per ray that meets the volume. Against the exact integral of the same
-  trilinear field (``reference`` with ``analytic=False``), Marschner-Lobb 41^3 at 128^2 falls
-  from 0.066 to 0.037 (step 0.25 without refinement: 0.032); against the analytic field it
-  does not improve (0.094 to 0.096), because there the 41^3 grid's own reconstruction error
-  dominates.
+  implements the same rule). Measured costs and errors: ``reports/raycast_design/``.
 - **Compositing.** Front to back, premultiplied; the ray stops once its opacity reaches
   ``termination`` (early ray termination).
 - **Empty-space skipping** (``skip_empty``; none of it changes the image, the tests check it
@@ -69,14 +62,8 @@ One ray per pixel centre (the rays of ``camera.pixel_rays``), in float32 per-sam
   the weighted mean of the samples under the film's reconstruction filter, by default pbrt-v4's
   Gaussian (sigma 0.5 px, radius 1.5 px; :mod:`vrbench.kernels.film`), ``"none"`` keeps the
   point samples. The reference renderer area-averages each pixel, and point samples alias
-  against that at silhouettes and in sub-pixel shading. Measured with
-  ``benchmarks/raycast_vs_vtk.py --repeats 9`` (256^2, step 1, 2 threads, median of 3 views, no
-  ramp refinement), RMSE against the reference without / with the filter: aneurism 0.0198 /
-  0.0164, cthead 0.0199 / 0.0145, Marschner-Lobb 0.0584 / 0.0518; SSIM and FLIP improve on every
-  one of the 9 views too. The filter costs about 0.26 ms of a 256^2 frame at 2 threads. It is
-  not free of cost in accuracy everywhere: on the quick sweep's smooth sphere shell at 64^2 and
-  128^2 it raises the RMSE from 0.0044 to 0.0050 and FLIP from 0.015 to 0.020 (there is little
-  aliasing to remove, and the Gaussian is wider than the reference's box pixel).
+  against that at silhouettes and in sub-pixel shading; what the filter gains and costs,
+  and where it costs accuracy (smooth small images): ``reports/raycast_design/``.
 - **Adaptive anti-aliasing** (``antialias``). ``"none"`` (the default): one ray per pixel
   centre. ``"adaptive"``: after that pass, a pixel whose premultiplied R, G, B or A differs
   from that of one of its ``aa_neighbours`` (4 or 8) neighbours by more than
@@ -86,16 +73,7 @@ One ray per pixel centre (the rays of ``camera.pixel_rays``), in float32 per-sam
   stratified sub-rays. Same kernel, marching code and lattice rules as the first pass; the
   sub-rays' depth bounds come from the bricks projected with half a pixel of padding, so they
   stay exact (the tests check skipping on/off bit for bit). Deterministic. The default stays
-  ``"none"`` because of the cost. Measured before the film filter and ramp refinement
-  existed, with ``benchmarks/raycast_vs_vtk.py --raycast-param antialias=adaptive`` (256^2,
-  step 1, 2 threads, 3 views, median): the
-  re-traced pixels are silhouettes whose sub-rays march through occupied bricks, so 4-10 %
-  of the pixels cost 1-2 x the first pass. Frame time, RMSE against the reference:
-  aneurism 4.7 ms 0.0198 (none), 15.5 ms 0.0127 (threshold 0.3, 8 neighbours), 11.7 ms
-  0.0160 (0.5, 4); cthead 5.6 ms 0.0199, 13.0 ms 0.0133, 9.2 ms 0.0179; Marschner-Lobb
-  4.7 ms 0.0584, 10.3 ms 0.0528, 7.2 ms 0.0565 (its error is interior shading, not
-  silhouettes); vtk-fixedpoint 0.0169, 0.0188, 0.0510 at 14-22 ms. The default threshold
-  0.3 is the cheapest that keeps most of the gain on the silhouettes.
+  ``"none"`` because of the cost (``reports/raycast_design/``).
 
 Counters (:mod:`vrbench.counters`): ``rays`` (pixels, plus the sub-rays of adaptive
 anti-aliasing), ``rays_hit`` (rays entering the box), ``samples_reconstructed`` (lattice
