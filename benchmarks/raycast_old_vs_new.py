@@ -10,7 +10,8 @@ machine therefore slows both alike. Compile time is never timed.
 
 Reported per scene: the largest absolute difference between the two versions' images over
 all views (the images of the untimed first render), each version's median frame time and the
-ratio new / old of the medians, with the spread of the per-round ratios.
+ratio new / old of the medians, with the spread of the per-round ratios. ``--clock cpu``
+times the worker's CPU time instead of wall time.
 
 Usage::
 
@@ -73,10 +74,11 @@ def _worker() -> None:
         elif cmd["cmd"] == "render":
             cam = state["cams"][cmd["view"]]
             times = []
+            clock = time.process_time if cmd.get("clock") == "cpu" else time.perf_counter
             for _ in range(cmd["repeats"]):
-                t0 = time.perf_counter()
+                t0 = clock()
                 renderer.render(state["prepared"], cam, state["size"], state["size"])
-                times.append(time.perf_counter() - t0)
+                times.append(clock() - t0)
             reply = {"times": times}
         else:
             reply = {"error": f"unknown command {cmd['cmd']!r}"}
@@ -84,9 +86,11 @@ def _worker() -> None:
 
 
 class _Worker:
-    def __init__(self, root: Path):
+    def __init__(self, root: Path, numba_cache: Path | None = None):
         env = dict(os.environ)
         env["PYTHONPATH"] = f"{root}:{root / 'plugins'}"
+        if numba_cache is not None:
+            env["NUMBA_CACHE_DIR"] = str(numba_cache)
         self.proc = subprocess.Popen([sys.executable, str(Path(__file__).resolve()), "--worker"],
                                      stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True,
                                      env=env, cwd=str(root))
@@ -125,6 +129,13 @@ def main(argv=None) -> int:
     ap.add_argument("--size", type=int, default=256)
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--rounds", type=int, default=3)
+    ap.add_argument("--clock", choices=["wall", "cpu"], default="wall",
+                    help="wall: perf_counter; cpu: the worker's process CPU time (all its "
+                    "threads; less sensitive to being descheduled on a busy machine)")
+    ap.add_argument("--new-numba-cache", type=Path, default=None,
+                    help="NUMBA_CACHE_DIR of the new version's worker (numba keys a cached "
+                    "kernel on its own file only: after editing a module it calls, use a "
+                    "fresh folder)")
     ap.add_argument("--projection", choices=["orthographic", "perspective"], default=None)
     ap.add_argument("--param", action="append", default=[], help="raycast KEY=VALUE")
     ap.add_argument("--image-dir", type=Path, default=Path("/tmp/raycast_old_vs_new"))
@@ -134,7 +145,8 @@ def main(argv=None) -> int:
     for item in args.param:
         k, _, v = item.partition("=")
         params[k] = json.loads(v)
-    workers = {"old": _Worker(args.old.resolve()), "new": _Worker(args.new.resolve())}
+    workers = {"old": _Worker(args.old.resolve()),
+               "new": _Worker(args.new.resolve(), args.new_numba_cache)}
     results = {}
     try:
         for scene in args.scenes:
@@ -164,7 +176,8 @@ def main(argv=None) -> int:
                     order = ["old", "new"] if turn % 2 == 0 else ["new", "old"]
                     turn += 1
                     for name in order:
-                        t = workers[name].ask(cmd="render", view=v, repeats=args.repeats)["times"]
+                        t = workers[name].ask(cmd="render", view=v, repeats=args.repeats,
+                                              clock=args.clock)["times"]
                         times[name] += t
                         per_round[name] += t
                 round_ratios.append(statistics.median(per_round["new"])

@@ -163,7 +163,7 @@ def flag_edges(src, r_a, r_b, threshold, neighbours, flags):
     return n_flagged
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _classify(dens, x, y, z, i0, j0, k0, lut, flo, fscale):
     """Trilinear value at ``(x, y, z)`` of cell ``(i0, j0, k0)``, classified by the table:
     ``(a, r, g, b)`` in float32 (:func:`vrbench.kernels.transfer.lookup`)."""
@@ -172,7 +172,7 @@ def _classify(dens, x, y, z, i0, j0, k0, lut, flo, fscale):
     return transfer.lookup(lut, v, flo, fscale)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _shade(dens, x, y, z, i0, j0, k0, sr, sg, sb, lit, hv, vx, vy, vz):
     """Eq. 9 of the colour ``(sr, sg, sb)`` at ``(x, y, z)`` of cell ``(i0, j0, k0)`` with the
     interpolated central-difference gradient, evaluated from ``dens`` (the 4x4x4
@@ -187,12 +187,13 @@ def _shade(dens, x, y, z, i0, j0, k0, sr, sg, sb, lit, hv, vx, vy, vz):
                          light_dirs, hv, light_cols)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def render_band(q, grid, rays, march, tf, lighting, skipping, aa, image, counters):
     """Band ``q`` of :func:`render_view`: image rows ``q * band .. q * band + band - 1``.
 
-    The marching loop is compiled as this plain function, called once per band from
-    :func:`render_view`'s parallel loop, so that numba's parallel passes see only the call.
+    The marching loop is compiled as this plain function (``error_model="numpy"``, as a
+    parallel loop's body would be), called once per band from :func:`render_view`'s parallel
+    loop, so that numba's parallel passes see only the call.
     """
     dens, hx, hy, hz = grid
     ucols, vrows, cam, half, persp, scale, offset, jitter, short = rays

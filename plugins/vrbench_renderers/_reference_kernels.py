@@ -174,7 +174,7 @@ def occupied_run(ox, oy, oz, dx, dy, dz, t, tend, occ, brick):
     return math.inf, math.inf
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _integrate_ray(p, mode, data, shaded, fparams, hx, hy, hz, vscale, sx, sy, sz, po, pd, tlo,
                    thi, ds, max_depth, alpha_tol, op_x, op_a, col_x, col_rgb,
                    unit_distance, termination, occ, brick, skip, ka, kd, ks,

@@ -22,26 +22,33 @@ Modules, one concept each:
 - :mod:`~vrbench.kernels.film`: reconstruction filters from point samples to pixels.
 - :mod:`~vrbench.kernels.bounds`: per-view, per-pixel depth bounds from occupied bricks.
 
-Calling pattern: call the kernels as plain functions from your own ``@njit`` kernels (no
-``inline="always"``). numba compiles each building block once per argument types and LLVM
-inlines the small ones where that pays; ``inline="always"`` would instead copy a block's IR
-into every call site, multiplying compile time. The raycaster's earlier note that helpers
-called from ``inline="always"`` kernels rendered wrong images under numba 0.68 did not
-reproduce (``tests/test_kernels_calling.py`` keeps the attempt: a shared helper called from
-``inline="always"`` functions inside a ``prange`` kernel gives the same bits as plain calls
-and as Python), so plain calls are used throughout.
+Calling pattern (correct and fast under the installed numba):
 
-Parallel kernels keep their ``prange`` loop down to one call per work item (a band of rows, a
-ray, a slab), the work itself in a plain ``@njit`` function: numba's parallel passes then
-analyse a one-line loop body instead of the whole marching loop, which is most of a large
-kernel's compile time, and the work item is compiled as an ordinary function. Pass the loop index as
-``np.int64(q)``: inside the parallel loop it is unsigned, and an unsigned index would compile
-the callee a second time. For example::
+- Call the kernels as plain functions from your own ``@njit`` kernels. The per-sample
+  building blocks that LLVM would otherwise leave as calls (:func:`sampling.trilinear`,
+  :func:`sampling.central_gradient`, :func:`transfer.lookup`, :func:`shading.phong`,
+  :func:`shading.power`) are declared ``inline="always"``, so numba copies them into the
+  caller; the small ones LLVM inlines by itself. The raycaster's earlier note that helpers
+  called from ``inline="always"`` functions rendered wrong images under numba 0.68 did not
+  reproduce (``tests/test_kernels_calling.py`` keeps the attempt: a shared helper called from
+  ``inline="always"`` functions inside a ``prange`` kernel gives the same bits as plain calls).
+- Keep a ``prange`` loop down to one call per work item (a band of rows, a ray, a slab), the
+  work itself in a plain function compiled with ``error_model="numpy"`` (what numba uses for
+  a parallel loop's body: no zero-division checks in the hot loop). numba's parallel passes
+  then analyse a one-line loop body instead of the whole marching loop, which is most of a
+  large kernel's compile time. Pass the loop index as ``np.int64(q)``: inside the parallel
+  loop it is unsigned, and an unsigned index would compile the callee a second time.
+- numba's on-disk cache keys a kernel on its own source file only: a kernel that calls (or
+  inlines) these building blocks is not recompiled when only ``vrbench.kernels`` changes.
+  After upgrading vrbench, clear the cache (``NUMBA_CACHE_DIR`` or the ``__pycache__``
+  folders next to your kernels).
+
+For example::
 
     from numba import njit, prange
     from vrbench.kernels import compositing, sampling, transfer
 
-    @njit(cache=True)
+    @njit(cache=True, error_model="numpy")
     def my_ray(r, data, lut, lo, scale, out):
         ...
         v = sampling.trilinear(data, i0, j0, k0, fx, fy, fz)

@@ -43,7 +43,7 @@ def project_boxes(boxes, spacing, offset, cam, half, persp, width, height, margi
     return rect, rect2, trange, start, members
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _project_one(boxes, b, spacing, offset, cam, half, persp, width, height, margin, pad, pad2,
                  rect, rect2, trange):
     """Row ``b`` of :func:`project_boxes`' ``rect``, ``rect2`` and ``trange``."""

@@ -103,7 +103,7 @@ def filter_image(image, taps):
     return out.reshape(h, w, nc)
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _filter_column_row(rows, out, taps, r):
     """Row ``r`` of :func:`filter_image`'s vertical pass over the horizontally filtered
     ``rows`` (H, M) into ``out``."""

@@ -20,7 +20,7 @@ def cell_of(x, n):
     return min(max(int(x), 0), n - 2)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def trilinear(data, i0, j0, k0, fx, fy, fz):
     """Trilinear value of ``data`` at offsets ``(fx, fy, fz)`` in cell ``(i0, j0, k0)``."""
     f1 = np.float32(1.0)
@@ -48,7 +48,7 @@ def trilinear_at(data, x, y, z):
     return trilinear(data, i0, j0, k0, x - i0, y - j0, z - k0)
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def central_gradient(data, i0, j0, k0, fx, fy, fz, hx, hy, hz):
     """Gradient at offsets ``(fx, fy, fz)`` of cell ``(i0, j0, k0)``: the trilinear
     interpolation of the central differences at the cell's eight corners.

@@ -39,7 +39,7 @@ def integer_exponent(ns: float) -> int:
     return int(ns) if ns == math.floor(ns) and 1.0 <= ns <= 4096.0 else 0
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def power(base, exponent, int_exponent):
     """``base ** exponent``; by repeated squaring when ``int_exponent`` > 0 (it must then equal
     ``exponent``), else ``pow``."""
@@ -56,7 +56,7 @@ def power(base, exponent, int_exponent):
     return base ** exponent
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def phong(sr, sg, sb, gx, gy, gz, g2_min, vx, vy, vz, ambient, kd, ks, ns, int_ns,
           light_dirs, half_vecs, light_cols):
     """Eq. 9 of the colour ``(sr, sg, sb)`` with the gradient ``(gx, gy, gz)`` (any length).

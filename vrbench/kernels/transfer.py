@@ -17,7 +17,7 @@ from numba import njit
 from vrbench.kernels.precision import as_float_like
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def lookup(lut, v, lo, scale):
     """Classify the value ``v`` with the table ``lut``: linear interpolation at
     ``u = (v - lo) * scale``, clamped to ``[0, M - 1]``.
