@@ -34,3 +34,12 @@ def terminated(ca, threshold):
     ``threshold`` (front to back, nothing behind can then change the pixel by more than
     ``1 - threshold``)."""
     return ca >= threshold
+
+
+@njit(cache=True)
+def over_back_to_front_premultiplied(cr, cg, cb, ca, r, g, b, a):
+    """Composite an opacity-weighted sample ``(r, g, b) = a c`` *in front of* the accumulated
+    colour: ``C = a c + (1 - a) C``, ``A = a + (1 - a) A``. Returns the new
+    ``(cr, cg, cb, ca)``."""
+    t = np.float32(1.0) - a
+    return r + t * cr, g + t * cg, b + t * cb, a + t * ca
