@@ -19,7 +19,9 @@ Four measurements, all through the plugin interface, in one process:
    against the ``reference`` renderer at its defaults and against the float framebuffer at the
    same spacing (the rounding error alone); also with ``opacity_weighted = true``.
 3. **Colour bleeding** on a built scene: a thin opaque red layer (2 voxels) between transparent
-   regions whose transfer-function colour is blue, seen nearly along the layer's normal; with
+   regions whose transfer-function colour is blue (the colour turns red where the opacity
+   starts, so the post-classified reference shows no blue), seen nearly along the layer's
+   normal; with
    and without opacity weighting (float framebuffer, and 8 bits): the blue share of the covered
    pixels' colour, the RMSE between the pair and against the (post-classified) reference. The
    pair is written as PNGs (``bleeding_pair.png``: not weighted left, weighted right).
@@ -28,6 +30,8 @@ Four measurements, all through the plugin interface, in one process:
 Usage::
 
     python benchmarks/texslice_findings.py --out reports/texslice/findings.json
+    python benchmarks/texslice_findings.py --out reports/texslice/bleeding.json \
+        --scenes fuel --skip timing,error
 """
 
 from __future__ import annotations
@@ -174,9 +178,9 @@ def bleeding_scene():
     vol = Volume("built/red_layer", data, spacing=(1.0, 1.0, 1.0))
     sc = scenario_from_dict({
         "name": "built/red_layer", "data": {"dataset": "sphere_shell"},
-        "classification": {"opacity": [[0.0, 0.0], [0.5, 0.0], [1.0, 0.9]],
+        "classification": {"opacity": [[0.0, 0.0], [0.55, 0.0], [1.0, 0.9]],
                            "color": [[0.0, 0.0, 0.0, 1.0], [0.5, 0.0, 0.0, 1.0],
-                                     [1.0, 1.0, 0.0, 0.0]]}})
+                                     [0.55, 1.0, 0.0, 0.0], [1.0, 1.0, 0.0, 0.0]]}})
     return vol, sc
 
 

@@ -194,8 +194,9 @@ def _bleeding_scene():
     data = np.zeros((16, 12, 12), dtype=np.float32)
     data[8:10] = 1.0
     vol = Volume("built", data, spacing=(1.0, 1.0, 1.0))
-    sc = _scenario(opacity=[[0.0, 0.0], [1.0, 0.8]],
-                   color=[[0.0, 0.0, 0.0, 1.0], [1.0, 1.0, 0.0, 0.0]])
+    sc = _scenario(opacity=[[0.0, 0.0], [0.55, 0.0], [1.0, 0.8]],
+                   color=[[0.0, 0.0, 0.0, 1.0], [0.5, 0.0, 0.0, 1.0], [0.55, 1.0, 0.0, 0.0],
+                          [1.0, 1.0, 0.0, 0.0]])
     return vol, sc
 
 
