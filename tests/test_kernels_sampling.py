@@ -55,3 +55,19 @@ def test_central_gradient_is_the_interpolated_numpy_gradient(precision):
         want = [map_coordinates(g, c, order=1)[0] for g in (gx, gy, gz)]
         tol = 1e-5 if precision is np.float32 else 1e-12
         np.testing.assert_allclose(got, want, atol=tol)
+
+
+def test_bilinear_rgba_matches_map_coordinates_with_zero_outside():
+    img = np.random.default_rng(3).random((5, 7, 4)).astype(np.float32)
+    pts = np.random.default_rng(4).uniform(-1.5, 8.0, size=(400, 2))
+    pts[:4] = [[0, 0], [6, 4], [-0.5, 2], [6.5, 4.75]]  # corners, half a pixel outside
+    padded = np.zeros((7, 9, 4))
+    padded[1:-1, 1:-1] = img
+    for x, y in pts:
+        got = sampling.bilinear_rgba(img, x, y)
+        if -1 < x < 7 and -1 < y < 5:
+            want = [map_coordinates(padded[..., c], [[y + 1], [x + 1]], order=1)[0]
+                    for c in range(4)]
+        else:
+            want = [0.0] * 4
+        np.testing.assert_allclose(got, want, atol=1e-12)

@@ -108,3 +108,40 @@ def central_gradient(data, i0, j0, k0, fx, fy, fz, hx, hy, hz):
           + fx * fy * (cz0 * (data[k1, j1, i1] - data[ka, j1, i1])
                        + cz1 * (data[kb, j1, i1] - data[k0, j1, i1])))
     return gx, gy, gz
+
+
+@njit(cache=True)
+def bilinear_rgba(image, x, y):
+    """Bilinear value of the ``(H, W, 4)`` image at column ``x``, row ``y`` (pixel centres at
+    integer coordinates; float64 weights). Pixels outside the image count as zero
+    (transparent), so the value falls to zero within one pixel outside the border and is zero
+    beyond. Returns ``(r, g, b, a)`` as float64."""
+    h = image.shape[0]
+    w = image.shape[1]
+    r = 0.0
+    g = 0.0
+    b = 0.0
+    a = 0.0
+    if not (x > -1.0 and y > -1.0 and x < w and y < h):
+        return r, g, b, a
+    x0 = int(np.floor(x))
+    y0 = int(np.floor(y))
+    fx = x - x0
+    fy = y - y0
+    for dy in range(2):
+        yy = y0 + dy
+        if yy < 0 or yy >= h:
+            continue
+        wy = fy if dy == 1 else 1.0 - fy
+        for dx in range(2):
+            xx = x0 + dx
+            if xx < 0 or xx >= w:
+                continue
+            wgt = wy * (fx if dx == 1 else 1.0 - fx)
+            if wgt == 0.0:
+                continue
+            r += wgt * image[yy, xx, 0]
+            g += wgt * image[yy, xx, 1]
+            b += wgt * image[yy, xx, 2]
+            a += wgt * image[yy, xx, 3]
+    return r, g, b, a

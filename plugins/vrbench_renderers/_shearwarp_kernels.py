@@ -1,0 +1,428 @@
+"""numba kernels of the ``shearwarp`` renderer (imported lazily by :mod:`vrbench_renderers.shearwarp`).
+
+Classification, normal quantisation, the per-view shade table, the slice compositing of one
+band of intermediate-image scanlines and the final warp. Built on :mod:`vrbench.kernels`
+(lookup classification, central-difference gradients, Phong, *over*, opacity correction,
+bilinear image sampling).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import NamedTuple
+
+import numpy as np
+from numba import njit, prange
+
+from vrbench.kernels import compositing, sampling, shading, transfer
+
+# per-band counters
+C_COMPOSITED = 0   # resampled slice samples with opacity > 0 blended into a pixel
+C_PROJECTED = 1    # non-transparent voxels decoded (shaded, premultiplied) for a slice band
+C_PIXELS_SKIPPED = 2  # opaque intermediate pixels jumped over inside a voxel run's span
+C_OPAQUE = 3       # intermediate pixels that reached max_ray_opacity
+N_COUNTERS = 4
+
+
+class Encoded(NamedTuple):
+    """One principal axis' run-length encoding (slices along ``c``, scanlines along ``b``,
+    voxels along ``a``; see :class:`vrbench_renderers.shearwarp.AxisEncoding`)."""
+
+    na: int
+    nb: int
+    nc: int
+    run_ptr: np.ndarray    # int64 (nc * nb + 1): runs of scanline (w, j) are run_ptr[w*nb+j:...+1]
+    runs: np.ndarray       # int32 (R, 2): [start, end) voxel index along a of a non-transparent run
+    run_vox: np.ndarray    # int64 (R,): index of the run's first voxel in the compact arrays
+    alpha: np.ndarray      # float32 (Q,): opacity per unit distance
+    rgb: np.ndarray        # float32 (Q, 3): classified colour (not opacity-weighted)
+    normal: np.ndarray     # uint16 (Q,): quantised normal index (0: no normal)
+
+
+class View(NamedTuple):
+    """Per-view constants of the slice compositing."""
+
+    si: float          # shear of a per slice (index units)
+    sj: float          # shear of b per slice
+    ua: float          # base-plane a of intermediate column 0
+    vb: float          # base-plane b of intermediate row 0
+    inv_up: float      # base-plane units per intermediate pixel (1 / upsample)
+    up: float          # upsample
+    ascending: int     # 1: slice 0 is in front
+    band: int          # intermediate rows per work item
+    diffuse: np.ndarray    # float32 (T, 3): ambient + diffuse factor per normal index
+    specular: np.ndarray   # float32 (T, 3): specular term per normal index
+    corr: np.ndarray       # float32 (M,): opacity correction table over alpha in [0, 1]
+    corr_on: int           # 0: exponent 1, no correction
+    max_opacity: np.float32
+    skip_runs: int
+    skip_opaque: int
+    quant8: int
+
+
+# ---------------------------------------------------------------------------------- prepare
+@njit(cache=True)
+def _classify_slice(k, data, lut, lo, scale, alpha):
+    for j in range(data.shape[1]):
+        for i in range(data.shape[2]):
+            a, r, g, b = transfer.lookup(lut, data[k, j, i], lo, scale)
+            alpha[k, j, i] = a
+
+
+@njit(cache=True, parallel=True)
+def classify_opacity(data, lut, lo, scale, alpha):
+    """Opacity (per unit distance) of every voxel through the lookup table (float32)."""
+    for k in prange(data.shape[0]):
+        _classify_slice(np.int64(k), data, lut, lo, scale, alpha)
+
+
+@njit(cache=True)
+def classify_colours(values, lut, lo, scale, out):
+    """Classified colour (not opacity-weighted) of each value of the 1-D ``values`` (0 where
+    the opacity is 0, as :func:`vrbench.kernels.transfer.lookup` leaves it)."""
+    for q in range(values.shape[0]):
+        a, r, g, b = transfer.lookup(lut, values[q], lo, scale)
+        out[q, 0] = r
+        out[q, 1] = g
+        out[q, 2] = b
+
+
+@njit(cache=True)
+def octahedral_index(nx, ny, nz, res):
+    """Index ``1 + iv * res + iu`` of the unit vector's cell on the ``res x res`` octahedral
+    map (0 is reserved for "no normal")."""
+    s = abs(nx) + abs(ny) + abs(nz)
+    p = nx / s
+    q = ny / s
+    if nz < 0.0:
+        p2 = (1.0 - abs(q)) * (1.0 if p >= 0.0 else -1.0)
+        q2 = (1.0 - abs(p)) * (1.0 if q >= 0.0 else -1.0)
+        p = p2
+        q = q2
+    iu = min(max(int((p + 1.0) * 0.5 * res), 0), res - 1)
+    iv = min(max(int((q + 1.0) * 0.5 * res), 0), res - 1)
+    return 1 + iv * res + iu
+
+
+@njit(cache=True)
+def octahedral_normal(index, res):
+    """The unit vector at the centre of octahedral cell ``index`` (``index >= 1``)."""
+    c = index - 1
+    iu = c % res
+    iv = c // res
+    p = (iu + 0.5) / res * 2.0 - 1.0
+    q = (iv + 0.5) / res * 2.0 - 1.0
+    z = 1.0 - abs(p) - abs(q)
+    if z < 0.0:
+        p2 = (1.0 - abs(q)) * (1.0 if p >= 0.0 else -1.0)
+        q2 = (1.0 - abs(p)) * (1.0 if q >= 0.0 else -1.0)
+        p = p2
+        q = q2
+    n = math.sqrt(p * p + q * q + z * z)
+    return p / n, q / n, z / n
+
+
+@njit(cache=True)
+def _normal_slice(k, data, alpha, min_alpha, hx, hy, hz, g2_min, res, out):
+    nz, ny, nx = data.shape
+    k0 = min(k, nz - 2)
+    fz = np.float32(k - k0)
+    for j in range(ny):
+        j0 = min(j, ny - 2)
+        fy = np.float32(j - j0)
+        for i in range(nx):
+            if alpha[k, j, i] <= min_alpha:
+                out[k, j, i] = 0
+                continue
+            i0 = min(i, nx - 2)
+            gx, gy, gz = sampling.central_gradient(data, i0, j0, k0, np.float32(i - i0), fy, fz,
+                                                   hx, hy, hz)
+            g2 = gx * gx + gy * gy + gz * gz
+            if g2 <= g2_min:
+                out[k, j, i] = 0
+            else:
+                inv = 1.0 / math.sqrt(g2)
+                out[k, j, i] = octahedral_index(gx * inv, gy * inv, gz * inv, res)
+
+
+@njit(cache=True, parallel=True)
+def quantised_normals(data, alpha, min_alpha, hx, hy, hz, g2_min, res, out):
+    """Quantised normal index (uint16) of every voxel with opacity above ``min_alpha``: the
+    central-difference gradient at the grid point (one-sided at the border, world units),
+    normalised, on the ``res x res`` octahedral map; 0 where the gradient is (almost) zero
+    or the voxel is transparent."""
+    for k in prange(data.shape[0]):
+        _normal_slice(np.int64(k), data, alpha, min_alpha, hx, hy, hz, g2_min, res, out)
+
+
+# ---------------------------------------------------------------------------------- per view
+@njit(cache=True)
+def shade_table(res, shaded, vx, vy, vz, ambient, kd, ks, ns, int_ns, light_dirs, half_vecs,
+                light_cols, diffuse, specular):
+    """Per normal index: the factor of the colour (ambient + diffuse) and the specular term
+    of eq. 9 for this view (index 0, no normal: ambient only; unshaded: factor 1, no
+    specular)."""
+    f0 = np.float32(0.0)
+    f1 = np.float32(1.0)
+    n = diffuse.shape[0]
+    for t in range(n):
+        if not shaded:
+            diffuse[t, 0] = f1
+            diffuse[t, 1] = f1
+            diffuse[t, 2] = f1
+            specular[t, 0] = f0
+            specular[t, 1] = f0
+            specular[t, 2] = f0
+            continue
+        if t == 0:
+            gx = f0
+            gy = f0
+            gz = f0
+        else:
+            nx, ny, nz = octahedral_normal(t, res)
+            gx = np.float32(nx)
+            gy = np.float32(ny)
+            gz = np.float32(nz)
+        sr, sg, sb = shading.phong(f0, f0, f0, gx, gy, gz, np.float32(0.5), vx, vy, vz, ambient,
+                                   kd, ks, ns, int_ns, light_dirs, half_vecs, light_cols)
+        tr, tg, tb = shading.phong(f1, f1, f1, gx, gy, gz, np.float32(0.5), vx, vy, vz, ambient,
+                                   kd, ks, ns, int_ns, light_dirs, half_vecs, light_cols)
+        specular[t, 0] = sr
+        specular[t, 1] = sg
+        specular[t, 2] = sb
+        diffuse[t, 0] = tr - sr
+        diffuse[t, 1] = tg - sg
+        diffuse[t, 2] = tb - sb
+
+
+@njit(cache=True)
+def correction_table(n, exponent, out):
+    """``out[k]`` = opacity correction of ``k / (n - 1)`` for a step of ``exponent`` unit
+    distances (float32)."""
+    for k in range(n):
+        out[k] = transfer.correct_opacity(np.float32(k / (n - 1)), np.float32(exponent))
+
+
+@njit(cache=True)
+def _find(link, u):
+    """First pixel at or after ``u`` that is not opaque (path-compressing skip links)."""
+    r = u
+    while link[r] != r:
+        r = link[r]
+    while link[u] != r:
+        nxt = link[u]
+        link[u] = r
+        u = nxt
+    return r
+
+
+@njit(cache=True)
+def _decode_row(enc, view, w, j, row, counters):
+    """Shade and premultiply the non-transparent voxels of scanline ``(w, j)`` into ``row``."""
+    s = w * enc.nb + j
+    for r in range(enc.run_ptr[s], enc.run_ptr[s + 1]):
+        q = enc.run_vox[r]
+        for i in range(enc.runs[r, 0], enc.runs[r, 1]):
+            a = enc.alpha[q]
+            t = enc.normal[q]
+            row[i, 0] = a * (enc.rgb[q, 0] * view.diffuse[t, 0] + view.specular[t, 0])
+            row[i, 1] = a * (enc.rgb[q, 1] * view.diffuse[t, 1] + view.specular[t, 1])
+            row[i, 2] = a * (enc.rgb[q, 2] * view.diffuse[t, 2] + view.specular[t, 2])
+            row[i, 3] = a
+            q += 1
+        counters[C_PROJECTED] += enc.runs[r, 1] - enc.runs[r, 0]
+
+
+@njit(cache=True)
+def _clear_row(enc, w, j, row):
+    s = w * enc.nb + j
+    for r in range(enc.run_ptr[s], enc.run_ptr[s + 1]):
+        for i in range(enc.runs[r, 0], enc.runs[r, 1]):
+            row[i, 0] = 0.0
+            row[i, 1] = 0.0
+            row[i, 2] = 0.0
+            row[i, 3] = 0.0
+
+
+@njit(cache=True)
+def _quantise8(x):
+    return np.float32(math.floor(x * np.float32(255.0) + np.float32(0.5)) / np.float32(255.0))
+
+
+@njit(cache=True)
+def _composite_span(view, p, q, shift_a, row0, row1, fb, img_row, link, counters):
+    """Composite the resampled slice into the intermediate pixels ``p .. q`` of one row."""
+    f0 = np.float32(0.0)
+    f1 = np.float32(1.0)
+    gb = f1 - fb
+    ncorr = view.corr.shape[0]
+    cscale = np.float32(ncorr - 1)
+    u = _find(link, p) if view.skip_opaque else p
+    if view.skip_opaque:
+        counters[C_PIXELS_SKIPPED] += u - p
+    while u <= q:
+        a_ = u * view.inv_up + shift_a
+        i0 = int(a_)
+        fa = np.float32(a_ - i0)
+        ga = f1 - fa
+        w00 = ga * gb
+        w10 = fa * gb
+        w01 = ga * fb
+        w11 = fa * fb
+        sa = (w00 * row0[i0, 3] + w10 * row0[i0 + 1, 3] + w01 * row1[i0, 3]
+              + w11 * row1[i0 + 1, 3])
+        if sa > f0 and img_row[u, 3] < view.max_opacity:
+            sr = (w00 * row0[i0, 0] + w10 * row0[i0 + 1, 0] + w01 * row1[i0, 0]
+                  + w11 * row1[i0 + 1, 0])
+            sg = (w00 * row0[i0, 1] + w10 * row0[i0 + 1, 1] + w01 * row1[i0, 1]
+                  + w11 * row1[i0 + 1, 1])
+            sb = (w00 * row0[i0, 2] + w10 * row0[i0 + 1, 2] + w01 * row1[i0, 2]
+                  + w11 * row1[i0 + 1, 2])
+            inv = f1 / sa
+            if view.corr_on:
+                x = sa * cscale
+                k = min(int(x), ncorr - 2)
+                fk = x - np.float32(k)
+                ac = view.corr[k] + fk * (view.corr[k + 1] - view.corr[k])
+            else:
+                ac = sa
+            cr, cg, cb, ca = compositing.over_front_to_back(
+                img_row[u, 0], img_row[u, 1], img_row[u, 2], img_row[u, 3],
+                sr * inv, sg * inv, sb * inv, ac)
+            if view.quant8:
+                cr = _quantise8(cr)
+                cg = _quantise8(cg)
+                cb = _quantise8(cb)
+                ca = _quantise8(ca)
+            img_row[u, 0] = cr
+            img_row[u, 1] = cg
+            img_row[u, 2] = cb
+            img_row[u, 3] = ca
+            counters[C_COMPOSITED] += 1
+            if compositing.terminated(ca, view.max_opacity):
+                counters[C_OPAQUE] += 1
+                if view.skip_opaque:
+                    link[u] = u + 1
+        if view.skip_opaque:
+            nxt = _find(link, u + 1)
+            counters[C_PIXELS_SKIPPED] += nxt - (u + 1)
+            u = nxt
+        else:
+            u += 1
+
+
+@njit(cache=True)
+def _pixel_span(view, s, e, shift_a):
+    """Intermediate columns whose bilinear footprint in the slice touches voxels ``[s, e)``."""
+    lo = int(math.ceil((s - 1 - shift_a) * view.up))
+    hi = int(math.ceil((e - shift_a) * view.up)) - 1
+    return lo, hi
+
+
+@njit(cache=True)
+def composite_band(bi, enc, view, img, bufs, links, counters):
+    """Composite every slice, front to back, into the intermediate rows of band ``bi``."""
+    hi_rows, wi = img.shape[0], img.shape[1]
+    v0 = bi * view.band
+    v1 = min(v0 + view.band, hi_rows)
+    buf = bufs[bi]
+    link = links[bi]
+    cnt = counters[bi]
+    for r in range(v1 - v0):
+        for u in range(wi + 1):
+            link[r, u] = u
+    zero_row = buf.shape[0] - 1
+    na, nb, nc = enc.na, enc.nb, enc.nc
+    for step in range(nc):
+        w = step if view.ascending else nc - 1 - step
+        shift_a = view.ua + view.si * w
+        shift_b = view.vb + view.sj * w
+        bmin = v0 * view.inv_up + shift_b
+        bmax = (v1 - 1) * view.inv_up + shift_b
+        if bmax < 0.0 or bmin > nb - 1:
+            continue
+        jlo = max(int(math.floor(bmin)), 0)
+        jhi = min(int(math.floor(bmax)) + 1, nb - 1)
+        for j in range(jlo, jhi + 1):
+            _decode_row(enc, view, w, j, buf[j - jlo], cnt)
+        ulo = max(int(math.ceil(-shift_a * view.up)), 0)
+        uhi = min(int(math.floor((na - 1 - shift_a) * view.up)), wi - 1)
+        for v in range(v0, v1):
+            b = v * view.inv_up + shift_b
+            if b < 0.0 or b > nb - 1:
+                continue
+            j0 = min(int(b), nb - 1)
+            fb = np.float32(b - j0)
+            row0 = buf[j0 - jlo]
+            has1 = j0 + 1 <= jhi
+            row1 = buf[j0 + 1 - jlo] if has1 else buf[zero_row]
+            img_row = img[v]
+            lrow = link[v - v0]
+            if not view.skip_runs:
+                if ulo <= uhi:
+                    _composite_span(view, ulo, uhi, shift_a, row0, row1, fb, img_row, lrow, cnt)
+                continue
+            # merge the pixel spans of the runs of scanlines j0 and j0 + 1 (sorted by start)
+            s0 = w * nb + j0
+            r0 = enc.run_ptr[s0]
+            r0e = enc.run_ptr[s0 + 1]
+            if has1 and fb > 0.0:
+                r1 = enc.run_ptr[s0 + 1]
+                r1e = enc.run_ptr[s0 + 2]
+            else:
+                r1 = 0
+                r1e = 0
+            cur_lo = 0
+            cur_hi = -2
+            while r0 < r0e or r1 < r1e:
+                if r1 >= r1e or (r0 < r0e and enc.runs[r0, 0] <= enc.runs[r1, 0]):
+                    p, q = _pixel_span(view, enc.runs[r0, 0], enc.runs[r0, 1], shift_a)
+                    r0 += 1
+                else:
+                    p, q = _pixel_span(view, enc.runs[r1, 0], enc.runs[r1, 1], shift_a)
+                    r1 += 1
+                if p <= cur_hi + 1:
+                    cur_hi = max(cur_hi, q)
+                    continue
+                lo_ = max(cur_lo, ulo)
+                hi_ = min(cur_hi, uhi)
+                if lo_ <= hi_:
+                    _composite_span(view, lo_, hi_, shift_a, row0, row1, fb, img_row, lrow, cnt)
+                cur_lo = p
+                cur_hi = q
+            lo_ = max(cur_lo, ulo)
+            hi_ = min(cur_hi, uhi)
+            if lo_ <= hi_:
+                _composite_span(view, lo_, hi_, shift_a, row0, row1, fb, img_row, lrow, cnt)
+        for j in range(jlo, jhi + 1):
+            _clear_row(enc, w, j, buf[j - jlo])
+
+
+@njit(cache=True, parallel=True)
+def composite(enc, view, img, bufs, links, counters):
+    """Composite all slices into the intermediate image ``img`` (float32 ``(H, W, 4)``,
+    zeroed), one band of ``view.band`` rows per work item."""
+    for bi in prange(bufs.shape[0]):
+        composite_band(np.int64(bi), enc, view, img, bufs, links, counters)
+
+
+# ---------------------------------------------------------------------------------- warp
+@njit(cache=True)
+def _warp_row(row, img, coef, out):
+    for col in range(out.shape[1]):
+        x = coef[0] * col + coef[1] * row + coef[2]
+        y = coef[3] * col + coef[4] * row + coef[5]
+        r, g, b, a = sampling.bilinear_rgba(img, x, y)
+        out[row, col, 0] = r
+        out[row, col, 1] = g
+        out[row, col, 2] = b
+        out[row, col, 3] = a
+
+
+@njit(cache=True, parallel=True)
+def warp(img, coef, out):
+    """The 2-D warp: ``out[row, col]`` = bilinear sample of the intermediate image at column
+    ``coef[0] * col + coef[1] * row + coef[2]``, row ``coef[3] * col + coef[4] * row + coef[5]``
+    (zero outside it)."""
+    for row in prange(out.shape[0]):
+        _warp_row(np.int64(row), img, coef, out)
