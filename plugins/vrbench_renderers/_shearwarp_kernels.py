@@ -1,4 +1,4 @@
-"""numba kernels of the ``shearwarp`` renderer (imported lazily by :mod:`vrbench_renderers.shearwarp`).
+"""numba kernels of the ``shearwarp`` renderer (imported lazily by its light module).
 
 Classification, normal quantisation, the per-view shade table, the slice compositing of one
 band of intermediate-image scanlines and the final warp. Built on :mod:`vrbench.kernels`

@@ -274,7 +274,8 @@ class ShearWarpRenderer(Renderer):
         half_vectors(ldirs64, fwd[0], fwd[1], fwd[2], halves)
         v = np.asarray(camera.view_direction, dtype=np.float32)
         f32 = np.float32
-        sk.shade_table(res, int(sh.shaded), v[0], v[1], v[2], f32(sh.ka * sh.ambient), f32(sh.kd),
+        sk.shade_table(res, int(sh.shaded), v[0], v[1], v[2], f32(sh.ka * sh.ambient),
+                       f32(sh.kd),
                        f32(sh.ks), f32(sh.ns), integer_exponent(float(sh.ns)), ldirs, halves,
                        lcols, diffuse, specular)
         corr = np.empty(CORRECTION_ENTRIES, dtype=np.float32)

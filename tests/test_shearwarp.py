@@ -1,0 +1,330 @@
+"""The shear-warp renderer against a numpy oracle of the same algorithm, a pre-classified ray
+caster on axis-aligned views, the reference (front and back faces), and its own invariants."""
+
+from __future__ import annotations
+
+import numba
+import numpy as np
+import pytest
+from naive import gradient_volume, trilinear
+from vrbench_renderers.shearwarp import AXES, ShearWarpRenderer, principal_axis
+
+from vrbench.camera import Camera, bounding_radius, world_to_index_transform
+from vrbench.classification import build_lookup_table, shading_arrays
+from vrbench.datasets.procedural import sphere_shell
+from vrbench.scenario import scenario_from_dict
+from vrbench.testing import check_renderer
+from vrbench.volume import Volume
+
+SEMI = [[0.3, 0.0], [1.0, 0.6]]
+COLOURS = [[0.0, 1.0, 0.5, 0.2], [1.0, 0.2, 0.6, 1.0]]
+
+
+def _scenario(opacity=SEMI, shaded=False, color=COLOURS, projection="orthographic"):
+    d = {"name": "test", "data": {"dataset": "sphere_shell"},
+         "classification": {"opacity": opacity, "color": color}}
+    if shaded:
+        d["shading"] = {"model": "phong"}
+        d["lights"] = [{"direction": [0, 0, 1]},
+                       {"direction": [1, 1, 0.5], "frame": "world", "color": [1, 0.5, 0.5]}]
+    if projection == "perspective":
+        d["camera"] = {"projection": "perspective"}
+    return scenario_from_dict(d)
+
+
+def _camera(vol, view, magnification=1.0):
+    return Camera.looking_at_volume(view, vol.shape, vol.spacing, magnification=magnification)
+
+
+def _render(vol, sc, cam, w, h, **params):
+    r = ShearWarpRenderer()
+    return r.render(r.prepare(vol, sc, r.make_params(params)), cam, w, h)
+
+
+# ------------------------------------------------------------------------------ numpy oracle
+def _lookup(lut, values):
+    """vrbench.kernels.transfer.lookup in numpy (float64)."""
+    n = lut.rgba.shape[0]
+    u = np.clip((values - lut.lo) * lut.scale, 0.0, n - 1)
+    li = np.minimum(u.astype(int), n - 2)
+    f = (u - li)[..., None]
+    return lut.rgba[li].astype(np.float64) * (1 - f) + lut.rgba[li + 1] * f
+
+
+def _octahedral_index(n, res):
+    s = np.maximum(np.abs(n).sum(axis=-1), 1e-300)
+    p, q = n[..., 0] / s, n[..., 1] / s
+    neg = n[..., 2] < 0
+    p2 = (1 - np.abs(q)) * np.where(p >= 0, 1.0, -1.0)
+    q2 = (1 - np.abs(p)) * np.where(q >= 0, 1.0, -1.0)
+    p, q = np.where(neg, p2, p), np.where(neg, q2, q)
+    iu = np.clip(((p + 1) * 0.5 * res).astype(int), 0, res - 1)
+    iv = np.clip(((q + 1) * 0.5 * res).astype(int), 0, res - 1)
+    return 1 + iv * res + iu
+
+
+def _octahedral_normal(index, res):
+    c = index - 1
+    p = (c % res + 0.5) / res * 2 - 1
+    q = (c // res + 0.5) / res * 2 - 1
+    z = 1 - np.abs(p) - np.abs(q)
+    neg = z < 0
+    p2 = (1 - np.abs(q)) * np.where(p >= 0, 1.0, -1.0)
+    q2 = (1 - np.abs(p)) * np.where(q >= 0, 1.0, -1.0)
+    p, q = np.where(neg, p2, p), np.where(neg, q2, q)
+    v = np.stack([p, q, z], axis=-1)
+    return v / np.linalg.norm(v, axis=-1, keepdims=True)
+
+
+def _phong(colour, normal, camera, sh):
+    """Eq. 9, two-sided, float64; colour (..., 3), unit normal (..., 3) or 0 (ambient only)."""
+    v = camera.view_direction
+    n = np.where((normal @ v < 0)[..., None], -normal, normal)
+    amb = sh.ka * sh.ambient
+    diff = np.full(colour.shape, amb)
+    spec = np.zeros(colour.shape)
+    for ld, lc in zip(sh.light_dirs, sh.light_colors):
+        h = ld + v
+        h = h / np.linalg.norm(h)
+        diff += sh.kd * np.maximum(n @ ld, 0)[..., None] * lc
+        spec += sh.ks * (np.maximum(n @ h, 0) ** sh.ns)[..., None] * lc
+    has = (np.abs(normal).sum(axis=-1) > 0)[..., None]
+    return np.where(has, colour * diff + spec, colour * amb)
+
+
+def shearwarp_oracle(vol, sc, cam, width, height, *, min_voxel_opacity=0.002,
+                     max_ray_opacity=0.99, upsample=1, normal_resolution=64):
+    """The shear-warp algorithm of :mod:`vrbench_renderers.shearwarp`, dense, float64."""
+    lut = build_lookup_table(sc.classification, vol)
+    data = vol.data.astype(np.float64)
+    rgba = _lookup(lut, data)
+    alpha = np.where(rgba[..., 3] > min_voxel_opacity, rgba[..., 3], 0.0)
+    colour = rgba[..., :3]
+    if sc.shaded:
+        g = gradient_volume(vol.data, vol.spacing)
+        gn = np.linalg.norm(g, axis=-1)
+        unit = g / np.maximum(gn, 1e-300)[..., None]
+        idx = np.where(gn > 1e-9, _octahedral_index(unit, normal_resolution), 0)
+        normal = np.where((idx > 0)[..., None], _octahedral_normal(np.maximum(idx, 1),
+                                                                   normal_resolution), 0.0)
+        colour = _phong(colour, normal, cam, shading_arrays(sc, cam))
+    premult = np.concatenate([colour * alpha[..., None], alpha[..., None]], axis=-1)
+    spacing = np.asarray(vol.spacing, dtype=np.float64)
+    r = cam.forward / spacing
+    c = principal_axis(r)
+    a_ax, b_ax = AXES[c]
+    order = {0: (2, 0, 1), 1: (1, 0, 2), 2: (0, 1, 2)}[c]
+    vox = np.transpose(premult, order + (3,))  # (nc, nb, na, 4)
+    nc, nb, na = vox.shape[:3]
+    si, sj = r[a_ax] / r[c], r[b_ax] / r[c]
+    ua, vb = min(0.0, -si * (nc - 1)), min(0.0, -sj * (nc - 1))
+    wi = int(np.floor(((na - 1) + abs(si) * (nc - 1)) * upsample + 1e-9)) + 2
+    hi = int(np.floor(((nb - 1) + abs(sj) * (nc - 1)) * upsample + 1e-9)) + 2
+    exponent = spacing[c] / abs(cam.forward[c]) / lut.unit_distance
+    img = np.zeros((hi, wi, 4))
+    vv, uu = np.mgrid[0:hi, 0:wi].astype(np.float64)
+    padded = np.zeros((nc, nb + 1, na + 1, 4))
+    padded[:, :nb, :na] = vox
+    slices = range(nc) if r[c] > 0 else range(nc - 1, -1, -1)
+    for w in slices:
+        a = uu / upsample + ua + si * w
+        b = vv / upsample + vb + sj * w
+        ok = (a >= 0) & (a <= na - 1) & (b >= 0) & (b <= nb - 1)
+        a, b = np.where(ok, a, 0.0), np.where(ok, b, 0.0)
+        i0, j0 = np.minimum(a.astype(int), na - 1), np.minimum(b.astype(int), nb - 1)
+        fa, fb = (a - i0)[..., None], (b - j0)[..., None]
+        s = ((1 - fa) * (1 - fb) * padded[w, j0, i0] + fa * (1 - fb) * padded[w, j0, i0 + 1]
+             + (1 - fa) * fb * padded[w, j0 + 1, i0] + fa * fb * padded[w, j0 + 1, i0 + 1])
+        s = np.where(ok[..., None], s, 0.0)
+        sa = s[..., 3]
+        live = (sa > 0) & (img[..., 3] < max_ray_opacity)
+        ac = 1 - (1 - sa) ** exponent
+        scale = np.where(sa > 0, ac / np.where(sa > 0, sa, 1.0), 0.0)
+        wgt = (1 - img[..., 3]) * scale
+        img = np.where(live[..., None], img + wgt[..., None] * s, img)
+    # warp: the ray through each pixel centre meets the base plane c = 0
+    scale_w, offset = world_to_index_transform(vol.shape, vol.spacing)
+    out = np.zeros((height, width, 4))
+    cols, rows = Camera.ndc_axes(width, height)
+    h = cam.half_extent
+    pimg = np.zeros((hi + 2, wi + 2, 4))
+    pimg[1:-1, 1:-1] = img
+    for row in range(height):
+        for col in range(width):
+            p = h * (cols[col] * cam.right + rows[row] * cam.up)
+            x = p * scale_w + offset
+            t = -x[c] / r[c]
+            px = (x[a_ax] + t * r[a_ax] - ua) * upsample + 1
+            py = (x[b_ax] + t * r[b_ax] - vb) * upsample + 1
+            if not (0 <= px < wi + 1 and 0 <= py < hi + 1):
+                continue
+            x0, y0 = int(px), int(py)
+            fx, fy = px - x0, py - y0
+            out[row, col] = ((1 - fx) * (1 - fy) * pimg[y0, x0] + fx * (1 - fy) * pimg[y0, x0 + 1]
+                             + (1 - fx) * fy * pimg[y0 + 1, x0] + fx * fy * pimg[y0 + 1, x0 + 1])
+    return out
+
+
+@pytest.mark.parametrize("shaded", [False, True])
+@pytest.mark.parametrize("view,upsample", [((0.3, -0.8, 0.5), 1), ((-0.7, 0.2, -0.4), 2),
+                                           ((0.5, 0.45, -0.74), 1)])
+def test_matches_numpy_oracle(shaded, view, upsample):
+    vol = sphere_shell(11)
+    sc = _scenario(shaded=shaded)
+    cam = _camera(vol, view)
+    out = _render(vol, sc, cam, 18, 14, upsample=upsample)
+    ref = shearwarp_oracle(vol, sc, cam, 18, 14, upsample=upsample)
+    assert out.image.dtype == np.float32 and out.image.shape == (14, 18, 4)
+    assert ref[..., 3].max() > 0.5
+    np.testing.assert_allclose(out.image, ref, atol=2e-5, rtol=0)
+
+
+def test_anisotropic_spacing_matches_oracle():
+    base = sphere_shell(12)
+    vol = Volume("aniso", np.ascontiguousarray(base.data[:, :, 2:11]), spacing=(1.0, 0.7, 1.6))
+    sc = _scenario(shaded=True)
+    cam = _camera(vol, (0.4, 0.5, -0.6))
+    out = _render(vol, sc, cam, 16, 16)
+    np.testing.assert_allclose(out.image, shearwarp_oracle(vol, sc, cam, 16, 16), atol=2e-5)
+
+
+# --------------------------------------------------- axis-aligned: a pre-classified raycaster
+def _preclassified_raycast(vol, sc, cam, width, height, max_ray_opacity):
+    """Rays through the pixel centres, samples one voxel apart on the slices (step 1), each the
+    trilinear interpolation of the opacity-weighted, unshaded classified voxels."""
+    lut = build_lookup_table(sc.classification, vol)
+    rgba = _lookup(lut, vol.data.astype(np.float64))
+    alpha = np.where(rgba[..., 3] > 0.002, rgba[..., 3], 0.0)
+    field = np.concatenate([rgba[..., :3] * alpha[..., None], alpha[..., None]], axis=-1)
+    scale, offset = world_to_index_transform(vol.shape, vol.spacing)
+    cols, rows = Camera.ndc_axes(width, height)
+    n = np.array(vol.shape[::-1])
+    out = np.zeros((height, width, 4))
+    for row in range(height):
+        for col in range(width):
+            p = cam.half_extent * (cols[col] * cam.right + rows[row] * cam.up)
+            x = p * scale + offset
+            d = cam.forward * scale
+            c = int(np.argmax(np.abs(d)))
+            acc = np.zeros(4)
+            ks = range(n[c]) if d[c] > 0 else range(n[c] - 1, -1, -1)
+            for k in ks:
+                q = x + (k - x[c]) / d[c] * d
+                if np.any(q < -1e-9) or np.any(q > n - 1 + 1e-9) or acc[3] >= max_ray_opacity:
+                    continue
+                q = np.clip(q, 0, n - 1)
+                s = trilinear(field, q[0:1], q[1:2], q[2:3])[0]
+                acc = acc + (1 - acc[3]) * s
+            out[row, col] = acc
+    return out
+
+
+@pytest.mark.parametrize("view", [(1, 0, 0), (0, -1, 0), (0, 0, 1)])
+def test_axis_views_match_preclassified_raycast(view):
+    """Axis-on the sample distance is one voxel (no correction), and with one pixel per voxel,
+    pixel centres on voxel centres, the warp is the identity: shear-warp is the raycaster."""
+    vol = sphere_shell(11)
+    sc = _scenario()
+    width = 15  # 11 voxels + 2 on each side: pixel centres on voxel centres
+    radius = bounding_radius(vol.shape, vol.spacing)
+    cam = _camera(vol, view, magnification=2 * radius / width)  # one voxel per pixel
+    out = _render(vol, sc, cam, width, width, max_ray_opacity=0.95)
+    ref = _preclassified_raycast(vol, sc, cam, width, width, 0.95)
+    assert ref[..., 3].max() > 0.5
+    np.testing.assert_allclose(out.image, ref, atol=2e-5, rtol=0)
+
+
+# ---------------------------------------------------------------------- invariants
+def test_skipping_does_not_change_the_image():
+    vol = sphere_shell(16)
+    sc = _scenario([[0.3, 0.0], [0.6, 0.9], [1.0, 1.0]], shaded=True)
+    cam = _camera(vol, (0.3, -0.8, 0.5))
+    images, counters = [], []
+    for st in (True, False):
+        for so in (True, False):
+            out = _render(vol, sc, cam, 24, 24, skip_transparent=st, skip_opaque=so,
+                          max_ray_opacity=0.9)
+            images.append(out.image)
+            counters.append(out.counters)
+    for im in images[1:]:
+        assert np.array_equal(im, images[0])
+    assert counters[0]["pixels_skipped"] > 0 and counters[1]["pixels_skipped"] == 0
+    assert counters[0]["shearwarp_pixels_opaque"] > 0
+
+
+VIEWS_TIES = [(1, 0, 0), (0, -1, 0), (0, 0, -1), (1, 1, 0), (0, -1, 1), (1, 1, 1),
+              (-1, -1, -1), (1, -1, 1)]
+
+
+@pytest.mark.parametrize("view", VIEWS_TIES)
+def test_axis_45_degree_and_corner_views_are_finite(view):
+    vol = Volume("box", np.ascontiguousarray(sphere_shell(12).data[:, 1:, 2:]))
+    sc = _scenario(shaded=True)
+    out = _render(vol, sc, _camera(vol, view), 20, 16)
+    assert np.isfinite(out.image).all()
+    assert out.image[..., 3].max() > 0.3
+    assert 0 <= out.image.min() and out.image[..., 3].max() <= 1
+    d = np.abs(np.asarray(view, dtype=float))
+    assert out.counters["shearwarp_principal_axis"] == int(np.argmax(d))
+
+
+def test_deterministic_and_independent_of_threads():
+    vol = sphere_shell(20)
+    sc = _scenario(shaded=True)
+    cam = _camera(vol, (0.3, -0.8, 0.5))
+    r = ShearWarpRenderer()
+    prep = r.prepare(vol, sc, r.make_params({}))
+    a = r.render(prep, cam, 32, 32).image
+    b = r.render(prep, cam, 32, 32).image
+    old = numba.get_num_threads()
+    try:
+        numba.set_num_threads(1)
+        c = r.render(prep, cam, 32, 32).image
+    finally:
+        numba.set_num_threads(old)
+    assert np.array_equal(a, b) and np.array_equal(a, c)
+
+
+def test_uint8_precision_rounds_the_intermediate_image():
+    vol = sphere_shell(16)
+    sc = _scenario(shaded=True)
+    cam = _camera(vol, (1, 0, 0))
+    f = _render(vol, sc, cam, 14, 14).image
+    q = _render(vol, sc, cam, 14, 14, precision="uint8").image
+    assert not np.array_equal(f, q)
+    assert np.sqrt(((f - q) ** 2).mean()) < 0.02
+
+
+def test_perspective_is_unsupported():
+    reasons = ShearWarpRenderer.unsupported_reasons(_scenario(projection="perspective"))
+    assert reasons and "perspective" in reasons[0]
+
+
+def test_front_faces_are_seen_from_every_side():
+    """A box whose six faces have six values (colours): from each axis the face nearest the
+    eye fills the centre of the image, as in the reference renderer."""
+    nz, ny, nx = 10, 13, 16
+    data = np.zeros((nz, ny, nx), dtype=np.float32)
+    faces = {(-1, 0): 1, (1, 0): 2, (-1, 1): 3, (1, 1): 4, (-1, 2): 5, (1, 2): 6}
+    data[:, :, 0], data[:, :, -1] = 1, 2
+    data[:, 0, 1:-1], data[:, -1, 1:-1] = 3, 4
+    data[0, 1:-1, 1:-1], data[-1, 1:-1, 1:-1] = 5, 6
+    vol = Volume("faces", data)
+    ramp = [[0.0, 0.0], [0.5, 0.0], [0.6, 1.0], [6.0, 1.0]]
+    palette = {1: (1, 0, 0), 2: (0, 1, 0), 3: (0, 0, 1), 4: (1, 1, 0), 5: (1, 0, 1), 6: (0, 1, 1)}
+    color = [[0.0, 0, 0, 0]] + [[float(v), *map(float, palette[v])] for v in range(1, 7)]
+    d = {"name": "faces", "data": {"dataset": "faces"},
+         "classification": {"opacity": ramp, "color": color, "domain": [0.0, 6.0]}}
+    sc = scenario_from_dict(d)
+    for (sign, axis), value in faces.items():
+        view = [0.0, 0.0, 0.0]
+        view[axis] = float(sign)
+        out = _render(vol, sc, _camera(vol, view), 24, 24).image
+        centre = out[12, 12]
+        assert centre[3] > 0.95
+        np.testing.assert_allclose(centre[:3] / centre[3], palette[value], atol=0.02,
+                                   err_msg=f"view {view}")
+
+
+def test_conformance_kit():
+    assert check_renderer("shearwarp").ok
