@@ -37,6 +37,7 @@ class Encoded(NamedTuple):
     alpha: np.ndarray      # float32 (Q,): opacity per unit distance
     rgb: np.ndarray        # float32 (Q, 3): classified colour (not opacity-weighted)
     normal: np.ndarray     # uint16 (Q,): quantised normal index (0: no normal)
+    slice_rows: np.ndarray  # int32 (nc, 2): first and last scanline with runs (-1, -2: none)
 
 
 class View(NamedTuple):
@@ -341,10 +342,15 @@ def composite_band(bi, enc, view, img, bufs, links, counters):
         bmax = (v1 - 1) * view.inv_up + shift_b
         if bmax < 0.0 or bmin > nb - 1:
             continue
-        jlo = max(int(math.floor(bmin)), 0)
-        jhi = min(int(math.floor(bmax)) + 1, nb - 1)
+        base = max(int(math.floor(bmin)), 0)  # buffer row 0 is scanline base
+        jhi_all = min(int(math.floor(bmax)) + 1, nb - 1)
+        jlo = max(base, enc.slice_rows[w, 0])
+        jhi = min(jhi_all, enc.slice_rows[w, 1])
+        if jlo > jhi:
+            continue
         for j in range(jlo, jhi + 1):
-            _decode_row(enc, view, w, j, buf[j - jlo], cnt)
+            if enc.run_ptr[w * nb + j + 1] > enc.run_ptr[w * nb + j]:
+                _decode_row(enc, view, w, j, buf[j - base], cnt)
         ulo = max(int(math.ceil(-shift_a * view.up)), 0)
         uhi = min(int(math.floor((na - 1 - shift_a) * view.up)), wi - 1)
         for v in range(v0, v1):
@@ -352,10 +358,12 @@ def composite_band(bi, enc, view, img, bufs, links, counters):
             if b < 0.0 or b > nb - 1:
                 continue
             j0 = min(int(b), nb - 1)
+            if view.skip_runs and (j0 + 1 < jlo or j0 > jhi):
+                continue  # neither contributing scanline has a run
             fb = np.float32(b - j0)
-            row0 = buf[j0 - jlo]
-            has1 = j0 + 1 <= jhi
-            row1 = buf[j0 + 1 - jlo] if has1 else buf[zero_row]
+            row0 = buf[j0 - base]
+            has1 = j0 + 1 <= jhi_all
+            row1 = buf[j0 + 1 - base] if has1 else buf[zero_row]
             img_row = img[v]
             lrow = link[v - v0]
             if not view.skip_runs:
@@ -395,7 +403,8 @@ def composite_band(bi, enc, view, img, bufs, links, counters):
             if lo_ <= hi_:
                 _composite_span(view, lo_, hi_, shift_a, row0, row1, fb, img_row, lrow, cnt)
         for j in range(jlo, jhi + 1):
-            _clear_row(enc, w, j, buf[j - jlo])
+            if enc.run_ptr[w * nb + j + 1] > enc.run_ptr[w * nb + j]:
+                _clear_row(enc, w, j, buf[j - base])
 
 
 @njit(cache=True, parallel=True)

@@ -113,6 +113,8 @@ class AxisEncoding:
     are the scanline's runs; ``runs[r]`` is ``[start, end)`` in ``i`` of a run of
     non-transparent voxels, whose data start at ``run_vox[r]`` in ``alpha`` (opacity per unit
     distance), ``rgb`` (colour, not opacity-weighted) and ``normal`` (quantised normal index).
+    ``slice_rows[w]`` is the first and last scanline of slice ``w`` with a run (``-1, -2``
+    for an empty slice).
     """
 
     axis: int
@@ -125,12 +127,13 @@ class AxisEncoding:
     alpha: np.ndarray
     rgb: np.ndarray
     normal: np.ndarray
+    slice_rows: np.ndarray
 
     @property
     def nbytes(self) -> int:
         """Bytes of the encoding's arrays."""
         return sum(a.nbytes for a in (self.run_ptr, self.runs, self.run_vox, self.alpha,
-                                      self.rgb, self.normal))
+                                      self.rgb, self.normal, self.slice_rows))
 
 
 @dataclass
@@ -175,7 +178,12 @@ def encode_axis(axis: int, data, alpha, normals, lut, min_alpha: float) -> AxisE
     rgb = np.empty((len(values), 3), dtype=np.float32)
     sk.classify_colours(values, lut.rgba, np.float32(lut.lo), np.float32(lut.scale), rgb)
     nrm = np.ascontiguousarray(np.transpose(normals, order)[mask], dtype=np.uint16)
-    return AxisEncoding(axis, na, nb, nc, run_ptr, runs, run_vox, a, rgb, nrm)
+    occupied = (np.diff(run_ptr) > 0).reshape(nc, nb)
+    any_row = occupied.any(axis=1)
+    slice_rows = np.full((nc, 2), (-1, -2), dtype=np.int32)
+    slice_rows[any_row, 0] = np.argmax(occupied[any_row], axis=1)
+    slice_rows[any_row, 1] = nb - 1 - np.argmax(occupied[any_row, ::-1], axis=1)
+    return AxisEncoding(axis, na, nb, nc, run_ptr, runs, run_vox, a, rgb, nrm, slice_rows)
 
 
 def principal_axis(forward_index) -> int:
@@ -288,7 +296,7 @@ class ShearWarpRenderer(Renderer):
                        f32(prm.max_ray_opacity), int(prm.skip_transparent),
                        int(prm.skip_opaque), int(prm.precision == "uint8"))
         kenc = sk.Encoded(na, nb, nc, enc.run_ptr, enc.runs, enc.run_vox, enc.alpha, enc.rgb,
-                          enc.normal)
+                          enc.normal, enc.slice_rows)
         nbands = -(-hi // BAND)
         buf_rows = int(math.floor((BAND - 1) / up)) + 4
         img = np.zeros((hi, wi, 4), dtype=np.float32)

@@ -128,6 +128,21 @@ def bilinear_rgba(image, x, y):
     y0 = int(np.floor(y))
     fx = x - x0
     fy = y - y0
+    if x0 >= 0 and y0 >= 0 and x0 + 1 < w and y0 + 1 < h:  # inside: the four taps directly
+        gx = 1.0 - fx
+        gy = 1.0 - fy
+        w00 = gx * gy
+        w10 = fx * gy
+        w01 = gx * fy
+        w11 = fx * fy
+        return (w00 * image[y0, x0, 0] + w10 * image[y0, x0 + 1, 0]
+                + w01 * image[y0 + 1, x0, 0] + w11 * image[y0 + 1, x0 + 1, 0],
+                w00 * image[y0, x0, 1] + w10 * image[y0, x0 + 1, 1]
+                + w01 * image[y0 + 1, x0, 1] + w11 * image[y0 + 1, x0 + 1, 1],
+                w00 * image[y0, x0, 2] + w10 * image[y0, x0 + 1, 2]
+                + w01 * image[y0 + 1, x0, 2] + w11 * image[y0 + 1, x0 + 1, 2],
+                w00 * image[y0, x0, 3] + w10 * image[y0, x0 + 1, 3]
+                + w01 * image[y0 + 1, x0, 3] + w11 * image[y0 + 1, x0 + 1, 3])
     for dy in range(2):
         yy = y0 + dy
         if yy < 0 or yy >= h:

@@ -1,0 +1,193 @@
+"""shearwarp against VolPack (the ``volpack`` peer) on the six paper scenes, one run, alternating.
+
+Scenes: ``scenarios/paper2000/{aneurism,neghip,skull,fuel,shockwave,marschner_lobb}.toml`` as
+they are (their transfer functions, shading and lights), at ``--size`` pixels square (256),
+over the first ``--views`` of the sweep's 24 random views (``vrbench.views.random_views``).
+
+Per scene, in one process, through the plugin interface: each renderer is prepared once
+(``prepare_s``: shearwarp's classification and run-length encoding, VolPack's quantisation,
+normals and ``vpClassifyVolume``); then per view, the renderers take turns (order reversed
+every other view, ``_bench_support.time_renderers``): one untimed warm-up render (the first
+is ``compile_s``) and ``--repeats`` timed renders. shearwarp runs twice, at 1 and at 2 numba
+threads (``shearwarp-1t``, ``shearwarp-2t``); VolPack 1.0 is single-threaded. Reported per
+scene: median frame times, the per-view paired ratios shearwarp / volpack, shearwarp's ns per
+composited voxel per core (``frame * threads / voxels_composited``), the memory of the three
+encodings against the raw float32 volume, and with references (``--error-views``, default
+all views) RMSE and FLIP of each renderer against the ``reference`` renderer at its defaults
+(cached under ``$VRBENCH_CACHE/references``).
+
+Usage::
+
+    python benchmarks/shearwarp_vs_volpack.py --views 24 --out reports/shearwarp/bench.json
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import statistics
+import sys
+import time
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent
+sys.path.insert(0, str(HERE))
+
+SCENES = ("aneurism", "neghip", "skull", "fuel", "shockwave", "marschner_lobb")
+
+
+class Threaded:
+    """A renderer run at a fixed numba thread count (set before every prepare and render)."""
+
+    def __init__(self, renderer, threads: int):
+        self.renderer, self.threads = renderer, threads
+
+    def _set(self):
+        import numba
+
+        numba.set_num_threads(self.threads)
+
+    def prepare(self, volume, scenario, params):
+        self._set()
+        return self.renderer.prepare(volume, scenario, params)
+
+    def render(self, prepared, camera, width, height):
+        self._set()
+        return self.renderer.render(prepared, camera, width, height)
+
+
+def _parse_args(argv):
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--scenes", nargs="*", default=list(SCENES), choices=SCENES)
+    p.add_argument("--views", type=int, default=24)
+    p.add_argument("--error-views", type=int, default=None,
+                   help="compare the first N views with the reference (default: all)")
+    p.add_argument("--size", type=int, default=256)
+    p.add_argument("--repeats", type=int, default=3)
+    p.add_argument("--param", action="append", default=[], metavar="KEY=VALUE",
+                   help="shearwarp parameter (repeatable; values are JSON)")
+    p.add_argument("--no-reference", action="store_true")
+    p.add_argument("--out", type=Path, required=True)
+    return p.parse_args(argv)
+
+
+def _reference_images(volume, scenario, cameras, size):
+    from vrbench.plugins import default_renderer_registry
+    from vrbench.reference_cache import ReferenceCache, reference_key, volume_identity
+
+    cls = default_renderer_registry().get("reference")
+    ref = cls()
+    params = cls.make_params({})
+    cache = ReferenceCache()
+    prepared = None
+    images = []
+    for cam in cameras:
+        key = reference_key(scenario=scenario, volume_id=volume_identity(volume),
+                            camera=cam.describe(), width=size, height=size,
+                            renderer_cls=cls, params=params)
+        hit = cache.get(key)
+        if hit is not None:
+            images.append(hit[0])
+            continue
+        if prepared is None:
+            prepared = ref.prepare(volume, scenario, params)
+        img = ref.render(prepared, cam, size, size).image
+        cache.put(key, img)
+        images.append(img)
+    return images
+
+
+def run_scene(scene, args) -> dict:
+    from _bench_support import load_volume, time_renderers
+
+    from vrbench.camera import Camera
+    from vrbench.metrics import compare_images
+    from vrbench.plugins import default_renderer_registry
+    from vrbench.scenario import load_scenario
+    from vrbench.views import random_views
+
+    from _bench_support import parse_key_values
+
+    registry = default_renderer_registry()
+    scenario = load_scenario(HERE.parent / "scenarios" / "paper2000" / f"{scene}.toml")
+    volume = load_volume(scenario)
+    cameras = [Camera.looking_at_volume(d, volume.shape, volume.spacing, up=scenario.camera.up)
+               for d in random_views(24)[:args.views]]
+    sw, vp = registry.get("shearwarp"), registry.get("volpack")
+    sw_params = sw.make_params(parse_key_values(args.param, "--param"))
+    renderers = {"shearwarp-1t": Threaded(sw(), 1), "volpack": Threaded(vp(), 1),
+                 "shearwarp-2t": Threaded(sw(), 2)}
+    params = {"shearwarp-1t": sw_params, "shearwarp-2t": sw_params,
+              "volpack": vp.make_params({})}
+    print(f"[{scene}] {volume.dims} spacing {volume.spacing}", flush=True)
+    timings = time_renderers(renderers, volume, scenario, params, cameras, args.size,
+                             args.size, args.repeats)
+    rec = {"scene": scene, "shape_zyx": list(volume.shape), "spacing": list(volume.spacing),
+           "views": len(cameras), "renderers": {}}
+    prep = sw().prepare(volume, scenario, sw_params)
+    rec["shearwarp_encoding_bytes"] = prep.nbytes
+    rec["raw_float32_bytes"] = int(volume.data.size * 4)
+    rec["non_transparent_voxels"] = prep.non_transparent
+    for name, t in timings.items():
+        per_view = [statistics.median(v) for v in t.frame_s]
+        entry = {"prepare_s": t.prepare_s, "compile_s": t.compile_s,
+                 "median_frame_s": t.median_frame_s, "median_frame_s_per_view": per_view,
+                 "params": params[name].model_dump(mode="json")}
+        if name.startswith("shearwarp"):
+            threads = renderers[name].threads
+            comp = [c["voxels_composited"] for c in t.counters]
+            entry["ns_per_composited_voxel_core"] = statistics.median(
+                s * threads / c * 1e9 for s, c in zip(per_view, comp, strict=True) if c)
+            entry["counters"] = t.counters
+        rec["renderers"][name] = entry
+        print(f"  {name}: median {t.median_frame_s * 1e3:.2f} ms, prepare {t.prepare_s:.2f} s",
+              flush=True)
+    vpv = rec["renderers"]["volpack"]["median_frame_s_per_view"]
+    for name in ("shearwarp-1t", "shearwarp-2t"):
+        ratios = [a / b for a, b in zip(rec["renderers"][name]["median_frame_s_per_view"], vpv,
+                                        strict=True)]
+        rec[f"ratio_{name}_over_volpack_per_view"] = ratios
+        rec[f"paired_ratio_{name}_over_volpack"] = statistics.median(ratios)
+        print(f"  {name} / volpack: median paired ratio {statistics.median(ratios):.3f}",
+              flush=True)
+    if not args.no_reference:
+        n = args.error_views or len(cameras)
+        t0 = time.perf_counter()
+        refs = _reference_images(volume, scenario, cameras[:n], args.size)
+        rec["reference_s"] = time.perf_counter() - t0
+        for name in ("shearwarp-1t", "volpack"):
+            errs = [compare_images(img, r, background=scenario.background)
+                    for img, r in zip(timings[name].images[:n], refs, strict=True)]
+            entry = rec["renderers"][name]
+            entry["errors_per_view"] = [{k: e[k] for k in ("rmse", "flip", "ssim")}
+                                        for e in errs]
+            entry["rmse"] = statistics.median(e["rmse"] for e in errs)
+            entry["flip"] = statistics.median(e["flip"] for e in errs)
+            print(f"  {name}: RMSE {entry['rmse']:.4f} FLIP {entry['flip']:.4f} "
+                  f"({n} views)", flush=True)
+    return rec
+
+
+def main(argv=None) -> int:
+    args = _parse_args(argv)
+    load = os.getloadavg()
+    results = {"settings": {k: (str(v) if isinstance(v, Path) else v)
+                            for k, v in vars(args).items()},
+               "machine": {"platform": platform.platform(), "cpus": os.cpu_count(),
+                           "loadavg_start": load},
+               "scenes": []}
+    print(f"load average at start: {load}", flush=True)
+    for scene in args.scenes:
+        results["scenes"].append(run_scene(scene, args))
+        args.out.parent.mkdir(parents=True, exist_ok=True)
+        args.out.write_text(json.dumps(results, indent=1))
+    results["machine"]["loadavg_end"] = os.getloadavg()
+    args.out.write_text(json.dumps(results, indent=1))
+    print(f"load average at end: {results['machine']['loadavg_end']}", flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
