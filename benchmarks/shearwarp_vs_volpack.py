@@ -100,15 +100,13 @@ def _reference_images(volume, scenario, cameras, size):
 
 
 def run_scene(scene, args) -> dict:
-    from _bench_support import load_volume, time_renderers
+    from _bench_support import load_volume, parse_key_values, time_renderers
 
     from vrbench.camera import Camera
     from vrbench.metrics import compare_images
     from vrbench.plugins import default_renderer_registry
     from vrbench.scenario import load_scenario
     from vrbench.views import random_views
-
-    from _bench_support import parse_key_values
 
     registry = default_renderer_registry()
     scenario = load_scenario(HERE.parent / "scenarios" / "paper2000" / f"{scene}.toml")

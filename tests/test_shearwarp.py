@@ -83,7 +83,7 @@ def _phong(colour, normal, camera, sh):
     amb = sh.ka * sh.ambient
     diff = np.full(colour.shape, amb)
     spec = np.zeros(colour.shape)
-    for ld, lc in zip(sh.light_dirs, sh.light_colors):
+    for ld, lc in zip(sh.light_dirs, sh.light_colors, strict=True):
         h = ld + v
         h = h / np.linalg.norm(h)
         diff += sh.kd * np.maximum(n @ ld, 0)[..., None] * lc

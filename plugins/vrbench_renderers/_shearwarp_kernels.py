@@ -218,10 +218,31 @@ def _find(link, u):
 
 
 @njit(cache=True)
-def _decode_row(enc, view, w, j, row, counters):
-    """Shade and premultiply the non-transparent voxels of scanline ``(w, j)`` into ``row``."""
+def _run_hidden(view, s, e, shift_a, vlo, vhi, v0, link):
+    """Whether every intermediate pixel that voxels ``[s, e)`` of a scanline reach in rows
+    ``vlo .. vhi`` (of the band starting at row ``v0``) is already opaque."""
+    p, q = _pixel_span(view, s, e, shift_a)
+    for v in range(vlo, vhi + 1):
+        lo = min(max(p, 0), link.shape[1] - 1)
+        if lo > q:
+            continue
+        if _find(link[v - v0], lo) <= q:
+            return False
+    return True
+
+
+@njit(cache=True)
+def _decode_row(enc, view, w, j, row, counters, shift_a, shift_b, v0, v1, link):
+    """Shade and premultiply the non-transparent voxels of scanline ``(w, j)`` into ``row``,
+    leaving out the runs whose pixels in this band's rows ``v0 .. v1 - 1`` are all opaque."""
     s = w * enc.nb + j
+    # the rows whose bilinear footprint reaches scanline j: b in [j - 1, j + 1)
+    vlo = max(int(math.ceil((j - 1 - shift_b) * view.up)), v0)
+    vhi = min(int(math.ceil((j + 1 - shift_b) * view.up)) - 1, v1 - 1)
     for r in range(enc.run_ptr[s], enc.run_ptr[s + 1]):
+        if view.skip_opaque and _run_hidden(view, enc.runs[r, 0], enc.runs[r, 1], shift_a,
+                                            vlo, vhi, v0, link):
+            continue
         q = enc.run_vox[r]
         for i in range(enc.runs[r, 0], enc.runs[r, 1]):
             a = enc.alpha[q]
@@ -350,7 +371,7 @@ def composite_band(bi, enc, view, img, bufs, links, counters):
             continue
         for j in range(jlo, jhi + 1):
             if enc.run_ptr[w * nb + j + 1] > enc.run_ptr[w * nb + j]:
-                _decode_row(enc, view, w, j, buf[j - base], cnt)
+                _decode_row(enc, view, w, j, buf[j - base], cnt, shift_a, shift_b, v0, v1, link)
         ulo = max(int(math.ceil(-shift_a * view.up)), 0)
         uhi = min(int(math.floor((na - 1 - shift_a) * view.up)), wi - 1)
         for v in range(v0, v1):
