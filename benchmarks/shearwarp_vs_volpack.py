@@ -75,7 +75,12 @@ def _parse_args(argv):
 
 def _reference_images(volume, scenario, cameras, size):
     from vrbench.plugins import default_renderer_registry
-    from vrbench.reference_cache import ReferenceCache, reference_key, volume_identity
+    from vrbench.reference_cache import (
+        ReferenceCache,
+        reference_key,
+        renderer_version,
+        volume_identity,
+    )
 
     cls = default_renderer_registry().get("reference")
     ref = cls()
@@ -86,7 +91,8 @@ def _reference_images(volume, scenario, cameras, size):
     for cam in cameras:
         key = reference_key(scenario=scenario, volume_id=volume_identity(volume),
                             camera=cam.describe(), width=size, height=size,
-                            renderer_cls=cls, params=params)
+                            renderer="reference", params=params.model_dump(mode="json"),
+                            renderer_version=renderer_version(cls))
         hit = cache.get(key)
         if hit is not None:
             images.append(hit[0])
