@@ -22,6 +22,7 @@ C_PROJECTED = 1    # non-transparent voxels decoded (shaded, premultiplied) for 
 C_PIXELS_SKIPPED = 2  # opaque intermediate pixels jumped over inside a voxel run's span
 C_OPAQUE = 3       # intermediate pixels that reached max_ray_opacity
 N_COUNTERS = 4
+COUNTER_STRIDE = 16  # int64 per band row of the counters: 128 bytes, no false sharing
 
 
 class Encoded(NamedTuple):

@@ -302,7 +302,7 @@ class ShearWarpRenderer(Renderer):
         img = np.zeros((hi, wi, 4), dtype=np.float32)
         bufs = np.zeros((nbands, buf_rows, na + 1, 4), dtype=np.float32)
         links = np.empty((nbands, BAND, wi + 1), dtype=np.int32)
-        counters = np.zeros((nbands, sk.N_COUNTERS), dtype=np.int64)
+        counters = np.zeros((nbands, sk.COUNTER_STRIDE), dtype=np.int64)
         with parallel_chunksize(1):
             sk.composite(kenc, view, img, bufs, links, counters)
 
