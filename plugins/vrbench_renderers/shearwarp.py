@@ -36,7 +36,8 @@ Rendering (per view; nothing is re-classified)
     non-transparent run of the two contributing scanlines are (``skip_transparent``). Pixels
     whose opacity has reached ``max_ray_opacity`` receive nothing more (early termination);
     with ``skip_opaque`` they are jumped over through per-scanline skip links with path
-    compression (the opaque-pixel runs of the original).
+    compression (the opaque-pixel runs of the original), and a voxel run whose pixels in the
+    band are all opaque is not even decoded (shaded).
     *Warp.* The intermediate image is mapped affinely onto the requested image and resampled
     bilinearly (:func:`vrbench.kernels.sampling.bilinear_rgba`), which is where magnification
     blurs (``upsample`` > 1 samples the slices finer, the known remedy).
