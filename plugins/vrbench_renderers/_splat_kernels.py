@@ -261,7 +261,8 @@ def render_band(b, band, width, height, nkeys, span, start, members, col, row, d
                 grad, table, qscale, radius_px, radius_w, z_start, dz, table_u0, table_du,
                 object_aligned, plane_o, plane_inv_d, plane_s0, plane_ds, tin, tout, lut, lut_lo,
                 lut_scale, inv_unit,
-                lighting, ldirs, hvecs, lcols, view, threshold, eliminate, image, counters):
+                lighting, ldirs, hvecs, lcols, view, threshold, eliminate, image, counters,
+                sheet_used):
     """Render the band ``b`` of image rows: its sheets front to back (see the module)."""
     row0 = b * band
     rows = min(band, height - row0)
@@ -316,6 +317,7 @@ def render_band(b, band, width, height, nkeys, span, start, members, col, row, d
         if tr1 < 0:
             continue
         cnt[C_SHEETS] += 1
+        sheet_used[k] = 1
         _composite_sheet(sheet, image, opaque, tin, tout, tr0, tr1, tc0, tc1, row0, zf, zb,
                          object_aligned, plane_o, plane_inv_d, plane_s0 + k * plane_ds, lut,
                          lut_lo, lut_scale, inv_unit,
@@ -328,8 +330,10 @@ def render_bands(band, width, height, nkeys, span, start, members, col, row, dep
                  grad, table, qscale, radius_px, radius_w, z_start, dz, table_u0, table_du,
                  object_aligned, plane_o, plane_inv_d, plane_s0, plane_ds, tin, tout, lut, lut_lo,
                 lut_scale, inv_unit,
-                 lighting, ldirs, hvecs, lcols, view, threshold, eliminate, image, counters):
-    """Every band of rows in parallel (:func:`render_band`); ``image`` starts at zero."""
+                 lighting, ldirs, hvecs, lcols, view, threshold, eliminate, image, counters,
+                 sheet_used):
+    """Every band of rows in parallel (:func:`render_band`); ``image`` starts at zero;
+    ``sheet_used[k]`` is set to 1 where some band composited sheet ``k``."""
     nbands = (height + band - 1) // band
     for b in prange(nbands):
         render_band(np.int64(b), band, width, height, nkeys, span, start, members, col, row,
@@ -337,4 +341,4 @@ def render_bands(band, width, height, nkeys, span, start, members, col, row, dep
                     table_u0, table_du, object_aligned, plane_o, plane_inv_d, plane_s0, plane_ds,
                     tin, tout, lut, lut_lo,
                     lut_scale, inv_unit, lighting, ldirs, hvecs, lcols, view, threshold,
-                    eliminate, image, counters)
+                    eliminate, image, counters, sheet_used)

@@ -51,7 +51,8 @@ Counters (:mod:`vrbench.counters`): ``voxels_projected`` (relevant voxels transf
 rasterised), ``footprints_culled`` (by the occlusion map), ``slices`` (sheets composited),
 ``fragments`` (sheet pixels composited with opacity > 0), ``pixels_skipped`` (sheet pixels
 passed over as already opaque), ``samples_shaded``; its own: ``splat_relevant_voxels``,
-``splat_footprint_pixels`` (pixels written by footprints), ``splat_sheet_pixels_classified``.
+``splat_footprint_pixels`` (pixels written by footprints), ``splat_sheet_pixels_classified``,
+``splat_sheet_pieces`` (sheets composited, counted once per band of rows that composited it).
 """
 
 from __future__ import annotations
@@ -336,6 +337,7 @@ class SplatRenderer(Renderer):
         image = np.zeros((height, width, 4), dtype=np.float32)
         nbands = (height + BAND - 1) // BAND
         counters = np.zeros((nbands, sk.N_COUNTERS), dtype=np.int64)
+        sheet_used = np.zeros(nkeys, dtype=np.uint8)
         with parallel_chunksize(1):
             sk.render_bands(BAND, width, height, nkeys, span, start, members, col, row, depth,
                             prepared.value, prepared.grad, prepared.table, qscale,
@@ -346,7 +348,7 @@ class SplatRenderer(Renderer):
                             np.float32(prepared.lut.scale),
                             float(1.0 / prepared.lut.unit_distance), lighting, ldirs, hvecs,
                             lcols, view, float(prm.occlusion_threshold),
-                            bool(prm.early_splat_elimination), image, counters)
+                            bool(prm.early_splat_elimination), image, counters, sheet_used)
         total = counters.sum(axis=0)
         return RenderOutput(image=image, counters={
             "voxels_projected": float(n),
@@ -355,7 +357,8 @@ class SplatRenderer(Renderer):
             "footprints": float(total[sk.C_FOOTPRINTS]),
             "footprints_culled": float(total[sk.C_CULLED]),
             "splat_footprint_pixels": float(total[sk.C_FOOTPRINT_PIXELS]),
-            "slices": float(total[sk.C_SHEETS]),
+            "slices": float(sheet_used.sum()),
+            "splat_sheet_pieces": float(total[sk.C_SHEETS]),
             "splat_sheet_pixels_classified": float(total[sk.C_CLASSIFIED]),
             "fragments": float(total[sk.C_COMPOSITED]),
             "pixels_skipped": float(total[sk.C_SKIPPED]),
