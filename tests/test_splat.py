@@ -202,16 +202,28 @@ def test_error_against_reference_falls_with_slab_width():
 
 
 @pytest.mark.parametrize("sheets", ["image-aligned", "object-aligned"])
-def test_relevant_voxel_culling_does_not_change_the_image(sheets):
+def test_exact_relevant_voxel_culling_does_not_change_the_image(sheets):
     vol = sphere_shell(32)
     cam = _camera(vol)
     for opacity in (SEMI, [[0.5, 0.0], [0.6, 0.9], [0.7, 0.0]]):
         sc = _scenario(opacity, shaded=True)
-        culled = _render(vol, sc, cam, 24, 20, sheets=sheets)
+        culled = _render(vol, sc, cam, 24, 20, sheets=sheets)  # relevance "exact"
         full = _render(vol, sc, cam, 24, 20, sheets=sheets, relevant_only=False)
         assert culled.counters["voxels_skipped"] > 0
         assert full.counters["voxels_skipped"] == 0
         assert np.array_equal(culled.image, full.image)
+
+
+def test_kernel_relevance_keeps_fewer_voxels_and_changes_little():
+    """The paper's list (every voxel within the kernel radius transparent) drops voxels that
+    still dilute the normalised sheets next to the surface: the image moves, but little."""
+    vol = sphere_shell(32)
+    cam = _camera(vol)
+    sc = _scenario([[0.5, 0.0], [0.6, 0.9], [0.7, 0.0]], shaded=True)
+    kernel = _render(vol, sc, cam, 24, 20, relevance="kernel")
+    exact = _render(vol, sc, cam, 24, 20, relevance="exact")
+    assert kernel.counters["voxels_skipped"] > exact.counters["voxels_skipped"]
+    assert 0 < _rmse(kernel.image, exact.image) < 0.03, _rmse(kernel.image, exact.image)
 
 
 @pytest.mark.parametrize("sheets", ["image-aligned", "object-aligned"])

@@ -173,10 +173,16 @@ def _rasterise(sheet, table, ti, tf, qscale, cx, cy, r0, r1, c0, c1, f, g, shade
     t1 = np.float32(tf)
     t0 = np.float32(1.0) - t1
     npix = 0
+    r2max = qmax / qscale  # squared footprint radius in pixels
     for r in range(r0, r1 + 1):
         dy = np.float32(r + band_row0 - cy)
         dy2 = dy * dy
-        for c in range(c0, c1 + 1):
+        if dy2 >= r2max:
+            continue
+        hw = math.sqrt(r2max - dy2)  # the footprint's chord along this row
+        ca = max(c0, int(math.ceil(cx - hw)))
+        cb = min(c1, int(math.floor(cx + hw)))
+        for c in range(ca, cb + 1):
             dx = np.float32(c - cx)
             u = (dx * dx + dy2) * qscale
             if u >= qmax:
@@ -191,7 +197,7 @@ def _rasterise(sheet, table, ti, tf, qscale, cx, cy, r0, r1, c0, c1, f, g, shade
                 sheet[r, c, 2] += w * g[0]
                 sheet[r, c, 3] += w * g[1]
                 sheet[r, c, 4] += w * g[2]
-            npix += 1
+        npix += max(cb - ca + 1, 0)
     return npix
 
 

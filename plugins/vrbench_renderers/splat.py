@@ -16,12 +16,15 @@ The method, as implemented (numba, float32, orthographic):
   centre (``footprint_resolution`` rows per kernel radius) and of the squared distance ``r^2``
   across the image plane (``footprint_resolution`` columns); object-aligned: one row, the
   kernel integrated along the whole ray. Looked up bilinearly.
-- **Relevant voxels** (prepare). A voxel is dropped only when every value within its reach
-  (``2 kernel_radius + slab_width`` kernel units image-aligned, ``2 sqrt(3) kernel_radius``
+- **Relevant voxels** (prepare; ``relevance = "exact"``). A voxel is dropped only when every
+  value within its reach (``2 kernel_radius + slab_width`` kernel units image-aligned, ``2 sqrt(3) kernel_radius``
   object-aligned; a box of voxels around it) lies in a range the transfer function maps to
   zero opacity (one table entry of margin). Because the sheets are normalised (below), every
   sheet value a dropped voxel could take part in is then a weighted mean of values in that
   range, transparent with or without it: dropping it never changes the image.
+  ``relevance = "kernel"`` uses the kernel radius as the reach (closer to the paper's list of
+  voxels that can themselves produce opacity): fewer voxels, but a dropped transparent voxel
+  near a surface no longer pulls the sheet values next to it, so the surface moves slightly.
 - **Per view.** The relevant voxels' centres are transformed to the screen; each is bucketed
   (a counting sort) by the bands of ``BAND`` image rows its footprint reaches and by its first
   slab; the bands render in parallel, each independently. Image-aligned: the slabs of
@@ -91,6 +94,12 @@ class SplatParams(RendererParams):
         "image-aligned", description="'image-aligned': slabs parallel to the image plane "
         "(Mueller et al. 1999); 'object-aligned': one sheet per voxel slice along the "
         "principal axis (the traditional method, which pops when that axis changes).")
+    relevance: Literal["exact", "kernel"] = Field(
+        "exact", description="Which voxels are relevant: 'exact' drops a voxel only when every "
+        "voxel it can share a sheet pixel with classifies to zero opacity (the image is the "
+        "same as with every voxel); 'kernel' already when every voxel within its kernel radius "
+        "does (fewer voxels, faster; the dropped voxels no longer dilute the normalised sheets "
+        "next to a surface, which moves it slightly).")
     relevant_only: bool = Field(True, description="Keep only the relevant voxels (does not "
                                 "change the image); False splats every voxel.")
     antialias: bool = Field(True, description="Stretch the kernel across the image plane when "
@@ -206,7 +215,9 @@ class SplatRenderer(Renderer):
         lut = build_lookup_table(scenario.classification, volume)
         kunit = float(max(volume.spacing))
         slab_k = params.slab_width * volume.voxel / kunit
-        if params.sheets == "image-aligned":
+        if params.relevance == "kernel":
+            reach = params.kernel_radius
+        elif params.sheets == "image-aligned":
             reach = 2.0 * params.kernel_radius + slab_k
         else:
             reach = 2.0 * math.sqrt(3.0) * params.kernel_radius
