@@ -18,7 +18,8 @@ The method, as implemented (numba, float32, orthographic):
   kernel integrated along the whole ray. Looked up bilinearly.
 - **Relevant voxels** (prepare; ``relevance = "exact"``). A voxel is dropped only when every
   value within its reach (``2 kernel_radius + slab_width`` kernel units image-aligned,
-  ``2 sqrt(3) kernel_radius`` object-aligned; a box of voxels around it) lies in a range the transfer function maps to
+  ``2 sqrt(3) kernel_radius`` object-aligned; a box of voxels around it) lies in a range the
+  transfer function maps to
   zero opacity (one table entry of margin). Because the sheets are normalised (below), every
   sheet value a dropped voxel could take part in is then a weighted mean of values in that
   range, transparent with or without it: dropping it never changes the image.
