@@ -1,0 +1,200 @@
+"""splat against raycast on the paper's six scenes: frame time, error, and the splatter's options.
+
+Per scene (``scenarios/paper2000/<scene>.toml``), in one process, through
+``_bench_support.time_renderers`` (vrbench's timing protocol: prepare, then per view one
+untimed warm-up render and ``--repeats`` timed renders, the renderers taking turns view by
+view): ``raycast`` at its defaults and the ``splat`` variants of ``--variants``:
+
+- ``splat``: the defaults (image-aligned, kernel radius 2.0, slab 1 voxel, early splat
+  elimination, relevance 'exact');
+- ``splat-r1.58``: kernel radius 1.58 (the paper's faster option);
+- ``splat-kernel``: relevance 'kernel' (the shorter relevant-voxel list);
+- ``splat-no-ese``: early splat elimination off (its speed-up on opaque scenes);
+- ``splat-object``: the object-aligned sheets.
+
+Reported per renderer: median frame time over views and repeats, the ratio to raycast's median,
+the RMSE (linear RGB over the scene's background, ``vrbench.metrics.compare_images``) against
+the ``reference`` renderer at ``--reference-param`` (default: its defaults), and for the
+splatters the counters and the nanoseconds per footprint pixel per core
+(``frame time * threads / splat_footprint_pixels``). ``--popping-scene`` adds the popping
+measurement: a rotation about the up axis from 40 to 50 degrees between +x and +y in steps of
+``--popping-step`` degrees at 128^2, each frame's mean luminance, and per sheets option the
+largest and the median relative luminance change between consecutive frames and their ratio
+(a pop stands out of the smooth change of the rotation).
+
+Usage::
+
+    python benchmarks/splat_vs_raycast.py --out reports/splat/splat_vs_raycast.json
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import platform
+import statistics
+import sys
+import time
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent
+sys.path.insert(0, str(HERE))
+
+SCENES = ("aneurism", "skull", "fuel", "neghip", "shockwave", "marschner_lobb")
+VARIANTS = {
+    "splat": {},
+    "splat-r1.58": {"kernel_radius": 1.58},
+    "splat-kernel": {"relevance": "kernel"},
+    "splat-no-ese": {"early_splat_elimination": False},
+    "splat-object": {"sheets": "object-aligned"},
+}
+
+
+def _parse_args(argv):
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    p.add_argument("--out", type=Path, required=True, help="JSON file to write")
+    p.add_argument("--scenes", default=",".join(SCENES))
+    p.add_argument("--variants", default=",".join(VARIANTS),
+                   help=f"comma-separated subset of {', '.join(VARIANTS)}")
+    p.add_argument("--size", type=int, default=256)
+    p.add_argument("--views", type=int, default=24, help="fixed random views (24)")
+    p.add_argument("--repeats", type=int, default=3)
+    p.add_argument("--reference-param", action="append", default=[], metavar="KEY=VALUE")
+    p.add_argument("--no-reference", action="store_true")
+    p.add_argument("--popping-scene", default="fuel", help="scene of the popping rotation "
+                   "('' to skip)")
+    p.add_argument("--popping-step", type=float, default=0.5)
+    p.add_argument("--data-dir", type=Path, default=None)
+    return p.parse_args(argv)
+
+
+def _cameras(volume, scenario, directions):
+    from vrbench.camera import Camera
+
+    return [Camera.looking_at_volume(d, volume.shape, volume.spacing, up=scenario.camera.up)
+            for d in directions]
+
+
+def _luminance(img) -> float:
+    return float((0.2126 * img[..., 0] + 0.7152 * img[..., 1] + 0.0722 * img[..., 2]).mean())
+
+
+def run_scene(scene, args, reference_params) -> dict:
+    from _bench_support import load_volume, time_renderers, view_directions
+    from vrbench_renderers.raycast import RaycastRenderer
+    from vrbench_renderers.reference import ReferenceRenderer
+    from vrbench_renderers.splat import SplatRenderer
+
+    from vrbench.metrics import compare_images
+    from vrbench.scenario import load_scenario
+
+    scenario = load_scenario(HERE.parent / "scenarios" / "paper2000" / f"{scene}.toml")
+    volume = load_volume(scenario, data_dir=args.data_dir)
+    cameras = _cameras(volume, scenario, view_directions(args.views))
+    renderers = {"raycast": RaycastRenderer()}
+    params = {"raycast": RaycastRenderer.make_params({})}
+    for v in args.variants.split(","):
+        renderers[v] = SplatRenderer()
+        params[v] = SplatRenderer.make_params(VARIANTS[v])
+    timings = time_renderers(renderers, volume, scenario, params, cameras, args.size,
+                             args.size, args.repeats)
+    threads = _threads()
+    rec = {"scene": scene, "shape_zyx": list(volume.shape), "spacing": list(volume.spacing),
+           "renderers": {}}
+    refs = []
+    if not args.no_reference:
+        rr = ReferenceRenderer()
+        prep = rr.prepare(volume, scenario, rr.make_params(reference_params))
+        t0 = time.perf_counter()
+        refs = [rr.render(prep, cam, args.size, args.size).image for cam in cameras]
+        rec["reference_s"] = time.perf_counter() - t0
+    base = timings["raycast"].median_frame_s
+    for name, t in timings.items():
+        r = {"params": params[name].model_dump(mode="json"), "prepare_s": t.prepare_s,
+             "compile_s": t.compile_s, "median_frame_s": t.median_frame_s,
+             "ratio_to_raycast": t.median_frame_s / base,
+             "per_view_median_s": [statistics.median(v) for v in t.frame_s]}
+        if refs:
+            errs = [compare_images(img, ref, background=scenario.background)["rmse"]
+                    for img, ref in zip(t.images, refs, strict=True)]
+            r["rmse_median"] = statistics.median(errs)
+            r["rmse_per_view"] = errs
+        if name != "raycast":
+            c = {k: statistics.median(cv[k] for cv in t.counters) for k in t.counters[0]}
+            r["counters_median"] = c
+            px = [cv["splat_footprint_pixels"] for cv in t.counters]
+            r["ns_per_footprint_pixel_core"] = statistics.median(
+                statistics.median(v) * threads / max(p, 1) * 1e9
+                for v, p in zip(t.frame_s, px, strict=True))
+        rec["renderers"][name] = r
+    if refs:
+        rec["rmse_ratio_to_raycast"] = {
+            n: r["rmse_median"] / rec["renderers"]["raycast"]["rmse_median"]
+            for n, r in rec["renderers"].items()}
+    return rec
+
+
+def popping(scene, args) -> dict:
+    from _bench_support import load_volume
+    from vrbench_renderers.splat import SplatRenderer
+
+    from vrbench.scenario import load_scenario
+
+    scenario = load_scenario(HERE.parent / "scenarios" / "paper2000" / f"{scene}.toml")
+    volume = load_volume(scenario, data_dir=args.data_dir)
+    n = int(round(10.0 / args.popping_step)) + 1
+    angles = [40.0 + i * args.popping_step for i in range(n)]
+    dirs = [(math.cos(math.radians(a)), math.sin(math.radians(a)), 0.3) for a in angles]
+    cameras = _cameras(volume, scenario, dirs)
+    out = {"scene": scene, "angles_deg": angles, "elevation_z": 0.3, "size": 128}
+    for sheets in ("image-aligned", "object-aligned"):
+        r = SplatRenderer()
+        prep = r.prepare(volume, scenario, r.make_params({"sheets": sheets}))
+        lum = [_luminance(r.render(prep, cam, 128, 128).image) for cam in cameras]
+        rel = [abs(b - a) / max(a, 1e-12) for a, b in zip(lum, lum[1:], strict=False)]
+        out[sheets] = {"mean_luminance": lum, "max_rel_change": max(rel),
+                       "median_rel_change": statistics.median(rel),
+                       "max_over_median": max(rel) / max(statistics.median(rel), 1e-12),
+                       "angle_of_max_change": angles[rel.index(max(rel))] + args.popping_step / 2}
+    return out
+
+
+def _threads() -> int:
+    import numba
+
+    return int(numba.get_num_threads())
+
+
+def main(argv=None) -> int:
+    from _bench_support import parse_key_values
+
+    args = _parse_args(argv)
+    reference_params = parse_key_values(args.reference_param, "--reference-param")
+    result = {"benchmark": "splat_vs_raycast", "size": args.size, "views": args.views,
+              "repeats": args.repeats, "reference_params": reference_params,
+              "threads": _threads(), "machine": platform.node(), "cpu_count": os.cpu_count(),
+              "load_before": os.getloadavg(), "scenes": []}
+    for scene in args.scenes.split(","):
+        t0 = time.perf_counter()
+        rec = run_scene(scene, args, reference_params)
+        rec["wall_s"] = time.perf_counter() - t0
+        rec["load_after"] = os.getloadavg()
+        result["scenes"].append(rec)
+        print(json.dumps({scene: {n: (round(r["median_frame_s"] * 1e3, 1),
+                                      round(r.get("rmse_median", float("nan")), 4))
+                                  for n, r in rec["renderers"].items()}}), flush=True)
+        args.out.parent.mkdir(parents=True, exist_ok=True)
+        args.out.write_text(json.dumps(result, indent=1))
+    if args.popping_scene:
+        result["popping"] = popping(args.popping_scene, args)
+        print(json.dumps({k: v for k, v in result["popping"].items()
+                          if k in ("image-aligned", "object-aligned")}, default=str)[:600])
+    result["load_after"] = os.getloadavg()
+    args.out.write_text(json.dumps(result, indent=1))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
