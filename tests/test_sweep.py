@@ -110,8 +110,10 @@ def test_paper_sweep(repo_root):
     assert all(p.is_file() for p in s.scenario_paths())
     assert s.image_sizes == [64, 128, 256, 512, 1024, 2048]
     assert 4 <= len(s.magnifications) <= 5 and s.repeats == 3
-    assert [r.name for r in s.renderers] == ["raycast", "vtk-fixedpoint", "volpack"]
+    assert [r.name for r in s.renderers] == ["raycast", "vtk-fixedpoint", "volpack",
+                                              "shearwarp"]
     assert [g["step"] for g in s.renderers[0].param_grid()] == [0.25, 0.5, 1.0, 2.0]
+    assert [g["upsample"] for g in s.renderers[3].param_grid()] == [1, 2]
     assert s.reference.renderer == "reference"
     names = [v.name for v in s.views]
     assert names[:24] == [f"random-{i:02d}" for i in range(24)]
