@@ -110,7 +110,7 @@ def test_paper_sweep(repo_root):
     assert all(p.is_file() for p in s.scenario_paths())
     assert s.image_sizes == [64, 128, 256, 512, 1024, 2048]
     assert 4 <= len(s.magnifications) <= 5 and s.repeats == 3
-    assert [r.name for r in s.renderers] == ["raycast", "vtk-fixedpoint", "volpack"]
+    assert [r.name for r in s.renderers] == ["raycast", "splat", "vtk-fixedpoint", "volpack"]
     assert [g["step"] for g in s.renderers[0].param_grid()] == [0.25, 0.5, 1.0, 2.0]
     assert s.reference.renderer == "reference"
     names = [v.name for v in s.views]
