@@ -9,8 +9,8 @@ The method, as implemented (numba, float32, orthographic):
   kernels cover an anisotropic grid without gaps (on anisotropic data the kernel is wider
   than the fine spacings need). Where the image's pixels are larger than a kernel unit
   (minification) and ``antialias`` is on, the kernel is stretched across the image plane by
-  their ratio so every footprint covers at least its pixel spacing (Mueller et al. 1998's
-  anti-aliased splatting).
+  their ratio so every footprint covers at least its pixel spacing (the anti-aliasing of
+  Swan et al. 1997, "An anti-aliasing technique for splatting").
 - **Footprint table** (prepare). Image-aligned: the kernel integrated exactly (``erf``) over a
   slab of ``slab_width`` voxels, as a function of the slab's front relative to the kernel
   centre (``footprint_resolution`` rows per kernel radius) and of the squared distance ``r^2``
