@@ -8,7 +8,8 @@ import re
 from pathlib import Path
 
 CORE = Path(__file__).resolve().parents[1] / "vrbench"
-BUILTIN_NAMES = ("raycast", "reference", "vtk-fixedpoint", "volpack", "mip")
+BUILTIN_NAMES = ("raycast", "reference", "vtk-fixedpoint", "volpack", "mip", "shearwarp", "splat",
+                 "texslice")
 
 
 def _code_strings_and_imports(path: Path):
