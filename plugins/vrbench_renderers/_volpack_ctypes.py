@@ -9,9 +9,22 @@ Conventions that matter to callers (read from VolPack's sources, ``vp_view.c``/`
 - matrices are ``double[4][4]``, row major, applied to column vectors (numpy's ``m @ v``);
 - object coordinates are voxel indices, mapped by a fixed "prematrix" to
   ``(i - xlen / 2) / maxdim`` (voxel *i* sits at ``i``, the volume's centre at ``xlen / 2``);
-- the eye looks along ``-z`` of the coordinates after the MODEL and VIEW matrices, the image's
-  ``y`` grows upwards and scanline 0 is the bottom of the image;
-- ``vpSetLight(VP_DIRECTION)`` multiplies the direction by the *current* MODEL matrix, and
+- compositing puts the viewer at ``-z`` of the coordinates after the MODEL and VIEW matrices,
+  i.e. it looks along ``+z`` -- contrary to the manual (``vpCurrentMatrix(3)``: "looking down the
+  Z axis in the negative direction"). ``vpWindow``'s parallel matrix keeps the sign of z (the
+  near plane, the smaller z, goes to clip z = -1), the viewport matrix in
+  ``VPComputeViewTransform`` maps clip z = -1 to depth 1, and ``FactorAffineView`` composites
+  the slices in the order of decreasing depth (``reverse_slice_order``; depth cueing also calls
+  the largest depth the closest);
+- the shade table, however, puts the viewpoint at ``+z``: ``vpShadeTable`` takes the view vector
+  ``(0, 0, 1)`` in MODEL space. A caller whose MODEL matrix maps into a frame with ``+z``
+  towards the viewer (as the shading wants) must therefore mirror z in VIEW (or PROJECT);
+- the image's ``y`` grows upwards (the viewport matrix maps clip y = -1 to 0) and scanline 0 is
+  the bottom of the image;
+- ``vpSetLight(VP_DIRECTION)`` multiplies the direction by the *current* MODEL matrix; the shade
+  table uses it as the unit vector from the surface *towards* the light (``n . l`` lights a
+  normal facing it, the halfway vector is ``l + v``), although the manual (``vpSetLight(3)``)
+  says it points from the light towards the object; and
   ``vpShadeTable`` maps the viewpoint ``(0, 0, 1)`` and the lights back through the inverse MODEL
   matrix only, so MODEL must be a pure rotation when the shade table is computed;
 - shade-table entries and material coefficients are on a 0..255 scale;

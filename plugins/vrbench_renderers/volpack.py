@@ -41,10 +41,13 @@ Colour and shading
     slices.
 View
     Orthographic only (VolPack 1.0 has no perspective). The whole camera goes into the MODEL
-    matrix (index -> eye, compensating VolPack's centring at ``n/2`` rather than ``(n-1)/2``),
-    VIEW is the identity and PROJECT a ``vpWindow`` parallel box of half-width
-    ``camera.half_extent``. The 8-bit RGBA image (bottom scanline first) is flipped and scaled
-    to float32 premultiplied RGBA.
+    matrix (index -> vrbench's eye frame, ``+z`` towards the viewer, compensating VolPack's
+    centring at ``n/2`` rather than ``(n-1)/2``). VIEW mirrors z: VolPack's compositing puts the
+    viewer at ``-z`` of its eye space while its shade table puts the viewpoint at ``+z`` (read
+    from the C library; see ``_volpack_ctypes``). Without the mirror the slices are composited
+    from the far side: the image shows the back of the volume with the front's silhouette.
+    PROJECT is a ``vpWindow`` parallel box of half-width ``camera.half_extent``. The 8-bit RGBA
+    image (bottom scanline first) is flipped and scaled to float32 premultiplied RGBA.
 """
 
 from __future__ import annotations
@@ -60,6 +63,8 @@ from vrbench.renderer import Renderer, RendererParams, RendererTraits, RenderOut
 
 NORM_N = 44  # VolPack's 13-bit normal code (vp_shade.c: NORM_13)
 _BYTE_TO_FLOAT = np.arange(256, dtype=np.float32) / np.float32(255.0)
+#: VIEW matrix: eye z (towards the viewer, vrbench's frame) -> VolPack's eye z (away from it)
+_MIRROR_Z = np.ascontiguousarray(np.diag([1.0, 1.0, -1.0, 1.0]), dtype=np.float64)
 
 
 class VolPackParams(RendererParams):
@@ -314,8 +319,12 @@ class VolPackRenderer(Renderer):
         h = camera.half_extent
         hx, hy = h * width / short, h * height / short
         depth = camera.radius * 1.01 + float(s.max())
+        # VolPack composites with the viewer at -z of its eye space (see _volpack_ctypes), while
+        # the MODEL matrix maps into vrbench's eye frame, +z towards the viewer (the frame its
+        # shade table assumes): VIEW mirrors z, so the slices are composited from the camera's
+        # side. x and y, hence the image, are unchanged.
         ctx.call("vpCurrentMatrix", vp.VP_VIEW)
-        ctx.call("vpIdentityMatrix")
+        ctx.call("vpSetMatrix", _MIRROR_Z.ctypes.data)
         ctx.call("vpCurrentMatrix", vp.VP_PROJECT)
         ctx.call("vpIdentityMatrix")
         # VolPack puts pixel i's centre at image coordinate i, vrbench at i + 0.5: shift the
