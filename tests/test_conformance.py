@@ -7,11 +7,22 @@ import numpy as np
 import pytest
 from pydantic import ConfigDict, Field
 
-from vrbench.camera import world_to_index_transform
+from vrbench.camera import Camera, world_to_index_transform
 from vrbench.classification import correct_opacity, evaluate_transfer_function
 from vrbench.plugins import default_renderer_registry
 from vrbench.renderer import Renderer, RendererParams, RendererTraits, RenderOutput
-from vrbench.testing import CHECK_SIZE, check_renderer
+from vrbench.testing import (
+    CHECK_SIZE,
+    FRONT_BACK_FACES,
+    FRONT_BACK_MAGNIFICATION,
+    FRONT_BACK_SIZE,
+    FRONT_BACK_VIEWS,
+    check_renderer,
+    front_back_expectation,
+    front_back_volume,
+)
+
+FRONT_BACK = "each view shows the face towards the camera, in its place"
 
 
 # -- a small, obviously correct numpy renderer (the kit must pass it) ---------------------------
@@ -59,6 +70,9 @@ class NumpyRaymarcher(Renderer):
             ta, tb = (0 - oi) / di, (hi - oi) / di
         t0 = np.nanmax(np.where(np.isfinite(ta), np.minimum(ta, tb), -np.inf), axis=-1)
         t1 = np.nanmin(np.where(np.isfinite(tb), np.maximum(ta, tb), np.inf), axis=-1)
+        # a ray parallel to a face misses the box unless it lies between the two faces
+        outside = (di == 0) & ((oi < 0) | (oi > hi))
+        t1 = np.where(outside.any(axis=-1), -np.inf, t1)
         t0 = np.maximum(t0, 0)
         ds = prepared["ds"]
         n = int(np.ceil(2 * camera.radius / ds)) + 2
@@ -143,6 +157,32 @@ class BadCounters(NumpyRaymarcher):
                             {"samples": "many"})
 
 
+class ComposesBackToFront(NumpyRaymarcher):
+    """Runs the front-to-back "over" from the far end of each ray: it shows the far side."""
+
+    def composite(self, prepared, camera, width, height):
+        o, d = camera.pixel_rays(width, height)
+        flipped = Camera(view_direction=-camera.view_direction, right=camera.right,
+                         up=camera.up, forward=-camera.forward, radius=camera.radius,
+                         magnification=camera.magnification)
+        # the same rays travelled the other way: the first sample is the far one
+        return super().composite(prepared, flipped, width, height)
+
+
+class MirrorsLeftRight(NumpyRaymarcher):
+    def render(self, prepared, camera, width, height):
+        out = super().render(prepared, camera, width, height)
+        return RenderOutput(np.ascontiguousarray(out.image[:, ::-1]), out.counters)
+
+
+class FlipsRows(NumpyRaymarcher):
+    """Returns the image bottom row first (as OpenGL read-backs come)."""
+
+    def render(self, prepared, camera, width, height):
+        out = super().render(prepared, camera, width, height)
+        return RenderOutput(np.ascontiguousarray(out.image[::-1]), out.counters)
+
+
 class RaisesInRender(NumpyRaymarcher):
     def render(self, prepared, camera, width, height):
         raise RuntimeError("kernel exploded")
@@ -181,7 +221,7 @@ def test_kit_passes_a_correct_renderer():
     assert report.frames >= 12
     for check in ("premultiplied (rgb <= alpha)", "same inputs give identical bits",
                   "an opaque TF covers the centre pixel",
-                  "corners of an orthographic magnification-1 view are empty"):
+                  "corners of an orthographic magnification-1 view are empty", FRONT_BACK):
         assert check in report.passed
 
 
@@ -197,6 +237,9 @@ def test_kit_passes_a_correct_renderer():
     (MutatesPrepared, ["render leaves the prepared state unchanged"]),
     (WritesVolume, ["the volume is not modified"]),
     (BadCounters, ["counters are a dict of str -> number", "'many'"]),
+    (ComposesBackToFront, [FRONT_BACK, "depth order reversed", "view +z", "view oblique"]),
+    (MirrorsLeftRight, [FRONT_BACK, "mirrored left-right"]),
+    (FlipsRows, [FRONT_BACK, "mirrored top-bottom"]),
     (RaisesInRender, ["render runs", "RuntimeError: kernel exploded"]),
     (AcceptsUnknownParams, ["Params forbid unknown fields", "unknown params rejected"]),
     (NeedsParams, ["every parameter has a default", "step"]),
@@ -210,6 +253,48 @@ def test_kit_catches_a_broken_renderer(renderer, needles):
     assert msg.startswith("renderer 'numpy-raymarcher'"), msg
     for needle in needles:
         assert needle in msg, f"{renderer.__name__}: {needle!r} not in\n{msg}"
+
+
+def test_front_back_box_tells_front_back_and_mirror_images_apart():
+    """Every view of the box differs from its far side and from its mirror images on many
+    judged pixels, so each of those mistakes fails the check."""
+    volume = front_back_volume()
+    assert len(set(volume.shape)) == 3 and len(set(volume.spacing)) == 2
+    width, height = FRONT_BACK_SIZE
+    for view, direction in FRONT_BACK_VIEWS.items():
+        cam = Camera.looking_at_volume(direction, volume.shape, volume.spacing,
+                                       magnification=FRONT_BACK_MAGNIFICATION)
+        front, back, judged, judged_back = front_back_expectation(cam, width, height)
+        assert judged.mean() > 0.5, view
+        on_box = judged & (front > 0)
+        assert on_box.sum() > 0.15 * width * height, view
+        for name, want, mask in [("far side", back, judged & judged_back),
+                                 ("left-right", front[:, ::-1], judged & judged[:, ::-1]),
+                                 ("top-bottom", front[::-1], judged & judged[::-1])]:
+            differ = float((want != front)[mask & (front > 0)].mean())
+            assert differ > 0.15, f"view {view}: {name} differs on {differ:.0%} of the box"
+    # +z: the +z face (red) in the middle, -x's strip on the left, -y's at the bottom
+    cam = Camera.looking_at_volume((0, 0, 1), volume.shape, volume.spacing,
+                                   magnification=FRONT_BACK_MAGNIFICATION)
+    front = front_back_expectation(cam, width, height).front
+    faces = list(FRONT_BACK_FACES)
+    r, c = height // 2, width // 2
+    assert faces[front[r, c] - 1] == "+z"
+    row, col = front[r], front[:, c]
+    assert faces[row[row > 0][0] - 1] == "-x" and faces[row[row > 0][-1] - 1] == "+z"
+    assert faces[col[col > 0][-1] - 1] == "-y" and faces[col[col > 0][0] - 1] == "+z"
+
+
+def test_front_back_check_skips_intensity_projections():
+    """A MIP's image does not depend on depth order: the check does not apply to it."""
+
+    class OrderFreeProjection(ComposesBackToFront):
+        traits = RendererTraits(algorithm="maximum intensity projection",
+                                classification="post", kernel="trilinear",
+                                acceleration="none", precision="float64")
+
+    report = check_renderer(OrderFreeProjection)
+    assert FRONT_BACK not in report.passed
 
 
 def test_kit_lists_every_failure_at_once():

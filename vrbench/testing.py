@@ -23,6 +23,17 @@ What is checked
     same frame twice gives identical bits, also after rendering another view in between (render
     must not change the prepared state); preparing twice gives the same frame; neither prepare
     nor render modifies the volume.
+Front and back
+    A closed 32x26x18 box (spacing 1, 1, 1.5) of six opaque slabs, one colour per face, with
+    every face showing a strip of one neighbour along each image axis
+    (:func:`front_back_volume`), rendered unshaded from +-x, +-y, +-z and an oblique view at
+    72x56: at least 95 % of the pixels whose colour is certain (away from the face borders,
+    :func:`front_back_expectation`) must show the colour of the face towards the camera, in the
+    place the camera puts it, or stay empty where the rays miss the box. A failure names the
+    likely mistake when the image matches it instead: the far side (compositing in the wrong
+    depth order), a left-right or top-bottom mirror image. Renderers whose
+    ``traits.algorithm`` names an intensity projection (MIP, MinIP) are exempt: their images
+    do not depend on depth order.
 """
 
 from __future__ import annotations
@@ -32,7 +43,7 @@ import time
 import traceback
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
-from typing import TYPE_CHECKING, Any
+from typing import TYPE_CHECKING, Any, NamedTuple
 
 import numpy as np
 
@@ -47,9 +58,16 @@ if TYPE_CHECKING:
 __all__ = [
     "CHECK_SIZE",
     "CHECK_VIEWS",
+    "FRONT_BACK_FACES",
+    "FRONT_BACK_VIEWS",
     "CheckFailure",
     "CheckReport",
+    "FrontBackExpectation",
     "check_renderer",
+    "front_back_expectation",
+    "front_back_labels",
+    "front_back_scenario",
+    "front_back_volume",
     "make_camera",
     "opaque_scenario",
     "shaded_scenario",
@@ -132,6 +150,291 @@ def make_camera(view=(1.0, 0.0, 0.0), volume: Volume | None = None, *, magnifica
     return Camera.looking_at_volume(view, volume.shape, volume.spacing,
                                     magnification=magnification, projection=projection,
                                     fov_deg=fov_deg, up=up)
+
+
+# -- the front/back check -----------------------------------------------------------------------
+# A closed box of six opaque slabs, one colour per face, rendered from the six axis directions and
+# an oblique one: every image must show the face that faces the camera, where the camera puts it.
+# Each face also shows one strip of a neighbouring face per image axis (the slabs' shared edges
+# are owned like a pinwheel), so a mirrored image differs from the right one as much as an image
+# of the far side does.
+
+#: Grid (nx, ny, nz) and spacing of the front/back box: no two extents alike.
+FRONT_BACK_DIMS = (32, 26, 18)
+FRONT_BACK_SPACING = (1.0, 1.0, 1.5)
+#: Thickness of each face's slab, in voxels (of that face's axis).
+FRONT_BACK_SLAB = 7
+#: Image size (width, height) and magnification of the front/back frames.
+FRONT_BACK_SIZE = (72, 56)
+FRONT_BACK_MAGNIFICATION = 1.4
+#: Views of the front/back check: both directions of every axis, and an oblique one.
+FRONT_BACK_VIEWS: dict[str, tuple[float, float, float]] = {
+    "+x": (1.0, 0.0, 0.0), "-x": (-1.0, 0.0, 0.0),
+    "+y": (0.0, 1.0, 0.0), "-y": (0.0, -1.0, 0.0),
+    "+z": (0.0, 0.0, 1.0), "-z": (0.0, 0.0, -1.0),
+    "oblique": (0.48, -0.64, 0.6),
+}
+#: The faces, their data values and the colours the transfer function gives them (five of them
+#: on the colour TF's control points, so 5-knot renderers such as VolPack reproduce them
+#: exactly; grey halfway between blue and yellow).
+FRONT_BACK_FACES: dict[str, tuple[float, str, tuple[float, float, float]]] = {
+    "+z": (0.2, "red", (1.0, 0.0, 0.0)),
+    "-z": (0.4, "green", (0.0, 1.0, 0.0)),
+    "+x": (0.6, "blue", (0.0, 0.0, 1.0)),
+    "-y": (0.7, "grey", (0.5, 0.5, 0.5)),
+    "-x": (0.8, "yellow", (1.0, 1.0, 0.0)),
+    "+y": (1.0, "magenta", (1.0, 0.0, 1.0)),
+}
+#: Share of the decided pixels (see :func:`front_back_expectation`) that must show the right
+#: colour (or stay empty where the rays miss the box).
+FRONT_BACK_MIN_AGREEMENT = 0.95
+#: Margin of the decided pixels: a pixel is judged only if every point within this many voxels
+#: (of the largest spacing) plus pixels of its centre shows the same face.
+FRONT_BACK_MARGIN_VOXELS = 0.75
+FRONT_BACK_MARGIN_PIXELS = 1.0
+#: A rendered pixel with alpha below this counts as empty; above it, as the palette colour
+#: nearest to its un-premultiplied colour, if that is nearer than FRONT_BACK_COLOUR_DISTANCE.
+FRONT_BACK_OPAQUE = 0.5
+FRONT_BACK_COLOUR_DISTANCE = 0.3
+_AXES = "xyz"
+
+
+def _face_owner(faces: list[str]) -> str:
+    """Which of the faces whose slabs overlap at a voxel owns it (edges: the pinwheel rule)."""
+    def wins(a: str, b: str) -> bool:  # a and b on different axes
+        first, second = sorted((a, b), key=lambda f: _AXES.index(f[1]))
+        winner = second if first[0] == second[0] else first
+        return winner == a
+
+    score = {f: sum(wins(f, g) for g in faces if g != f) for f in faces}
+    return max(faces, key=lambda f: (score[f], _AXES.index(f[1])))
+
+
+def front_back_labels(dims=FRONT_BACK_DIMS, slab: int = FRONT_BACK_SLAB) -> np.ndarray:
+    """Face index per voxel, int8 ``(nz, ny, nx)``: 0 inside the box, ``1 + k`` for the slab of
+    the ``k``-th face of :data:`FRONT_BACK_FACES`.
+
+    A voxel within ``slab`` voxels of a face belongs to its slab. Where two slabs overlap (an edge)
+    the faces of the axes ``a < b`` (x < y < z) share it like a pinwheel: the ``b`` face owns it
+    when both faces are on the same side (``+a/+b`` or ``-a/-b``), else the ``a`` face. So the
+    ``+z`` face shows a strip of ``-x`` on its left and of ``-y`` at its bottom, and every face
+    shows exactly one strip of a neighbour along each image axis.
+    """
+    nx, ny, nz = dims
+    names = list(FRONT_BACK_FACES)
+    k, j, i = np.meshgrid(np.arange(nz), np.arange(ny), np.arange(nx), indexing="ij")
+    index = {"x": (i, nx), "y": (j, ny), "z": (k, nz)}
+    member = {}
+    for face in names:
+        idx, n = index[face[1]]
+        member[face] = idx >= n - slab if face[0] == "+" else idx < slab
+    labels = np.zeros((nz, ny, nx), dtype=np.int8)
+    stack = np.stack([member[f] for f in names])
+    for combo in {tuple(np.flatnonzero(col)) for col in stack.reshape(len(names), -1).T}:
+        if not combo:
+            continue
+        owner = _face_owner([names[c] for c in combo])
+        where = np.all([stack[c] if c in combo else ~stack[c] for c in range(len(names))],
+                       axis=0)
+        labels[where] = 1 + names.index(owner)
+    return labels
+
+
+def front_back_volume() -> Volume:
+    """The front/back box: each slab voxel holds its face's value, the inside 0."""
+    values = np.array([0.0] + [v for v, _, _ in FRONT_BACK_FACES.values()], dtype=np.float32)
+    data = values[front_back_labels()]
+    return Volume(name="conformance/front_back_box", data=np.ascontiguousarray(data),
+                  spacing=FRONT_BACK_SPACING, value_range=(0.0, 1.0),
+                  metadata={"generator": "vrbench.testing.front_back_volume"})
+
+
+def front_back_scenario() -> Scenario:
+    """Unshaded; the inside (value 0) transparent, every face value opaque in its own colour."""
+    knots = sorted((v, c) for v, _, c in FRONT_BACK_FACES.values() if v != 0.7)
+    raw = {
+        "name": "conformance/front_back_box",
+        "description": "vrbench conformance kit: a box of six opaque coloured slabs (the kit "
+                       "passes its own volume, vrbench.testing.front_back_volume; the dataset "
+                       "named here is not loaded)",
+        "data": {"dataset": "sphere_shell", "params": {"resolution": SPHERE_RESOLUTION}},
+        "classification": {"domain": [0.0, 1.0], "unit_distance": 1.0,
+                           "opacity": [[0.0, 0.0], [0.1, 0.0], [0.15, 1.0], [1.0, 1.0]],
+                           "color": [[v, *c] for v, c in knots]},
+    }
+    return scenario_from_dict(raw, source="vrbench.testing:front_back_box")
+
+
+def _box_hits(camera: Camera, width: int, height: int, shift: np.ndarray, labels: np.ndarray,
+              spacing) -> tuple[np.ndarray, np.ndarray]:
+    """Face labels (0: the ray misses) where orthographic pixel rays, moved by ``shift`` (world),
+    enter and leave the voxel-centre box."""
+    from vrbench.camera import world_to_index_transform
+
+    o, d = camera.pixel_rays(width, height)
+    scale, offset = world_to_index_transform(labels.shape, spacing)
+    oi, di = (o + shift) * scale + offset, d * scale
+    hi = np.array(labels.shape[::-1], dtype=np.float64) - 1
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ta, tb = (0.0 - oi) / di, (hi - oi) / di
+    parallel = di == 0
+    inside = (oi >= 0) & (oi <= hi)
+    t0 = np.where(parallel, np.where(inside, -np.inf, np.inf), np.minimum(ta, tb)).max(axis=-1)
+    t1 = np.where(parallel, np.where(inside, np.inf, -np.inf), np.maximum(ta, tb)).min(axis=-1)
+    hit = t1 > t0
+    out = []
+    for t in (t0, t1):
+        p = oi + np.where(hit, t, 0.0)[..., None] * di
+        q = np.clip(np.rint(p), 0, hi).astype(np.int64)
+        out.append(np.where(hit, labels[q[..., 2], q[..., 1], q[..., 0]], 0))
+    return out[0], out[1]
+
+
+class FrontBackExpectation(NamedTuple):
+    """What a camera sees of the front/back box, per pixel (arrays of shape ``(H, W)``).
+
+    Attributes
+    ----------
+    front : ndarray
+        Face label (see :func:`front_back_labels`; 0 = the ray misses the box) where the pixel's
+        ray enters the box: the face the camera sees, the box being closed.
+    back : ndarray
+        Face label where the ray leaves the box: what a renderer compositing in the wrong
+        order shows.
+    judged : ndarray
+        bool: every ray within the margin (:data:`FRONT_BACK_MARGIN_VOXELS` of the largest
+        spacing plus :data:`FRONT_BACK_MARGIN_PIXELS`) of the pixel centre enters through the
+        same face, so the pixel's colour is certain; only these pixels are judged.
+    judged_back : ndarray
+        bool: the same for ``back``.
+    """
+
+    front: np.ndarray
+    back: np.ndarray
+    judged: np.ndarray
+    judged_back: np.ndarray
+
+
+def front_back_expectation(camera: Camera, width: int, height: int) -> FrontBackExpectation:
+    """What ``camera`` sees of :func:`front_back_volume` at ``width`` x ``height`` (orthographic
+    cameras only)."""
+    if camera.projection != "orthographic":
+        raise ValueError("the front/back expectation is computed for orthographic cameras")
+    labels = front_back_labels()
+    spacing = FRONT_BACK_SPACING
+    pixel = 2.0 * camera.half_extent / min(width, height)
+    r = FRONT_BACK_MARGIN_VOXELS * max(spacing) + FRONT_BACK_MARGIN_PIXELS * pixel
+    front, back = _box_hits(camera, width, height, np.zeros(3), labels, spacing)
+    judged = np.ones(front.shape, dtype=bool)
+    judged_back = judged.copy()
+    for radius in (0.5 * r, r):
+        for angle in np.arange(8) * (np.pi / 4):
+            shift = radius * (np.cos(angle) * camera.right + np.sin(angle) * camera.up)
+            f, b = _box_hits(camera, width, height, shift, labels, spacing)
+            judged &= f == front
+            judged_back &= b == back
+    return FrontBackExpectation(front, back, judged, judged_back)
+
+
+def _classify_pixels(image: np.ndarray) -> np.ndarray:
+    """Face label each rendered pixel shows: 0 empty, ``1 + k`` a face colour, -1 unclear."""
+    img = np.nan_to_num(np.asarray(image, dtype=np.float64))
+    a = img[..., 3]
+    colour = img[..., :3] / np.maximum(a, 1e-6)[..., None]
+    palette = np.array([c for _, _, c in FRONT_BACK_FACES.values()])
+    dist = np.linalg.norm(colour[..., None, :] - palette, axis=-1)
+    nearest = 1 + np.argmin(dist, axis=-1)
+    shown = np.where(dist.min(axis=-1) <= FRONT_BACK_COLOUR_DISTANCE, nearest, -1)
+    return np.where(a < FRONT_BACK_OPAQUE, 0, shown)
+
+
+def _label_name(label: int) -> str:
+    if label == 0:
+        return "nothing (empty)"
+    if label < 0:
+        return "no face colour"
+    face = list(FRONT_BACK_FACES)[label - 1]
+    return f"{FRONT_BACK_FACES[face][1]} (the {face} face)"
+
+
+_DEPTH_REVERSED = "the box seen from the far side (depth order reversed)"
+_MIRRORED_LR = "the right image mirrored left-right"
+_MIRRORED_TB = "the right image mirrored top-bottom"
+_ROTATED = "the right image rotated by 180 degrees"
+_FRONT_BACK_HINTS = {
+    _DEPTH_REVERSED: "composite front to back starting at the eye, which sits at "
+                     "+view_direction (vrbench.camera: the camera looks along forward = "
+                     "-view_direction)",
+    _MIRRORED_LR: "column 0 is the left of the image and right = forward x up (vrbench.camera)",
+    _MIRRORED_TB: "row 0 is the top of the image and up = right x forward (vrbench.camera)",
+    _ROTATED: "both image axes are reversed (vrbench.camera: image, camera frame)",
+}
+
+
+def _judge_front_back(image: np.ndarray, camera: Camera, view: str) -> tuple[bool, str]:
+    """Compare one frame with what the camera sees; ``(ok, message)``."""
+    height, width = image.shape[:2]
+    front, back, decided, decided_back = front_back_expectation(camera, width, height)
+    shown = _classify_pixels(image)
+    n = int(decided.sum())
+    agree = float((shown == front)[decided].mean()) if n else 0.0
+    if agree >= FRONT_BACK_MIN_AGREEMENT:
+        return True, ""
+    wrong = decided & (shown != front)
+    rows, cols = np.nonzero(wrong)
+    centre = np.argmin((rows - height / 2) ** 2 + (cols - width / 2) ** 2)
+    r, c = int(rows[centre]), int(cols[centre])
+    msg = (f"view {view}: {100 * (1 - agree):.0f} % of {n} judged pixels show the wrong face "
+           f"(at least {100 * FRONT_BACK_MIN_AGREEMENT:.0f} % must be right); e.g. pixel (row "
+           f"{r}, col {c}) shows {_label_name(shown[r, c])}, expected "
+           f"{_label_name(front[r, c])}")
+    alternatives = {
+        _DEPTH_REVERSED: (back, decided & decided_back),
+        _MIRRORED_LR: (front[:, ::-1], decided & decided[:, ::-1]),
+        _MIRRORED_TB: (front[::-1], decided & decided[::-1]),
+        _ROTATED: (front[::-1, ::-1], decided & decided[::-1, ::-1]),
+    }
+    best, best_agree = None, agree
+    for name, (want, mask) in alternatives.items():
+        if mask.sum() and not np.array_equal(want[mask], front[mask]):
+            a = float((shown == want)[mask].mean())
+            if a > best_agree:
+                best, best_agree = name, a
+    if best is not None and best_agree >= 0.8:
+        msg += (f"; the image matches {best} ({100 * best_agree:.0f} % of the judged "
+                f"pixels): {_FRONT_BACK_HINTS[best]}")
+    return False, msg
+
+
+def _is_order_independent(cls: type[Renderer]) -> bool:
+    """Intensity projections (MIP, MinIP) do not depend on depth order: no front/back check."""
+    algorithm = str(getattr(getattr(cls, "traits", None), "algorithm", "")).lower()
+    return "intensity projection" in algorithm
+
+
+def _check_front_back(cls: type[Renderer], instance: Renderer, params: RendererParams,
+                      check: _Checker, report: CheckReport) -> None:
+    """The front/back check: each view shows the face towards the camera, in its place."""
+    if _is_order_independent(cls):
+        return
+    volume = front_back_volume()
+    width, height = FRONT_BACK_SIZE
+    try:
+        prepared = instance.prepare(volume, front_back_scenario(), params)
+    except Exception as exc:
+        check("prepare runs", False, f"prepare() raised {_describe_exception(exc)}",
+              "front/back box")
+        return
+    for view, direction in FRONT_BACK_VIEWS.items():
+        camera = Camera.looking_at_volume(direction, volume.shape, volume.spacing,
+                                          magnification=FRONT_BACK_MAGNIFICATION)
+        ctx = f"front/back box, view {view}, {width}x{height}"
+        out = _render(instance, prepared, camera, width, height, ctx, check, report)
+        image = getattr(out, "image", None)
+        if not isinstance(image, np.ndarray) or image.shape != (height, width, 4):
+            continue  # the frame checks of the other scenes report what is wrong with it
+        ok, msg = _judge_front_back(image, camera, view)
+        check("each view shows the face towards the camera, in its place", ok, msg, ctx)
 
 
 # -- the report ---------------------------------------------------------------------------------
@@ -560,3 +863,6 @@ def _run_checks(renderer, params, registry, allow_unavailable, views, check: _Ch
 
     check("the volume is not modified", bool(np.array_equal(volume.data, data_before)),
           "prepare() or render() wrote into volume.data; copy before changing it")
+
+    # 5. the front/back box: every view shows the face towards the camera, where it belongs
+    _check_front_back(cls, instance, p, check, report)
