@@ -5,7 +5,7 @@ resolution and magnifies in the 2D warp; pre-classification blurs further) and t
 dependent slice axis makes images jump when the principal axis switches (45° ± 0.5°), while
 raycasting stays stable. These tests reproduce both findings with VolPack against vrbench's
 raycaster and reference, so a peer mapping or a renderer that loses the property is caught.
-Margins are wide (asserted factors of 1.4 to 10 against measured ones of 2 to 300); see each test.
+Margins are wide (asserted factors of 1.4 to 10 against measured ones of 1.9 to 300); see each test.
 """
 
 from __future__ import annotations
@@ -74,10 +74,12 @@ def test_shear_warp_blurs_under_magnification_raycasting_does_not(blobs_scene):
             want = _render(ref, ref_prep, scenario, volume, "axis-x", m)
             got = _render(r, prep, scenario, volume, "axis-x", m)
             errors[name, m] = compare_images(got, want, background=scenario.background)["rmse"]
-    # Measured: volpack 0.056 -> 0.156 (x2.8), raycast 0.011 -> 0.014 (x1.3).
+    # Measured (VolPack compositing from the camera's side since issue 10; before, it showed
+    # the far side, 0.056 -> 0.156): volpack 0.0137 -> 0.0486 (x3.5), raycast 0.0077 -> 0.0142
+    # (x1.85); at magnification 4 VolPack's error is 3.4x raycast's.
     growth = {n: errors[n, 4.0] / errors[n, 1.0] for n in ("raycast", "volpack")}
     assert growth["volpack"] > 1.4 * growth["raycast"], (errors, growth)
-    assert errors["volpack", 4.0] > 4 * errors["raycast", 4.0], errors
+    assert errors["volpack", 4.0] > 2.5 * errors["raycast", 4.0], errors
 
 
 def test_shear_warp_jumps_at_the_principal_axis_switch(shell_scene):

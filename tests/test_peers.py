@@ -1,21 +1,27 @@
 """The peer renderers (VTK's fixed-point raycaster, VolPack's shear-warp) render vrbench's scene.
 
-Each peer is compared with an oracle of the optical model on a smooth scene from an axis view at
-64x64. The oracle is the ``reference`` renderer when it is installed, otherwise the float64
-numpy ray-march below (fine steps, exact transfer functions, vrbench's gradients and Phong).
+Each peer is compared with the ``reference`` renderer (float64, supersampled; the float64 numpy
+ray-march below stands in when it is not installed) on scenes whose front and back look
+different, so a peer compositing in the wrong depth order or mirroring the image fails:
 
-Stated tolerances (RMSE over all RGBA channels, max |alpha difference|), and why:
+- a procedural, asymmetric, non-cubic scene (48 x 40 x 30): two tilted sheets of different
+  values (colours) at different depths and an off-centre blob, translucent and Phong-shaded,
+  from +z, -z, +x and an oblique view at 48x48;
+- the tooth (103 x 94 x 161 micro-CT, when the real datasets are installed), translucent and
+  shaded, from +z, -z and an oblique view.
 
-- VolPack, translucent: RMSE 0.015, alpha 0.06 -- 8-bit data, 8-bit classified opacity and an
-  8-bit image; slice sampling one voxel apart, bilinear within slices.
-- VolPack, shaded opaque-ish: RMSE 0.035, alpha 0.45 -- pre-classification: opacity is
-  interpolated between voxels instead of classifying the interpolated value, which spreads the
-  steep opacity ramp of the silhouette over a voxel (about 1.3 pixels here); inside, 13-bit
-  quantised normals.
-- VTK, translucent: RMSE 0.035, alpha 0.2 -- 15-bit fixed-point classification tables and VTK's
-  own sample placement (about 5 % more opacity in total than the oracle on this scene).
-- VTK, shaded: RMSE 0.04, alpha 0.5 -- as above plus VTK's encoded gradients (direction table,
-  8-bit magnitude) and its shading tables; the silhouette of a steep ramp differs most.
+Stated bounds (RMSE over all RGBA channels, per view), and why:
+
+- VolPack: 8-bit data, 8-bit classified opacity and an 8-bit image; pre-classification spreads
+  steep opacity ramps over a voxel (the sheets are two voxels thick); slices one voxel apart,
+  bilinear within slices; 13-bit quantised normals.
+- VTK: 15-bit fixed-point classification tables, its own gradients (direction table, 8-bit
+  magnitude) and an image magnified by about 1.7 pixels over its height against vrbench's
+  camera (see the plugin's docstring), which shifts thin features.
+- Both: their mean error over the views of a scene must stay within twice the other peer's
+  (the issue's "VolPack within 2x of VTK").
+
+The sphere shell is still used where symmetry is the point (magnification, empty TF).
 """
 
 from __future__ import annotations
@@ -49,12 +55,6 @@ def _renderer(name):
 
 
 PEERS = ["volpack", "vtk-fixedpoint"]
-TOLERANCE = {  # (rmse, max alpha difference), see the module docstring
-    ("volpack", False): (0.015, 0.06),
-    ("volpack", True): (0.035, 0.45),
-    ("vtk-fixedpoint", False): (0.035, 0.2),
-    ("vtk-fixedpoint", True): (0.04, 0.5),
-}
 
 
 def _scenario(shaded: bool, *, opacity=None, dataset="sphere_shell"):
@@ -149,24 +149,135 @@ def _axis_camera(volume, direction=(0.0, 0.0, 1.0), magnification=1.0):
                                     magnification=magnification)
 
 
+def layered_volume(dims=(48, 40, 30)) -> Volume:
+    """Asymmetric and non-cubic: two tilted sheets of different values at different depths (0.9
+    near +z, 0.55 near -z) and an off-centre blob (0.75), values in [0, 1]."""
+    nx, ny, nz = dims
+    half = 0.5 * (max(dims) - 1)
+    z, y, x = np.meshgrid(*[(np.arange(n) - (n - 1) / 2) / half for n in (nz, ny, nx)],
+                          indexing="ij")
+    f = 0.9 * np.exp(-((z - 0.35 - 0.2 * x) ** 2) / 0.006) * (x ** 2 + y ** 2 < 0.7)
+    f += 0.55 * np.exp(-((z + 0.35 + 0.15 * y) ** 2) / 0.006) * ((x + 0.2) ** 2 + y ** 2 < 0.5)
+    f += 0.75 * np.exp(-((x - 0.45) ** 2 + (y + 0.3) ** 2 + z ** 2) / 0.03)
+    return Volume(name="layered", data=np.clip(f, 0.0, 1.0).astype(np.float32),
+                  value_range=(0.0, 1.0))
+
+
+def _layered_scenario(shaded: bool):
+    d = {"name": "test/peers-layered", "data": {"dataset": "sphere_shell"},
+         "classification": {
+             "domain": [0.0, 1.0],
+             "opacity": ([[0.0, 0.0], [0.3, 0.0], [0.5, 0.8], [1.0, 0.9]] if shaded else
+                         [[0.0, 0.0], [0.2, 0.0], [0.5, 0.5], [1.0, 0.8]]),
+             "color": [[0.0, 1.0, 0.8, 0.2], [0.55, 0.2, 0.9, 0.3], [0.95, 1.0, 0.2, 0.3]]}}
+    if shaded:
+        d["shading"] = {"model": "phong"}
+    return scenario_from_dict(d)
+
+
+LAYERED_VIEWS = {"+z": (0.0, 0.0, 1.0), "-z": (0.0, 0.0, -1.0), "+x": (1.0, 0.0, 0.0),
+                 "oblique": (0.48, -0.64, 0.6)}
+LAYERED_SIZE = 48
+LAYERED_RMSE = {  # largest RMSE of a view, see the module docstring
+    ("volpack", False): 0.034, ("volpack", True): 0.036,
+    ("vtk-fixedpoint", False): 0.05, ("vtk-fixedpoint", True): 0.055,
+}
+
+
+def _rmse(a, b) -> float:
+    return float(np.sqrt(np.mean((np.asarray(a, np.float64) - np.asarray(b, np.float64)) ** 2)))
+
+
+@pytest.fixture(scope="module")
+def layered():
+    return layered_volume()
+
+
+@pytest.fixture(scope="module")
+def layered_errors(layered):
+    """RMSE against the reference per (peer, shaded) and view, plus the images."""
+    errors, images = {}, {}
+    for shaded in (False, True):
+        scen = _layered_scenario(shaded)
+        cams = {v: _axis_camera(layered, d) for v, d in LAYERED_VIEWS.items()}
+        refs = {v: oracle(layered, scen, c, LAYERED_SIZE, LAYERED_SIZE) for v, c in cams.items()}
+        for peer in PEERS:
+            r = _renderer(peer)
+            prepared = r.prepare(layered, scen, r.make_params())
+            for v, c in cams.items():
+                img = r.render(prepared, c, LAYERED_SIZE, LAYERED_SIZE).image
+                images[peer, shaded, v] = img
+                errors[peer, shaded, v] = _rmse(img, refs[v])
+        images["reference", shaded] = refs
+    return errors, images
+
+
+def test_layered_scene_looks_different_from_behind(layered):
+    """The scene is a real front/back test: from -z it is not the +z image mirrored."""
+    scen = _layered_scenario(False)
+    a = oracle(layered, scen, _axis_camera(layered, (0, 0, 1)), LAYERED_SIZE, LAYERED_SIZE)
+    b = oracle(layered, scen, _axis_camera(layered, (0, 0, -1)), LAYERED_SIZE, LAYERED_SIZE)
+    assert _rmse(a, b[:, ::-1]) > 0.03  # the same silhouette, another colour in front
+
+
 @pytest.mark.parametrize("peer", PEERS)
 @pytest.mark.parametrize("shaded", [False, True], ids=["translucent", "shaded"])
-def test_peer_matches_oracle(peer, shaded, shell):
-    r = _renderer(peer)
-    scen = _scenario(shaded)
-    cam = _axis_camera(shell)
-    img = r.render(r.prepare(shell, scen, r.make_params()), cam, SIZE, SIZE).image
-    assert img.shape == (SIZE, SIZE, 4) and img.dtype == np.float32
-    ref = oracle(shell, scen, cam, SIZE, SIZE)
-    rmse = float(np.sqrt(np.mean((img - ref) ** 2)))
-    max_alpha = float(np.abs(img[..., 3] - ref[..., 3]).max())
-    tol_rmse, tol_alpha = TOLERANCE[(peer, shaded)]
-    assert rmse < tol_rmse, f"{peer}: RMSE {rmse:.4f} >= {tol_rmse}"
-    assert max_alpha < tol_alpha, f"{peer}: max alpha difference {max_alpha:.3f} >= {tol_alpha}"
-    # premultiplied: no colour channel exceeds alpha by more than one 8-bit step when the
-    # colours are <= 1 (the unshaded white scene)
-    if not shaded:
-        assert float((img[..., :3].max(axis=-1) - img[..., 3]).max()) <= 1.5 / 255
+def test_peer_matches_reference_on_asymmetric_scene(peer, shaded, layered_errors):
+    errors, images = layered_errors
+    bound = LAYERED_RMSE[peer, shaded]
+    for v in LAYERED_VIEWS:
+        img = images[peer, shaded, v]
+        assert img.shape == (LAYERED_SIZE, LAYERED_SIZE, 4) and img.dtype == np.float32
+        assert errors[peer, shaded, v] < bound, (
+            f"{peer} view {v}: RMSE {errors[peer, shaded, v]:.4f} >= {bound}")
+        if not shaded:  # premultiplied: colours <= 1 never exceed alpha (one 8-bit step)
+            assert float((img[..., :3].max(axis=-1) - img[..., 3]).max()) <= 1.5 / 255
+
+
+@pytest.mark.parametrize("shaded", [False, True], ids=["translucent", "shaded"])
+def test_peers_within_twice_each_others_error(shaded, layered_errors):
+    errors, _ = layered_errors
+    mean = {p: float(np.mean([errors[p, shaded, v] for v in LAYERED_VIEWS])) for p in PEERS}
+    assert mean["volpack"] <= 2.0 * mean["vtk-fixedpoint"], mean
+    assert mean["vtk-fixedpoint"] <= 2.0 * mean["volpack"], mean
+
+
+TOOTH_TF = {
+    False: {"domain": [0, 255], "opacity": [[0, 0], [110, 0], [160, 0.12], [230, 0.6]],
+            "color": [[160, 0.9, 0.75, 0.5], [230, 0.4, 0.6, 1.0]]},
+    True: {"domain": [0, 255], "opacity": [[0, 0], [120, 0], [150, 0.95], [255, 1]],
+           "color": [[190, 1.0, 0.9, 0.8], [230, 0.5, 0.7, 1.0]]},
+}
+TOOTH_RMSE = {("volpack", False): 0.025, ("volpack", True): 0.028,
+              ("vtk-fixedpoint", False): 0.05, ("vtk-fixedpoint", True): 0.045}
+
+
+@pytest.mark.parametrize("shaded", [False, True], ids=["translucent", "shaded"])
+def test_peers_on_the_tooth(shaded, shared_data):
+    """A real, non-cubic volume whose crown and root differ: each view shows its own side."""
+    from vrbench.datasets import load_volume
+
+    d = {"name": "test/peers-tooth", "data": {"dataset": "tooth"},
+         "classification": TOOTH_TF[shaded]}
+    if shaded:
+        d["shading"] = {"model": "phong"}
+    scen = scenario_from_dict(d)
+    volume = load_volume(scen.data)
+    assert len(set(volume.shape)) == 3
+    size = 48
+    views = [(0.0, 0.0, 1.0), (0.0, 0.0, -1.0), (0.48, -0.64, 0.6)]
+    cams = [_axis_camera(volume, v) for v in views]
+    refs = [oracle(volume, scen, c, size, size) for c in cams]
+    mean = {}
+    for peer in PEERS:
+        r = _renderer(peer)
+        prepared = r.prepare(volume, scen, r.make_params())
+        errs = [_rmse(r.render(prepared, c, size, size).image, ref)
+                for c, ref in zip(cams, refs, strict=True)]
+        bound = TOOTH_RMSE[peer, shaded]
+        assert max(errs) < bound, f"{peer}: RMSE per view {np.round(errs, 4)} (bound {bound})"
+        mean[peer] = float(np.mean(errs))
+    assert mean["volpack"] <= 2.0 * mean["vtk-fixedpoint"], mean
 
 
 def _quadrant(alpha):
