@@ -23,9 +23,17 @@ Opacity correction
     VolPack does correct for its view-dependent sample spacing: ``ComputeAffineOpacityCorrection``
     (``vp_view.c``) builds a 256-entry table ``1 - (1 - a)^sqrt(1 + si^2 + sj^2)`` from the shear
     coefficients every view, i.e. the distance between slice samples in voxel units (1.0
-    axis-on up to 1.73 corner-on). So the mapping is exact for isotropic voxels; for anisotropic
-    ones the correction measures index units, not world units (an approximation we document,
-    not fix). The 8-bit opacity lookup limits very translucent transfer functions.
+    axis-on up to 1.73 corner-on). So the mapping is exact for isotropic voxels. For anisotropic
+    ones it is not, and cannot be without classifying per view: VolPack measures the distance in
+    index units (``sqrt(1 + si^2 + sj^2)`` with the shears in voxels per slice), the world
+    distance is ``|(si * s_i, sj * s_j, s_k)|``, and the classifier's pre-correction is fixed
+    per volume (to one voxel, the smallest spacing). The optical depth VolPack integrates is
+    therefore ``min(s) * sqrt(1 + si^2 + sj^2) / |(si * s_i, sj * s_j, s_k)|`` times the true
+    one: 1 for isotropic voxels, between ``min(s) / max(s)`` and 1 otherwise. For spacing
+    (1, 1, 2) (paper2000/skull) that is 0.5 looking along z, 1.0 along x or y, and between 0.506
+    and 1.0 (median 0.864) over the 24 stored random views: translucent material along the
+    coarse axis looks up to half as opaque; opaque iso-surfaces are hardly affected. The
+    8-bit opacity lookup limits very translucent transfer functions.
 Colour and shading
     VolPack's lookup shader gives ``sum_m w_m(scalar) * shade_m(normal)`` over up to 5
     materials. The colour transfer function is written as a sum of hat functions on at most 5

@@ -36,6 +36,19 @@ Image
     VTK's buffer is bottom-up and is flipped. The framebuffer's alpha carries the volume's
     accumulated opacity on this EGL context (VTK composites its ray-cast image with
     premultiplied blending), which ``tests/test_peers.py`` checks against the reference.
+Limits
+    The image is slightly magnified against vrbench's camera, by about 1.7 pixels over the
+    image height whatever its size: two blobs 0.7 of the half-width left and right of the
+    centre come out 1.030x as far apart as in the reference at 64x64, 1.017x at 96x96, 1.013x
+    at 128x128 and 1.0066x at 256x256 (the raycaster: 1.0000x), with ``ParallelScale`` set
+    exactly to the half height. The mapper renders into its own ray-cast image over the
+    volume's projected bounds and draws it as a texture; the cause was not pinned down, so it
+    is stated here rather than compensated. This, not the opacity, is the "about 5 % more
+    opacity than the oracle" seen on the translucent 48^3 sphere shell at 64x64: per ray the
+    optical depth inside the shell is within 1 % of the reference's (median ratio 0.99) and the
+    excess alpha (4.3 % of the total) sits in a ring just outside the silhouette. Through a
+    box of constant opacity VTK's rays integrate one sample fewer than the box is long
+    (31 of 32 voxels' optical depth on a 33^3 box).
 """
 
 from __future__ import annotations
