@@ -156,8 +156,8 @@ def make_camera(view=(1.0, 0.0, 0.0), volume: Volume | None = None, *, magnifica
 # A closed box of six opaque slabs, one colour per face, rendered from the six axis directions and
 # an oblique one: every image must show the face that faces the camera, where the camera puts it.
 # Each face also shows one strip of a neighbouring face per image axis (the slabs' shared edges
-# are owned like a pinwheel), so a mirrored image differs from the right one as much as an image
-# of the far side does.
+# are owned like a pinwheel), so a mirror image differs from the right one as well as an image of
+# the far side does.
 
 #: Grid (nx, ny, nz) and spacing of the front/back box: no two extents alike.
 FRONT_BACK_DIMS = (32, 26, 18)
@@ -185,10 +185,10 @@ FRONT_BACK_FACES: dict[str, tuple[float, str, tuple[float, float, float]]] = {
     "-x": (0.8, "yellow", (1.0, 1.0, 0.0)),
     "+y": (1.0, "magenta", (1.0, 0.0, 1.0)),
 }
-#: Share of the decided pixels (see :func:`front_back_expectation`) that must show the right
+#: Share of the judged pixels (see :func:`front_back_expectation`) that must show the right
 #: colour (or stay empty where the rays miss the box).
 FRONT_BACK_MIN_AGREEMENT = 0.95
-#: Margin of the decided pixels: a pixel is judged only if every point within this many voxels
+#: Margin of the judged pixels: a pixel is judged only if every point within this many voxels
 #: (of the largest spacing) plus pixels of its centre shows the same face.
 FRONT_BACK_MARGIN_VOXELS = 0.75
 FRONT_BACK_MARGIN_PIXELS = 1.0
@@ -711,7 +711,8 @@ def check_renderer(renderer: str | type[Renderer], *, params: dict | None = None
         When the renderer reports :meth:`~vrbench.renderer.Renderer.unavailable_reason`, skip
         the frame checks (``report.skipped`` says why) instead of failing.
     views : iterable of str, optional
-        Subset of :data:`CHECK_VIEWS` to render (default: all).
+        Subset of :data:`CHECK_VIEWS` to render (default: all). The front/back check always
+        renders all of :data:`FRONT_BACK_VIEWS`.
 
     Returns
     -------
