@@ -23,9 +23,17 @@ Opacity correction
     VolPack does correct for its view-dependent sample spacing: ``ComputeAffineOpacityCorrection``
     (``vp_view.c``) builds a 256-entry table ``1 - (1 - a)^sqrt(1 + si^2 + sj^2)`` from the shear
     coefficients every view, i.e. the distance between slice samples in voxel units (1.0
-    axis-on up to 1.73 corner-on). So the mapping is exact for isotropic voxels; for anisotropic
-    ones the correction measures index units, not world units (an approximation we document,
-    not fix). The 8-bit opacity lookup limits very translucent transfer functions.
+    axis-on up to 1.73 corner-on). So the mapping is exact for isotropic voxels. For anisotropic
+    ones it is not, and cannot be without classifying per view: VolPack measures the distance in
+    index units (``sqrt(1 + si^2 + sj^2)`` with the shears in voxels per slice), the world
+    distance is ``|(si * s_i, sj * s_j, s_k)|``, and the classifier's pre-correction is fixed
+    per volume (to one voxel, the smallest spacing). The optical depth VolPack integrates is
+    therefore ``min(s) * sqrt(1 + si^2 + sj^2) / |(si * s_i, sj * s_j, s_k)|`` times the true
+    one: 1 for isotropic voxels, between ``min(s) / max(s)`` and 1 otherwise. For spacing
+    (1, 1, 2) (paper2000/skull) that is 0.5 looking along z, 1.0 along x or y, and between 0.506
+    and 1.0 (median 0.864) over the 24 stored random views: translucent material along the
+    coarse axis looks up to half as opaque; opaque iso-surfaces are hardly affected. The
+    8-bit opacity lookup limits very translucent transfer functions.
 Colour and shading
     VolPack's lookup shader gives ``sum_m w_m(scalar) * shade_m(normal)`` over up to 5
     materials. The colour transfer function is written as a sum of hat functions on at most 5
@@ -41,10 +49,13 @@ Colour and shading
     slices.
 View
     Orthographic only (VolPack 1.0 has no perspective). The whole camera goes into the MODEL
-    matrix (index -> eye, compensating VolPack's centring at ``n/2`` rather than ``(n-1)/2``),
-    VIEW is the identity and PROJECT a ``vpWindow`` parallel box of half-width
-    ``camera.half_extent``. The 8-bit RGBA image (bottom scanline first) is flipped and scaled
-    to float32 premultiplied RGBA.
+    matrix (index -> vrbench's eye frame, ``+z`` towards the viewer, compensating VolPack's
+    centring at ``n/2`` rather than ``(n-1)/2``). VIEW mirrors z: VolPack's compositing puts the
+    viewer at ``-z`` of its eye space while its shade table puts the viewpoint at ``+z`` (read
+    from the C library; see ``_volpack_ctypes``). Without the mirror the slices are composited
+    from the far side: the image shows the back of the volume with the front's silhouette.
+    PROJECT is a ``vpWindow`` parallel box of half-width ``camera.half_extent``. The 8-bit RGBA
+    image (bottom scanline first) is flipped and scaled to float32 premultiplied RGBA.
 """
 
 from __future__ import annotations
@@ -61,6 +72,8 @@ from vrbench.renderer import Renderer, RendererParams, RendererTraits, RenderOut
 
 NORM_N = 44  # VolPack's 13-bit normal code (vp_shade.c: NORM_13)
 _BYTE_TO_FLOAT = np.arange(256, dtype=np.float32) / np.float32(255.0)
+#: VIEW matrix: eye z (towards the viewer, vrbench's frame) -> VolPack's eye z (away from it)
+_MIRROR_Z = np.ascontiguousarray(np.diag([1.0, 1.0, -1.0, 1.0]), dtype=np.float64)
 
 
 class VolPackParams(RendererParams):
@@ -318,8 +331,12 @@ class VolPackRenderer(Renderer):
         h = camera.half_extent
         hx, hy = h * width / short, h * height / short
         depth = camera.radius * 1.01 + float(s.max())
+        # VolPack composites with the viewer at -z of its eye space (see _volpack_ctypes), while
+        # the MODEL matrix maps into vrbench's eye frame, +z towards the viewer (the frame its
+        # shade table assumes): VIEW mirrors z, so the slices are composited from the camera's
+        # side. x and y, hence the image, are unchanged.
         ctx.call("vpCurrentMatrix", vp.VP_VIEW)
-        ctx.call("vpIdentityMatrix")
+        ctx.call("vpSetMatrix", _MIRROR_Z.ctypes.data)
         ctx.call("vpCurrentMatrix", vp.VP_PROJECT)
         ctx.call("vpIdentityMatrix")
         # VolPack puts pixel i's centre at image coordinate i, vrbench at i + 0.5: shift the
