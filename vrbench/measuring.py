@@ -22,6 +22,7 @@ from vrbench.camera import Camera
 from vrbench.case_images import case_image_stem, slug, write_case_image
 from vrbench.results import COUNTER_PREFIX, CaseStatus, canonical_json, empty_row
 from vrbench.timing import time_frames, time_prepare, warm_up
+from vrbench.volume import volume_write_error
 
 
 def make_camera(scenario, volume, direction, magnification: float) -> Camera:
@@ -32,16 +33,58 @@ def make_camera(scenario, volume, direction, magnification: float) -> Camera:
                                     fov_deg=cam.fov_deg, up=cam.up)
 
 
+#: How far (absolute) alpha may leave [0, 1], and premultiplied colour exceed alpha or fall
+#: below 0, before an image is rejected: float32 rounding of compositing, not more.
+IMAGE_TOLERANCE = 1e-3
+
+
+def check_output(output, width: int, height: int, renderer: str) -> np.ndarray:
+    """The image of a renderer's ``render`` result, checked with :func:`check_image`.
+
+    Raises ``TypeError`` unless ``output`` is a :class:`vrbench.renderer.RenderOutput`.
+    """
+    from vrbench.renderer import RenderOutput
+
+    if not isinstance(output, RenderOutput):
+        raise TypeError(f"renderer {renderer!r}: render() returned {type(output).__name__}; "
+                        "it must return vrbench.renderer.RenderOutput(image, counters)")
+    return check_image(output.image, width, height, renderer)
+
+
 def check_image(image, width: int, height: int, renderer: str) -> np.ndarray:
-    """Validate a renderer's image: float32 ``(height, width, 4)`` and finite."""
-    arr = np.asarray(image)
+    """Validate a renderer's image strictly; returns it, never converted.
+
+    It must be a float32 ndarray of shape ``(height, width, 4)`` (premultiplied RGBA), finite,
+    with alpha in [0, 1] and every colour channel in [0, alpha], each within
+    :data:`IMAGE_TOLERANCE`. Raises ``ValueError`` (``TypeError`` for a non-array) naming the
+    renderer and the first fault.
+    """
+    if not isinstance(image, np.ndarray):
+        raise TypeError(f"renderer {renderer!r} returned an image of type "
+                        f"{type(image).__name__}; expected a float32 numpy array")
+    arr = image
     if arr.shape != (height, width, 4):
         raise ValueError(f"renderer {renderer!r} returned an image of shape {arr.shape}; "
                          f"expected {(height, width, 4)} (height, width, RGBA)")
     if arr.dtype != np.float32:
-        arr = arr.astype(np.float32)
+        raise ValueError(f"renderer {renderer!r} returned a {arr.dtype} image; expected float32 "
+                         "premultiplied RGBA in [0, 1] (images are not converted, since a cast "
+                         "of e.g. 0..255 integers would give wrong errors)")
     if not np.isfinite(arr).all():
-        raise ValueError(f"renderer {renderer!r} returned NaN or infinite pixels")
+        bad = int((~np.isfinite(arr)).sum())
+        raise ValueError(f"renderer {renderer!r} returned {bad} NaN or infinite pixel values")
+    tol = IMAGE_TOLERANCE
+    alpha, colour = arr[..., 3], arr[..., :3]
+    if alpha.min() < -tol or alpha.max() > 1 + tol:
+        raise ValueError(f"renderer {renderer!r} returned alpha in [{alpha.min():.4g}, "
+                         f"{alpha.max():.4g}]; alpha must lie in [0, 1]")
+    if colour.min() < -tol:
+        raise ValueError(f"renderer {renderer!r} returned negative colour ({colour.min():.4g}); "
+                         "premultiplied colour must lie in [0, alpha]")
+    excess = float((colour - alpha[..., None]).max())
+    if excess > tol:
+        raise ValueError(f"renderer {renderer!r} returned colour above alpha by {excess:.4g}; "
+                         "colour must be premultiplied (each channel in [0, alpha])")
     return arr
 
 
@@ -118,12 +161,14 @@ def measure_group(group, todo: list, plan, registry, volume_for, refs, out: Path
         params = cls.make_params(group.params)
         prepared, prepare_s = time_prepare(renderer, volume, group.scenario, params)
     except Exception as exc:
+        exc = volume_write_error(exc, group.renderer, "prepare") or exc
         return all_cases(CaseStatus.FAILED, error=f"prepare: {error_text(exc)}")
     first = min(todo, key=lambda c: c.width * c.height)
     try:
         cam = make_camera(group.scenario, volume, first.direction, first.magnification)
         _, compile_s = warm_up(renderer, prepared, cam, first.width, first.height)
     except Exception as exc:
+        exc = volume_write_error(exc, group.renderer, "render") or exc
         return all_cases(CaseStatus.FAILED, error=f"warm-up render: {error_text(exc)}",
                          prepare_s=prepare_s)
 
@@ -136,7 +181,7 @@ def measure_group(group, todo: list, plan, registry, volume_for, refs, out: Path
             camera = make_camera(group.scenario, volume, case.direction, case.magnification)
             output, frames = time_frames(renderer, prepared, camera, case.width, case.height,
                                          group.repeats)
-            image = check_image(output.image, case.width, case.height, group.renderer)
+            image = check_output(output, case.width, case.height, group.renderer)
             counters = counters_of(output)
             row.update(frames.columns())
             row.update({COUNTER_PREFIX + slug(k): v for k, v in counters.items()})
@@ -162,6 +207,7 @@ def measure_group(group, todo: list, plan, registry, volume_for, refs, out: Path
                                             group.scenario.background).as_posix()
             row["status"] = CaseStatus.OK.value
         except Exception as exc:
+            exc = volume_write_error(exc, group.renderer, "render") or exc
             row["status"] = CaseStatus.FAILED.value
             row["error"] = error_text(exc)
             row["traceback"] = "".join(traceback.format_exception(exc, limit=-3))

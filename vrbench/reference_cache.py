@@ -4,7 +4,11 @@ A reference image depends on the scenario, the volume (dataset id, generator par
 voxel values themselves), the camera, the image size and the reference renderer with its
 parameters. :func:`reference_key` hashes all of that, with :data:`REFERENCE_CACHE_VERSION`, into a
 sha256; :class:`ReferenceCache` stores one lossless ``.npy`` image and a ``.json`` description per
-key under ``root/<first two hex digits>/``. The key includes the vrbench version, the reference
+key under ``root/<first two hex digits>/``. Entries are verified on every read
+(:meth:`ReferenceCache.get`): the ``.json`` records the image's sha256, shape and dtype and the
+key's inputs, and an entry whose image does not match them, is not finite float32 RGBA in
+[0, 1], or records a failure is reported (``rejected`` in :meth:`ReferenceCache.stats`, and a
+line on stderr) and treated as a miss, so it is rebuilt. The key includes the vrbench version, the reference
 renderer's declared version and a hash of the source of every vrbench and plugin module it can
 load (:func:`renderer_version`), so editing the renderer or the core code it runs never reuses
 stale images; bump :data:`REFERENCE_CACHE_VERSION` when the key recipe changes.
@@ -28,7 +32,7 @@ from vrbench.config import cache_dir
 from vrbench.results import canonical_json
 
 #: Version of the key recipe and of the cached files.
-REFERENCE_CACHE_VERSION = 2
+REFERENCE_CACHE_VERSION = 3
 
 
 def default_reference_dir() -> Path:
@@ -184,8 +188,24 @@ def reference_key(*, scenario, volume_id: dict[str, Any], camera: dict[str, Any]
     renderer_version : str, optional
         The renderer's own output version.
     """
+    inputs = reference_key_inputs(scenario=scenario, volume_id=volume_id, camera=camera,
+                                  width=width, height=height, renderer=renderer, params=params,
+                                  renderer_version=renderer_version)
+    return key_of_inputs(inputs)
+
+
+def key_of_inputs(inputs: dict[str, Any]) -> str:
+    """sha256 (hex) of :func:`reference_key_inputs`' dict: the reference key."""
+    return hashlib.sha256(canonical_json(inputs).encode()).hexdigest()
+
+
+def reference_key_inputs(*, scenario, volume_id: dict[str, Any], camera: dict[str, Any],
+                         width: int, height: int, renderer: str, params: dict[str, Any],
+                         renderer_version: str | None = None) -> dict[str, Any]:
+    """What :func:`reference_key` hashes (same arguments), as a JSON-able dict; stored with
+    each cache entry so a read can check the entry belongs to its key."""
     scen = scenario if isinstance(scenario, dict) else scenario.model_dump(mode="json")
-    blob = canonical_json({
+    return json.loads(canonical_json({
         "cache_version": REFERENCE_CACHE_VERSION,
         "scenario": scen,
         "volume": volume_id,
@@ -195,8 +215,39 @@ def reference_key(*, scenario, volume_id: dict[str, Any], camera: dict[str, Any]
         "renderer": renderer,
         "params": params,
         "renderer_version": renderer_version,
-    })
-    return hashlib.sha256(blob.encode()).hexdigest()
+    }))
+
+
+def image_sha256(rgba: np.ndarray) -> str:
+    """sha256 (hex) of an image's bytes (C order)."""
+    return hashlib.sha256(np.ascontiguousarray(rgba).tobytes()).hexdigest()
+
+
+def entry_problem(rgba: np.ndarray, info: dict[str, Any], key: str,
+                  shape: tuple[int, ...] | None = None) -> str | None:
+    """Why a cache entry (loaded image and its ``.json``) must not be used, or ``None``."""
+    if info.get("error"):
+        return f"it records a failure ({info['error']}); retrying"
+    for field in ("sha256", "shape", "dtype"):
+        if field not in info:
+            return f"its description lacks {field!r} (written by an older vrbench?)"
+    if "key_inputs" in info and key_of_inputs(info["key_inputs"]) != key:
+        return "its recorded key inputs do not hash to its key"
+    if str(rgba.dtype) != "float32" or info["dtype"] != "float32":
+        return f"its image is {rgba.dtype} (recorded {info['dtype']}), expected float32"
+    if list(rgba.shape) != list(info["shape"]):
+        return f"its image has shape {list(rgba.shape)}, recorded {info['shape']}"
+    if shape is not None and tuple(rgba.shape) != tuple(shape):
+        return f"its image has shape {list(rgba.shape)}, expected {list(shape)}"
+    if rgba.ndim != 3 or rgba.shape[-1] != 4:
+        return f"its image has shape {list(rgba.shape)}, expected (height, width, 4)"
+    if image_sha256(rgba) != info["sha256"]:
+        return "its image bytes do not match the recorded sha256 (damaged or replaced)"
+    if not np.isfinite(rgba).all():
+        return "its image holds NaN or infinite values"
+    if rgba.min() < -1e-3 or rgba.max() > 1 + 1e-3:
+        return f"its image spans [{rgba.min():.4g}, {rgba.max():.4g}], outside [0, 1]"
+    return None
 
 
 class ReferenceCache:
@@ -210,46 +261,72 @@ class ReferenceCache:
     Attributes
     ----------
     hits, misses : int
-        Look-ups answered from disk, and look-ups that found nothing, since creation.
+        Look-ups answered from disk, and look-ups that found nothing (rejected entries
+        included), since creation.
+    rejected : list of str
+        ``"<image path>: <why>"`` of every entry a look-up refused (:func:`entry_problem`).
     """
 
     def __init__(self, root: str | os.PathLike | None = None):
         self.root = Path(root) if root is not None else default_reference_dir()
         self.hits = 0
         self.misses = 0
+        self.rejected: list[str] = []
 
     def _paths(self, key: str) -> tuple[Path, Path]:
         folder = self.root / key[:2]
         return folder / f"{key}.npy", folder / f"{key}.json"
 
-    def get(self, key: str) -> tuple[np.ndarray, dict[str, Any]] | None:
-        """``(rgba, info)`` stored under ``key``, or ``None`` (counted as a miss)."""
+    def get(self, key: str, shape: tuple[int, ...] | None = None
+            ) -> tuple[np.ndarray, dict[str, Any]] | None:
+        """``(rgba, info)`` stored under ``key``, or ``None`` (counted as a miss).
+
+        The entry is verified (:func:`entry_problem`; ``shape``, when given, is the expected
+        ``(height, width, 4)``); a bad one is reported on stderr, listed in ``rejected`` and
+        answered ``None``, so the caller renders it again and :meth:`put` replaces it.
+        """
         img_path, info_path = self._paths(key)
         if img_path.is_file():
             try:
                 rgba = np.load(img_path, allow_pickle=False)
                 info = json.loads(info_path.read_text()) if info_path.is_file() else {}
-            except (OSError, ValueError):
-                rgba = None  # a damaged entry is a miss; it is overwritten on put
-            if rgba is not None:
+                problem = entry_problem(rgba, info if isinstance(info, dict) else {}, key,
+                                        shape)
+            except (OSError, ValueError, TypeError, KeyError) as exc:
+                problem = f"it cannot be read ({type(exc).__name__}: {exc})"
+            if problem is None:
                 self.hits += 1
                 return rgba, info
+            self.rejected.append(f"{img_path}: {problem}")
+            print(f"vrbench: reference cache entry {img_path} rejected: {problem}; rendering "
+                  "it again", file=sys.stderr)
         self.misses += 1
         return None
 
-    def put(self, key: str, rgba: np.ndarray, info: dict[str, Any] | None = None) -> Path:
-        """Store an image (and its description) under ``key``; returns the image path."""
+    def put(self, key: str, rgba: np.ndarray, info: dict[str, Any] | None = None, *,
+            key_inputs: dict[str, Any] | None = None) -> Path:
+        """Store an image (and its description) under ``key``; returns the image path.
+
+        The description gets the image's ``sha256``, ``shape`` and ``dtype``, and
+        ``key_inputs`` (:func:`reference_key_inputs`) when given; a read checks all of them.
+        """
         img_path, info_path = self._paths(key)
         img_path.parent.mkdir(parents=True, exist_ok=True)
+        rgba = np.ascontiguousarray(rgba, dtype=np.float32)
+        info = dict(info or {}, sha256=image_sha256(rgba), shape=list(rgba.shape),
+                    dtype=str(rgba.dtype))
+        if key_inputs is not None:
+            info["key_inputs"] = key_inputs
+        tmp = info_path.with_name(info_path.name + f".{os.getpid()}.tmp")
+        tmp.write_text(json.dumps(info, indent=1, sort_keys=True, default=str))
+        os.replace(tmp, info_path)
         tmp = img_path.with_name(img_path.name + f".{os.getpid()}.tmp")
         with tmp.open("wb") as f:
-            np.save(f, np.ascontiguousarray(rgba, dtype=np.float32), allow_pickle=False)
+            np.save(f, rgba, allow_pickle=False)
         os.replace(tmp, img_path)
-        tmp = info_path.with_name(info_path.name + f".{os.getpid()}.tmp")
-        tmp.write_text(json.dumps(info or {}, indent=1, sort_keys=True, default=str))
-        os.replace(tmp, info_path)
         return img_path
 
     def stats(self) -> dict[str, Any]:
-        """``{"root", "hits", "misses"}`` for the manifest."""
-        return {"root": str(self.root), "hits": self.hits, "misses": self.misses}
+        """``{"root", "hits", "misses", "rejected"}`` for the manifest."""
+        return {"root": str(self.root), "hits": self.hits, "misses": self.misses,
+                "rejected": list(self.rejected)}

@@ -16,10 +16,12 @@ from vrbench.case_images import reference_image_stem, write_case_image
 from vrbench.reference_cache import (
     REFERENCE_CACHE_VERSION,
     ReferenceCache,
-    reference_key,
+    key_of_inputs,
+    reference_key_inputs,
     renderer_version,
 )
 from vrbench.timing import timed
+from vrbench.volume import volume_write_error
 
 
 class RunReferences:
@@ -36,15 +38,17 @@ class RunReferences:
         Raises whatever stops the reference: an unknown or broken renderer, one not installed
         here, a scene beyond its capabilities, or an error while rendering.
         """
-        from vrbench.measuring import check_image
+        from vrbench.measuring import check_output
         from vrbench.planning import renderer_unavailable, renderer_unsupported
 
         name, params = self.plan.reference_renderer, self.plan.reference_params
         cls = self.registry.get(name)
-        key = reference_key(scenario=group.scenario, volume_id=vol_id, camera=camera.describe(),
-                            width=case.width, height=case.height, renderer=name, params=params,
-                            renderer_version=renderer_version(cls))
-        hit = self.cache.get(key)
+        inputs = reference_key_inputs(
+            scenario=group.scenario, volume_id=vol_id, camera=camera.describe(),
+            width=case.width, height=case.height, renderer=name, params=params,
+            renderer_version=renderer_version(cls))
+        key = key_of_inputs(inputs)
+        hit = self.cache.get(key, shape=(case.height, case.width, 4))
         if hit is not None:
             return hit[0], key
         reason = renderer_unavailable(cls)
@@ -57,17 +61,20 @@ class RunReferences:
         if group.scenario_file not in self._prepared:
             self._prepared.clear()  # one scenario's preparation at a time
             ref = cls()
-            self._prepared[group.scenario_file] = (
-                ref, ref.prepare(volume, group.scenario, cls.make_params(params)))
+            try:
+                state = ref.prepare(volume, group.scenario, cls.make_params(params))
+            except Exception as exc:
+                raise (volume_write_error(exc, name, "prepare") or exc) from exc
+            self._prepared[group.scenario_file] = (ref, state)
         ref, prepared = self._prepared[group.scenario_file]
         output, seconds = timed(ref.render, prepared, camera, case.width, case.height)
-        image = check_image(output.image, case.width, case.height, name)
+        image = check_output(output, case.width, case.height, name)
         self.rendered += 1
         info = {"scenario": group.scenario.name, "renderer": name, "params": params,
                 "view": case.view, "magnification": case.magnification,
                 "width": case.width, "height": case.height, "render_s": seconds,
                 "camera": camera.describe(), "cache_version": REFERENCE_CACHE_VERSION}
-        self.cache.put(key, image, info)
+        self.cache.put(key, image, info, key_inputs=inputs)
         stem = reference_image_stem(group.scenario.name, name, params, case)
         write_case_image(self.out, stem, image,
                          dict(info, view_matrix=camera.view_matrix().ravel().tolist(),

@@ -53,9 +53,10 @@ class RendererTraits(BaseModel):
 
 
 class RendererParams(BaseModel):
-    """Base class of renderer parameter models: unknown parameters are rejected."""
+    """Base class of renderer parameter models: unknown parameters are rejected, and so is NaN
+    or infinity in any float parameter."""
 
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
 
 
 @dataclass

@@ -44,8 +44,18 @@ PHONG_DEFAULTS = {"ka": 0.1, "kd": 0.6, "ks": 0.3, "ns": 20.0, "ambient": 1.0}
 DEFAULT_FOV_DEG = 30.0
 
 
+#: Largest Phong coefficient (ka, kd, ks, ambient) and light intensity accepted: enough for any
+#: deliberate over-exposure, small enough to keep colours finite.
+MAX_COEFFICIENT = 100.0
+#: Largest specular exponent accepted (beyond it the highlight is narrower than float32 resolves).
+MAX_SPECULAR_EXPONENT = 10000.0
+
+
 class _Model(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    # allow_inf_nan=False: every float of a scenario (control points, domain, unit_distance,
+    # coefficients, vectors, spacing, colours) must be finite; NaN or inf is a validation error
+    # naming the field.
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
 
 
 def _nonzero_vector(v, what: str):
@@ -191,16 +201,18 @@ class Shading(_Model):
     """
 
     model: Literal["none", "phong"] = Field("none", description="'none' or 'phong'.")
-    ka: float | None = Field(None, ge=0, validate_default=True,
-                             description="Ambient coefficient (Phong only; default 0.1).")
-    kd: float | None = Field(None, ge=0, validate_default=True,
-                             description="Diffuse coefficient (Phong only; default 0.6).")
-    ks: float | None = Field(None, ge=0, validate_default=True,
-                             description="Specular coefficient (Phong only; default 0.3).")
-    ns: float | None = Field(None, gt=0, validate_default=True,
-                             description="Specular exponent n_s (Phong only; default 20).")
-    ambient: float | None = Field(None, ge=0, validate_default=True,
-                                  description="Ambient intensity Ia (Phong only; default 1).")
+    ka: float | None = Field(None, ge=0, le=MAX_COEFFICIENT, validate_default=True,
+                             description="Ambient coefficient (Phong only; default 0.1; at most 100).")
+    kd: float | None = Field(None, ge=0, le=MAX_COEFFICIENT, validate_default=True,
+                             description="Diffuse coefficient (Phong only; default 0.6; at most 100).")
+    ks: float | None = Field(None, ge=0, le=MAX_COEFFICIENT, validate_default=True,
+                             description="Specular coefficient (Phong only; default 0.3; at most 100).")
+    ns: float | None = Field(None, gt=0, le=MAX_SPECULAR_EXPONENT, validate_default=True,
+                             description="Specular exponent n_s (Phong only; default 20; in "
+                             "(0, 10000]).")
+    ambient: float | None = Field(None, ge=0, le=MAX_COEFFICIENT, validate_default=True,
+                                  description="Ambient intensity Ia (Phong only; default 1; at "
+                                  "most 100).")
 
     @field_validator("ka", "kd", "ks", "ns", "ambient")
     @classmethod
@@ -224,7 +236,8 @@ class Light(_Model):
         "eye", description="'eye' (x right, y up, z towards the viewer; the light moves with the "
         "camera) or 'world'.")
     color: RGB = Field((1.0, 1.0, 1.0), description="Light colour (linear RGB).")
-    intensity: float = Field(1.0, ge=0, description="Scale of the colour: IL = color·intensity.")
+    intensity: float = Field(1.0, ge=0, le=MAX_COEFFICIENT,
+                             description="Scale of the colour: IL = color·intensity, in [0, 100].")
 
     @field_validator("direction")
     @classmethod

@@ -65,8 +65,18 @@ ParamValue = Annotated[
 ]
 
 
+#: Largest magnification accepted (a zoom past it shows less than a voxel per image).
+MAX_MAGNIFICATION = 1000.0
+#: Largest square image size accepted, pixels (a 16384² float32 RGBA image is 4 GiB).
+MAX_IMAGE_SIZE = 16384
+#: Largest ``repeats`` accepted.
+MAX_REPEATS = 1000
+
+
 class _Model(BaseModel):
-    model_config = ConfigDict(extra="forbid", frozen=True)
+    # allow_inf_nan=False: NaN or inf anywhere (magnifications, directions, renderer parameter
+    # values) is a validation error naming the field.
+    model_config = ConfigDict(extra="forbid", frozen=True, allow_inf_nan=False)
 
 
 def _no_duplicates(values, what: str):
@@ -151,13 +161,14 @@ class Sweep(_Model):
     description: str = Field("", description="What the sweep measures and why.")
     scenarios: list[str] = Field(
         min_length=1, description="Scenario TOML files, relative to the sweep file (or absolute).")
-    magnifications: list[Annotated[float, Field(gt=0)]] = Field(
-        min_length=1, description="Zoom factors, each > 0; 1 makes the bounding sphere fill the "
+    magnifications: list[Annotated[float, Field(gt=0, le=MAX_MAGNIFICATION)]] = Field(
+        min_length=1, description="Zoom factors, each in (0, 1000]; 1 makes the bounding sphere fill the "
         "shorter image side (see vrbench.camera).")
-    image_sizes: list[Annotated[int, Field(gt=0)]] = Field(
-        min_length=1, description="Square image sizes in pixels (width = height), each > 0.")
-    repeats: int = Field(3, ge=1, description="Timed renders per configuration (>= 1); the "
-                         "first, compiling call is never timed.")
+    image_sizes: list[Annotated[int, Field(gt=0, le=MAX_IMAGE_SIZE)]] = Field(
+        min_length=1, description="Square image sizes in pixels (width = height), each in "
+        "[1, 16384].")
+    repeats: int = Field(3, ge=1, le=MAX_REPEATS, description="Timed renders per configuration "
+                         "(1 to 1000); the first, compiling call is never timed.")
     reference: ReferenceSpec = Field(default_factory=ReferenceSpec,
                                      description="The reference renderer.")
     renderers: list[RendererSpec] = Field(min_length=1, description="Renderers under test.")

@@ -34,7 +34,10 @@ class Volume:
     name : str
         Dataset id it came from.
     data : ndarray
-        float32 array of shape ``(nz, ny, nx)``, C-contiguous, original data values.
+        float32 array of shape ``(nz, ny, nx)``, C-contiguous, original data values. It is a
+        read-only view (the array passed in stays writable to its owner): one volume is shared
+        by every renderer and the reference of a run, so a write into it raises at once
+        (:func:`volume_write_error` turns numpy's error into one naming the renderer).
     spacing : tuple of float
         Voxel spacing ``(sx, sy, sz)`` in world units.
     value_range : tuple of float
@@ -62,6 +65,10 @@ class Volume:
             raise ValueError(f"volume {self.name!r}: expected a 3-D array, got shape {data.shape}")
         if data.dtype != np.float32 or not data.flags.c_contiguous:
             object.__setattr__(self, "data", np.ascontiguousarray(data, dtype=np.float32))
+        if self.data.flags.writeable:
+            view = self.data.view()
+            view.setflags(write=False)
+            object.__setattr__(self, "data", view)
         if not np.isfinite(self.data).all():
             bad = int((~np.isfinite(self.data)).sum())
             raise ValueError(
@@ -89,3 +96,30 @@ class Volume:
     def voxel(self) -> float:
         """Length of "one voxel": the smallest spacing."""
         return min(self.spacing)
+
+
+def is_volume_write_error(exc: BaseException) -> bool:
+    """Whether ``exc`` is numpy's (or numba's) refusal to write into a read-only array."""
+    text = str(exc).lower()
+    if isinstance(exc, ValueError) and "read-only" in text:
+        return True  # numpy: "assignment destination is read-only"
+    return type(exc).__name__ == "TypingError" and "readonly" in text  # numba, at compile time
+
+
+def volume_write_error(exc: BaseException, renderer: str, stage: str) -> Exception | None:
+    """The error to raise instead of ``exc`` when ``exc`` is a write into the read-only volume.
+
+    Returns ``None`` when ``exc`` is something else. ``stage`` names what ran (``"prepare"``,
+    ``"render"``).
+    """
+    if not is_volume_write_error(exc):
+        return None
+    return VolumeWriteError(
+        f"renderer {renderer!r} tried to write into volume.data during {stage}(); volumes are "
+        "read-only because every renderer and the reference share them: copy the array first "
+        f"(volume.data.copy()) and change the copy ({type(exc).__name__}: "
+        f"{' '.join(str(exc).split())[:200]})")
+
+
+class VolumeWriteError(RuntimeError):
+    """A renderer wrote into a volume's (read-only) data."""

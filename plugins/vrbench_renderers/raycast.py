@@ -98,6 +98,7 @@ from pydantic import Field
 
 from vrbench.capabilities import Capabilities, GradientKind
 from vrbench.renderer import Renderer, RendererParams, RendererTraits, RenderOutput
+from vrbench.workload import MAX_STEP_VOXELS, MIN_STEP_VOXELS, check_samples_per_ray
 
 BLOCK = 4  # cells per min-max block (empty-space leaping) along each axis
 MAX_BOUND_BOXES = 16384  # depth bounds: the finest bricks (1, 2, 4 blocks) with at most this
@@ -109,8 +110,9 @@ BAND = 8  # image rows per parallel work item (each computes its own depth bound
 class RaycastParams(RendererParams):
     """Parameters of the ``raycast`` renderer."""
 
-    step: float = Field(1.0, gt=0, description="Sample distance along the ray in voxels "
-                        "(multiples of the smallest spacing).")
+    step: float = Field(1.0, ge=MIN_STEP_VOXELS, le=MAX_STEP_VOXELS,
+                        description="Sample distance along the ray in voxels (multiples of the "
+                        "smallest spacing), in [0.001, 64].")
     termination: float = Field(0.98, gt=0, le=1, description="Early ray termination: stop a ray "
                                "once its accumulated opacity reaches this value (1 = never "
                                "before full opacity).")
@@ -207,6 +209,7 @@ class RaycastRenderer(Renderer):
         from vrbench.classification import build_lookup_table
         from vrbench.kernels import occupancy
 
+        check_samples_per_ray(volume, params.step, "raycast", "step")
         if min(volume.shape) < 2:
             raise ValueError(f"raycast needs at least 2 voxels along every axis, got "
                              f"{volume.shape} (z, y, x)")

@@ -52,6 +52,7 @@ from pydantic import Field
 
 from vrbench.capabilities import Capabilities, GradientKind
 from vrbench.renderer import Renderer, RendererParams, RendererTraits, RenderOutput
+from vrbench.workload import MIN_STEP_VOXELS, check_samples_per_ray
 
 #: Bound on :func:`convergence_error` at the default parameters (RMSE, linear [0, 1] units)
 #: for images of 48^2 pixels and more (the measured cases: ``reports/reference_convergence/``).
@@ -65,12 +66,13 @@ ANALYTIC_KINDS = {"marschner_lobb": 1, "sphere_shell": 2}
 class ReferenceParams(RendererParams):
     """Parameters of the ``reference`` renderer."""
 
-    step: float = Field(0.25, gt=0, le=4, description="Base segment length along the ray in voxels "
-                        "(multiples of the smallest spacing); segments crossing a transfer-"
+    step: float = Field(0.25, ge=MIN_STEP_VOXELS, le=4, description="Base segment length along "
+                        "the ray in voxels (multiples of the smallest spacing), in [0.001, 4]; "
+                        "segments crossing a transfer-"
                         "function ramp are subdivided (see ramp_tolerance).")
     supersampling: int = Field(5, ge=1, le=64, description="n: n x n stratified sub-pixel rays "
                                "per pixel, averaged.")
-    ramp_tolerance: float = Field(1.0 / 32.0, gt=0, description="Halve a segment (recursively, "
+    ramp_tolerance: float = Field(1.0 / 32.0, gt=0, le=1, description="Halve a segment (recursively, "
                                   "at most max_depth times) while the transfer-function opacity "
                                   "changes by more than this between its ends and midpoint.")
     max_depth: int = Field(10, ge=0, le=30, description="Most halvings of one segment.")
@@ -82,7 +84,7 @@ class ReferenceParams(RendererParams):
     skip_empty: bool = Field(True, description="Skip bricks with exactly zero opacity (exact).")
     depth_bounds: bool = Field(True, description="Start and end each ray at the occupied bricks "
                                "its pixel can meet (per-view bounds; exact).")
-    refine_threshold: float = Field(0.05, gt=0, description="Trace a pixel again with 2n x 2n "
+    refine_threshold: float = Field(0.05, gt=0, le=2, description="Trace a pixel again with 2n x 2n "
                                     "rays and half the step when its sub-pixel rays differ by "
                                     "more than this in any channel (1 or more: never).")
 
@@ -181,6 +183,7 @@ class ReferenceRenderer(Renderer):
         from vrbench.kernels.occupancy import border_brick_boxes, empty_bricks_from_control_points
         from vrbench_renderers import _reference_kernels as rk
 
+        check_samples_per_ray(volume, params.step, "reference", "step")
         if min(volume.shape) < 2:
             raise ValueError(f"reference needs at least 2 voxels along every axis, got "
                              f"{volume.shape} (z, y, x)")

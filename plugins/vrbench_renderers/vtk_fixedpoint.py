@@ -51,14 +51,16 @@ from pydantic import Field
 
 from vrbench.capabilities import Capabilities, GradientKind
 from vrbench.renderer import Renderer, RendererParams, RendererTraits, RenderOutput
+from vrbench.workload import MAX_STEP_VOXELS, MIN_STEP_VOXELS, check_samples_per_ray
 
 
 class VTKFixedPointParams(RendererParams):
     """Parameters of the VTK fixed-point raycaster peer."""
 
     sample_distance: float = Field(
-        1.0, gt=0, description="Ray sample distance in voxels (multiples of the smallest "
-        "spacing); VTK's SampleDistance, with auto-adjustment off.")
+        1.0, ge=MIN_STEP_VOXELS, le=MAX_STEP_VOXELS, description="Ray sample distance in "
+        "voxels (multiples of the smallest spacing), in [0.001, 64]; VTK's SampleDistance, with "
+        "auto-adjustment off.")
     threads: int = Field(2, ge=1, le=256, description="Number of VTK worker threads.")
 
 
@@ -114,6 +116,7 @@ class VTKFixedPointRenderer(Renderer):
 
     def prepare(self, volume, scenario, params):
         """Build image data, transfer functions, property, mapper and the offscreen window."""
+        check_samples_per_ray(volume, params.sample_distance, self.name, "sample_distance")
         core, datamodel, rendering, volmod, nps = _import_vtk()
         nz, ny, nx = volume.shape
         sx, sy, sz = volume.spacing

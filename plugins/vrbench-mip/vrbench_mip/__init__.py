@@ -30,6 +30,7 @@ from pydantic import Field
 
 from vrbench.capabilities import Capabilities, ShadingModel
 from vrbench.renderer import Renderer, RendererParams, RendererTraits, RenderOutput
+from vrbench.workload import MAX_STEP_VOXELS, MIN_STEP_VOXELS, check_samples_per_ray
 
 __version__ = "0.1.0"
 __all__ = ["MIPParams", "MIPPrepared", "MIPRenderer"]
@@ -38,8 +39,9 @@ __all__ = ["MIPParams", "MIPPrepared", "MIPRenderer"]
 class MIPParams(RendererParams):
     """Parameters of the ``mip`` renderer."""
 
-    step: float = Field(0.5, gt=0, description="Sample distance along the ray in voxels "
-                        "(multiples of the smallest spacing); smaller finds the maximum more "
+    step: float = Field(0.5, ge=MIN_STEP_VOXELS, le=MAX_STEP_VOXELS,
+                        description="Sample distance along the ray in voxels (multiples of the "
+                        "smallest spacing), in [0.001, 64]; smaller finds the maximum more "
                         "exactly.")
 
 
@@ -86,6 +88,7 @@ class MIPRenderer(Renderer):
         """Build the transfer-function table; nothing else is view-independent."""
         from vrbench.classification import build_lookup_table
 
+        check_samples_per_ray(volume, params.step, "mip", "step")
         if min(volume.shape) < 2:
             raise ValueError(f"mip needs at least 2 voxels along every axis, got {volume.shape} "
                              "(z, y, x)")
