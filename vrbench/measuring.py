@@ -33,12 +33,30 @@ def make_camera(scenario, volume, direction, magnification: float) -> Camera:
                                     fov_deg=cam.fov_deg, up=cam.up)
 
 
-#: How far (absolute) alpha may leave [0, 1], and premultiplied colour exceed alpha or fall
-#: below 0, before an image is rejected: float32 rounding of compositing, not more.
-IMAGE_TOLERANCE = 1e-3
+#: How far alpha may leave [0, 1], and colour fall below 0, before an image is rejected:
+#: the rounding of fixed-point peers, not more.
+RANGE_TOLERANCE = 2e-3
+#: How far premultiplied colour may exceed ``alpha * colour_gain``: two 8-bit steps (8-bit
+#: peers quantise colour and alpha separately); straight colour exceeds it by far more.
+PREMULTIPLIED_TOLERANCE = 2.0 / 255.0
 
 
-def check_output(output, width: int, height: int, renderer: str) -> np.ndarray:
+def colour_gain(scenario) -> float:
+    """The most a scene's shading can scale a transfer-function colour (each channel <= 1).
+
+    1 for an unshaded scene; with Phong ``ka·Ia + Σ_lights (kd + ks)·max(colour)·intensity``
+    (eq. 9 with N·L and (N·H)^ns at most 1). Premultiplied colour never exceeds
+    ``alpha * colour_gain``.
+    """
+    if scenario is None or not scenario.shaded:
+        return 1.0
+    sh = scenario.shading
+    lights = sum(max(light.color) * light.intensity for light in scenario.lights or [])
+    return max(1.0, sh.ka * sh.ambient + (sh.kd + sh.ks) * lights)
+
+
+def check_output(output, width: int, height: int, renderer: str,
+                 gain: float = 1.0) -> np.ndarray:
     """The image of a renderer's ``render`` result, checked with :func:`check_image`.
 
     Raises ``TypeError`` unless ``output`` is a :class:`vrbench.renderer.RenderOutput`.
@@ -48,16 +66,18 @@ def check_output(output, width: int, height: int, renderer: str) -> np.ndarray:
     if not isinstance(output, RenderOutput):
         raise TypeError(f"renderer {renderer!r}: render() returned {type(output).__name__}; "
                         "it must return vrbench.renderer.RenderOutput(image, counters)")
-    return check_image(output.image, width, height, renderer)
+    return check_image(output.image, width, height, renderer, gain)
 
 
-def check_image(image, width: int, height: int, renderer: str) -> np.ndarray:
+def check_image(image, width: int, height: int, renderer: str,
+                gain: float = 1.0) -> np.ndarray:
     """Validate a renderer's image strictly; returns it, never converted.
 
     It must be a float32 ndarray of shape ``(height, width, 4)`` (premultiplied RGBA), finite,
-    with alpha in [0, 1] and every colour channel in [0, alpha], each within
-    :data:`IMAGE_TOLERANCE`. Raises ``ValueError`` (``TypeError`` for a non-array) naming the
-    renderer and the first fault.
+    with alpha in [0, 1] and every colour channel in [0, alpha * gain] (``gain``:
+    :func:`colour_gain` of the scene), within :data:`RANGE_TOLERANCE` and
+    :data:`PREMULTIPLIED_TOLERANCE`. Raises ``ValueError`` (``TypeError`` for a non-array)
+    naming the renderer and the first fault.
     """
     if not isinstance(image, np.ndarray):
         raise TypeError(f"renderer {renderer!r} returned an image of type "
@@ -73,7 +93,7 @@ def check_image(image, width: int, height: int, renderer: str) -> np.ndarray:
     if not np.isfinite(arr).all():
         bad = int((~np.isfinite(arr)).sum())
         raise ValueError(f"renderer {renderer!r} returned {bad} NaN or infinite pixel values")
-    tol = IMAGE_TOLERANCE
+    tol = RANGE_TOLERANCE
     alpha, colour = arr[..., 3], arr[..., :3]
     if alpha.min() < -tol or alpha.max() > 1 + tol:
         raise ValueError(f"renderer {renderer!r} returned alpha in [{alpha.min():.4g}, "
@@ -81,10 +101,12 @@ def check_image(image, width: int, height: int, renderer: str) -> np.ndarray:
     if colour.min() < -tol:
         raise ValueError(f"renderer {renderer!r} returned negative colour ({colour.min():.4g}); "
                          "premultiplied colour must lie in [0, alpha]")
-    excess = float((colour - alpha[..., None]).max())
-    if excess > tol:
-        raise ValueError(f"renderer {renderer!r} returned colour above alpha by {excess:.4g}; "
-                         "colour must be premultiplied (each channel in [0, alpha])")
+    excess = float((colour - gain * alpha[..., None]).max())
+    if excess > PREMULTIPLIED_TOLERANCE:
+        bound = "alpha" if gain == 1.0 else f"{gain:.4g} * alpha (the scene's shading gain)"
+        raise ValueError(f"renderer {renderer!r} returned colour above {bound} by "
+                         f"{excess:.4g}; colour must be premultiplied (each channel in "
+                         f"[0, {bound}])")
     return arr
 
 
@@ -181,7 +203,8 @@ def measure_group(group, todo: list, plan, registry, volume_for, refs, out: Path
             camera = make_camera(group.scenario, volume, case.direction, case.magnification)
             output, frames = time_frames(renderer, prepared, camera, case.width, case.height,
                                          group.repeats)
-            image = check_output(output, case.width, case.height, group.renderer)
+            image = check_output(output, case.width, case.height, group.renderer,
+                                 colour_gain(group.scenario))
             counters = counters_of(output)
             row.update(frames.columns())
             row.update({COUNTER_PREFIX + slug(k): v for k, v in counters.items()})

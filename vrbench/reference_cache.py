@@ -8,8 +8,9 @@ key under ``root/<first two hex digits>/``. Entries are verified on every read
 (:meth:`ReferenceCache.get`): the ``.json`` records the image's sha256, shape and dtype and the
 key's inputs, and an entry whose image does not match them, is not finite float32 RGBA in
 [0, 1], or records a failure is reported (``rejected`` in :meth:`ReferenceCache.stats`, and a
-line on stderr) and treated as a miss, so it is rebuilt. The key includes the vrbench version, the reference
-renderer's declared version and a hash of the source of every vrbench and plugin module it can
+line on stderr) and treated as a miss, so it is rebuilt. The key includes the vrbench version,
+the reference renderer's declared version and a hash of the source of every vrbench and plugin
+module it can
 load (:func:`renderer_version`), so editing the renderer or the core code it runs never reuses
 stale images; bump :data:`REFERENCE_CACHE_VERSION` when the key recipe changes.
 """

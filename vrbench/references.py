@@ -38,7 +38,7 @@ class RunReferences:
         Raises whatever stops the reference: an unknown or broken renderer, one not installed
         here, a scene beyond its capabilities, or an error while rendering.
         """
-        from vrbench.measuring import check_output
+        from vrbench.measuring import check_output, colour_gain
         from vrbench.planning import renderer_unavailable, renderer_unsupported
 
         name, params = self.plan.reference_renderer, self.plan.reference_params
@@ -68,7 +68,7 @@ class RunReferences:
             self._prepared[group.scenario_file] = (ref, state)
         ref, prepared = self._prepared[group.scenario_file]
         output, seconds = timed(ref.render, prepared, camera, case.width, case.height)
-        image = check_output(output, case.width, case.height, name)
+        image = check_output(output, case.width, case.height, name, colour_gain(group.scenario))
         self.rendered += 1
         info = {"scenario": group.scenario.name, "renderer": name, "params": params,
                 "view": case.view, "magnification": case.magnification,

@@ -202,11 +202,11 @@ class Shading(_Model):
 
     model: Literal["none", "phong"] = Field("none", description="'none' or 'phong'.")
     ka: float | None = Field(None, ge=0, le=MAX_COEFFICIENT, validate_default=True,
-                             description="Ambient coefficient (Phong only; default 0.1; at most 100).")
+                             description="Ambient coefficient (Phong only; default 0.1; <= 100).")
     kd: float | None = Field(None, ge=0, le=MAX_COEFFICIENT, validate_default=True,
-                             description="Diffuse coefficient (Phong only; default 0.6; at most 100).")
+                             description="Diffuse coefficient (Phong only; default 0.6; <= 100).")
     ks: float | None = Field(None, ge=0, le=MAX_COEFFICIENT, validate_default=True,
-                             description="Specular coefficient (Phong only; default 0.3; at most 100).")
+                             description="Specular coefficient (Phong only; default 0.3; <= 100).")
     ns: float | None = Field(None, gt=0, le=MAX_SPECULAR_EXPONENT, validate_default=True,
                              description="Specular exponent n_s (Phong only; default 20; in "
                              "(0, 10000]).")

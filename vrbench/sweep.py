@@ -162,7 +162,8 @@ class Sweep(_Model):
     scenarios: list[str] = Field(
         min_length=1, description="Scenario TOML files, relative to the sweep file (or absolute).")
     magnifications: list[Annotated[float, Field(gt=0, le=MAX_MAGNIFICATION)]] = Field(
-        min_length=1, description="Zoom factors, each in (0, 1000]; 1 makes the bounding sphere fill the "
+        min_length=1, description="Zoom factors, each in (0, 1000]; 1 makes the bounding sphere "
+        "fill the "
         "shorter image side (see vrbench.camera).")
     image_sizes: list[Annotated[int, Field(gt=0, le=MAX_IMAGE_SIZE)]] = Field(
         min_length=1, description="Square image sizes in pixels (width = height), each in "

@@ -72,9 +72,10 @@ class ReferenceParams(RendererParams):
                         "function ramp are subdivided (see ramp_tolerance).")
     supersampling: int = Field(5, ge=1, le=64, description="n: n x n stratified sub-pixel rays "
                                "per pixel, averaged.")
-    ramp_tolerance: float = Field(1.0 / 32.0, gt=0, le=1, description="Halve a segment (recursively, "
-                                  "at most max_depth times) while the transfer-function opacity "
-                                  "changes by more than this between its ends and midpoint.")
+    ramp_tolerance: float = Field(1.0 / 32.0, gt=0, le=1, description="Halve a segment "
+                                  "(recursively, at most max_depth times) while the "
+                                  "transfer-function opacity changes by more than this "
+                                  "between its ends and midpoint.")
     max_depth: int = Field(10, ge=0, le=30, description="Most halvings of one segment.")
     termination: float = Field(0.999, gt=0, le=1, description="Stop a ray once its opacity "
                                "reaches this value (1 = integrate through the whole volume).")
@@ -84,9 +85,10 @@ class ReferenceParams(RendererParams):
     skip_empty: bool = Field(True, description="Skip bricks with exactly zero opacity (exact).")
     depth_bounds: bool = Field(True, description="Start and end each ray at the occupied bricks "
                                "its pixel can meet (per-view bounds; exact).")
-    refine_threshold: float = Field(0.05, gt=0, le=2, description="Trace a pixel again with 2n x 2n "
-                                    "rays and half the step when its sub-pixel rays differ by "
-                                    "more than this in any channel (1 or more: never).")
+    refine_threshold: float = Field(0.05, gt=0, le=2, description="Trace a pixel again with "
+                                    "2n x 2n rays and half the step when its sub-pixel "
+                                    "rays differ by more than this in any channel (1 or "
+                                    "more: never).")
 
 
 @dataclass

@@ -62,7 +62,7 @@ def main(args) -> int:
     from rich.table import Table
 
     from vrbench.config import data_dir
-    from vrbench.measuring import check_image, counters_of, error_text, make_camera
+    from vrbench.measuring import check_output, colour_gain, counters_of, error_text, make_camera
     from vrbench.planning import renderer_unavailable, renderer_unsupported
     from vrbench.plugins import PluginError, default_renderer_registry
     from vrbench.scenario import ScenarioError, load_scenario
@@ -75,9 +75,13 @@ def main(args) -> int:
         print(f"vrbench render: --output {out_path} must end in .exr or .png", file=sys.stderr)
         return 2
     repeats = int(getattr(args, "repeats", 1) or 1)
-    if args.size < 1 or not args.magnification > 0 or repeats < 1:
-        print("vrbench render: --size and --repeats must be >= 1 and --magnification > 0",
-              file=sys.stderr)
+    if out_path.is_dir():
+        print(f"vrbench render: --output {out_path} is a folder; name an image file in it "
+              "(e.g. image.exr)", file=sys.stderr)
+        return 2
+    problem = _option_problem(args.size, args.magnification, repeats)
+    if problem:
+        print(f"vrbench render: {problem}", file=sys.stderr)
         return 2
     try:
         cls = default_renderer_registry().get(args.renderer)
@@ -100,7 +104,6 @@ def main(args) -> int:
         return 2
 
     from vrbench.datasets import load_volume
-    from vrbench.imageio import write_exr, write_png
 
     try:
         volume = load_volume(scenario.data, data_dir=data_dir(args.data_dir))
@@ -114,11 +117,71 @@ def main(args) -> int:
               + "; ".join(unsupported), file=sys.stderr)
         return 2
     size = int(args.size)
-    camera = make_camera(scenario, volume, direction, args.magnification)
-    m = measure(cls(), volume, scenario, params, camera, size, size, repeats)
-    image = check_image(m.output.image, size, size, args.renderer)
-    counters = counters_of(m.output)
+    try:
+        camera = make_camera(scenario, volume, direction, args.magnification)
+        m = measure(cls(), volume, scenario, params, camera, size, size, repeats)
+        image = check_output(m.output, size, size, args.renderer, colour_gain(scenario))
+        counters = counters_of(m.output)
+    except MemoryError:
+        print(f"vrbench render: out of memory rendering {size}x{size} with {args.renderer!r}; "
+              "use a smaller --size", file=sys.stderr)
+        return 2
+    except Exception as exc:
+        from vrbench.volume import volume_write_error
+
+        exc = volume_write_error(exc, args.renderer, "prepare or render") or exc
+        print(f"vrbench render: renderer {args.renderer!r} failed on {args.scenario}: "
+              f"{error_text(exc)}", file=sys.stderr)
+        return 2
     params_dict = params.model_dump(mode="json")
+
+    try:
+        _write(out_path, suffix, image, scenario, args, params_dict, view_name, direction,
+               size, camera, m, counters)
+    except OSError as exc:
+        print(f"vrbench render: cannot write {out_path}: {exc.strerror or exc} (choose another "
+              "--output)", file=sys.stderr)
+        return 2
+
+    from rich.markup import escape
+
+    console = Console()
+    t = Table(title=escape(f"{args.renderer} on {scenario.name}, view {view_name}, "
+              f"{size}x{size}, magnification {args.magnification:g}"), title_justify="left")
+    t.add_column("measure")
+    t.add_column("value", justify="right")
+    t.add_row("params", escape(json.dumps(params_dict, sort_keys=True)))
+    t.add_row("prepare_s", f"{m.prepare_s:.4f}")
+    t.add_row("compile_s (warm-up render)", f"{m.compile_s:.4f}")
+    t.add_row(f"frame_s (median of {m.frames.repeats})", f"{m.frames.median:.4f}")
+    if m.frames.repeats > 1:
+        t.add_row("frame_s min", f"{m.frames.min:.4f}")
+        t.add_row("frame_s spread (max - min)", f"{m.frames.spread:.4f}")
+    for k, v in sorted(counters.items()):
+        t.add_row(escape(f"counter {k}"), f"{v:g}")
+    console.print(t)
+    console.print(escape(f"wrote {out_path}"))
+    return 0
+
+
+def _option_problem(size, magnification, repeats) -> str | None:
+    """What is wrong with ``--size``, ``--magnification`` and ``--repeats``, or ``None``."""
+    import math
+
+    from vrbench.sweep import MAX_IMAGE_SIZE, MAX_MAGNIFICATION, MAX_REPEATS
+
+    if not 1 <= size <= MAX_IMAGE_SIZE:
+        return f"--size {size} must lie in [1, {MAX_IMAGE_SIZE}]"
+    if not (math.isfinite(magnification) and 0 < magnification <= MAX_MAGNIFICATION):
+        return f"--magnification {magnification} must lie in (0, {MAX_MAGNIFICATION:g}]"
+    if not 1 <= repeats <= MAX_REPEATS:
+        return f"--repeats {repeats} must lie in [1, {MAX_REPEATS}]"
+    return None
+
+
+def _write(out_path, suffix, image, scenario, args, params_dict, view_name, direction, size,
+           camera, m, counters) -> None:
+    from vrbench.imageio import write_exr, write_png
 
     out_path.parent.mkdir(parents=True, exist_ok=True)
     if suffix == ".exr":
@@ -131,21 +194,3 @@ def main(args) -> int:
             "compile_s": m.compile_s, **m.frames.columns(), "counters": counters})
     else:
         write_png(out_path, image, scenario.background)
-
-    console = Console()
-    t = Table(title=f"{args.renderer} on {scenario.name}, view {view_name}, "
-              f"{size}x{size}, magnification {args.magnification:g}", title_justify="left")
-    t.add_column("measure")
-    t.add_column("value", justify="right")
-    t.add_row("params", json.dumps(params_dict, sort_keys=True))
-    t.add_row("prepare_s", f"{m.prepare_s:.4f}")
-    t.add_row("compile_s (warm-up render)", f"{m.compile_s:.4f}")
-    t.add_row(f"frame_s (median of {m.frames.repeats})", f"{m.frames.median:.4f}")
-    if m.frames.repeats > 1:
-        t.add_row("frame_s min", f"{m.frames.min:.4f}")
-        t.add_row("frame_s spread (max - min)", f"{m.frames.spread:.4f}")
-    for k, v in sorted(counters.items()):
-        t.add_row(f"counter {k}", f"{v:g}")
-    console.print(t)
-    console.print(f"wrote {out_path}")
-    return 0
