@@ -24,13 +24,18 @@ What is checked
     orthographic magnification-1 view are empty (the shell does not reach them); rendering the
     same frame twice gives identical bits, also after rendering another view in between (render
     must not change the prepared state); preparing twice gives the same frame; neither prepare
-    nor render modifies the volume. The Phong scene is rendered only when the capabilities
-    declare Phong, and must then differ from the unshaded one.
+    nor render modifies the volume (its data is read-only: a write fails at once). Each
+    ``prepare`` and ``render`` call runs in a thread with a time limit (``timeout_s``): a call
+    past it fails the check "finishes within the time limit" and ends the checks (the stuck
+    thread is left behind as a daemon; run the kit in a subprocess to reclaim it). The Phong
+    scene is rendered only when the capabilities declare Phong, and must then differ from the
+    unshaded one.
 """
 
 from __future__ import annotations
 
 import math
+import threading
 import time
 import traceback
 from collections.abc import Callable, Iterable
@@ -44,7 +49,7 @@ from vrbench.capabilities import Capabilities
 from vrbench.counters import renderer_prefix, unknown_counters
 from vrbench.renderer import Renderer, RendererParams, RendererTraits, RenderOutput
 from vrbench.scenario import Scenario, scenario_from_dict
-from vrbench.volume import Volume
+from vrbench.volume import Volume, volume_write_error
 
 if TYPE_CHECKING:
     from vrbench.plugins import RendererRegistry
@@ -80,6 +85,9 @@ RANGE_TOLERANCE = 2e-3
 PREMULTIPLIED_TOLERANCE = 2.0 / 255.0
 #: Largest alpha (and rgb) allowed for "empty" pixels and the all-transparent transfer function.
 EMPTY_TOLERANCE = 1e-4
+#: Default time limit (seconds) of one ``prepare`` or ``render`` call of the kit, first-use
+#: compilation included.
+CHECK_TIMEOUT_S = 300.0
 SPHERE_RESOLUTION = 24
 
 
@@ -232,6 +240,36 @@ def _describe_exception(exc: BaseException) -> str:
     frames = traceback.extract_tb(exc.__traceback__)
     at = f" at {frames[-1].filename}:{frames[-1].lineno}" if frames else ""
     return f"{type(exc).__name__}: {exc}{at}"
+
+
+class _TimedOut(Exception):
+    """A prepare or render call of the kit ran past its time limit; the checks end."""
+
+
+#: What a kit call that raised returns (``None`` is a renderer's own, wrong, return value).
+_RAISED = object()
+
+
+def _call_with_limit(timeout_s: float, fn, *args) -> Any:
+    """``fn(*args)`` in a daemon thread; its result, or re-raises its exception; raises
+    :class:`_TimedOut` when it has not returned after ``timeout_s`` seconds."""
+    box: dict[str, Any] = {}
+
+    def target():
+        try:
+            box["value"] = fn(*args)
+        except BaseException as exc:  # noqa: BLE001 - SystemExit of a plugin included
+            box["error"] = exc
+
+    thread = threading.Thread(target=target, name="vrbench-conformance-call", daemon=True)
+    thread.start()
+    thread.join(timeout_s)
+    if thread.is_alive():
+        raise _TimedOut(f"{getattr(fn, '__name__', 'call')}() did not return within "
+                        f"{timeout_s:g} s")
+    if "error" in box:
+        raise box["error"]
+    return box["value"]
 
 
 def _fmt(x: float) -> str:
@@ -399,13 +437,27 @@ def _check_frame(out: Any, width: int, height: int, *, premultiplied: bool, ctx:
     return img
 
 
+def _failed_call(what: str, exc: BaseException, renderer: str, ctx: str,
+                 check: _Checker) -> None:
+    """Record why a prepare or render call failed (a volume write under its own check)."""
+    wrote = volume_write_error(exc, renderer, what) if isinstance(exc, Exception) else None
+    if wrote is not None:
+        check("the volume is not modified", False, str(wrote), ctx)
+    check(f"{what} runs", False, f"{what}() raised {_describe_exception(exc)}", ctx)
+
+
 def _render(renderer: Renderer, prepared: Any, camera: Camera, width: int, height: int,
-            ctx: str, check: _Checker, report: CheckReport) -> Any:
+            ctx: str, check: _Checker, report: CheckReport, timeout_s: float) -> Any:
+    """The renderer's return value (``None`` included), or ``_RAISED`` when it raised."""
     try:
-        out = renderer.render(prepared, camera, width, height)
-    except Exception as exc:
-        check("render runs", False, f"render() raised {_describe_exception(exc)}", ctx)
-        return None
+        out = _call_with_limit(timeout_s, renderer.render, prepared, camera, width, height)
+    except _TimedOut as exc:
+        check("finishes within the time limit", False, f"{exc} (a hang or an endless loop)",
+              ctx)
+        raise
+    except BaseException as exc:  # noqa: BLE001 - SystemExit of a plugin included
+        _failed_call("render", exc, report.renderer, ctx, check)
+        return _RAISED
     report.frames += 1
     check("render runs", True)
     return out
@@ -422,7 +474,8 @@ def _corners(img: np.ndarray) -> np.ndarray:
 
 def check_renderer(renderer: str | type[Renderer], *, params: dict | None = None,
                    registry: RendererRegistry | None = None, allow_unavailable: bool = False,
-                   views: Iterable[str] | None = None) -> CheckReport:
+                   views: Iterable[str] | None = None,
+                   timeout_s: float = CHECK_TIMEOUT_S) -> CheckReport:
     """Check a renderer against the :class:`~vrbench.renderer.Renderer` contract.
 
     Parameters
@@ -438,6 +491,9 @@ def check_renderer(renderer: str | type[Renderer], *, params: dict | None = None
         the frame checks (``report.skipped`` says why) instead of failing.
     views : iterable of str, optional
         Subset of :data:`CHECK_VIEWS` to render (default: all).
+    timeout_s : float
+        Time limit of each ``prepare`` and ``render`` call (default :data:`CHECK_TIMEOUT_S`);
+        a call past it fails "finishes within the time limit" and ends the checks.
 
     Returns
     -------
@@ -454,7 +510,10 @@ def check_renderer(renderer: str | type[Renderer], *, params: dict | None = None
     report = CheckReport(renderer=str(label))
     check = _Checker(report)
     try:
-        _run_checks(renderer, params, registry, allow_unavailable, views, check, report)
+        _run_checks(renderer, params, registry, allow_unavailable, views, check, report,
+                    timeout_s)
+    except _TimedOut:
+        pass  # recorded as a failed check; the remaining checks cannot run
     finally:
         check.finish()
         report.seconds = time.perf_counter() - t0
@@ -464,7 +523,7 @@ def check_renderer(renderer: str | type[Renderer], *, params: dict | None = None
 
 
 def _run_checks(renderer, params, registry, allow_unavailable, views, check: _Checker,
-                report: CheckReport) -> None:
+                report: CheckReport, timeout_s: float) -> None:
     cls = _resolve(renderer, registry, check)
     if cls is None:
         return
@@ -497,10 +556,13 @@ def _run_checks(renderer, params, registry, allow_unavailable, views, check: _Ch
 
     def prepare(scenario: Scenario, ctx: str):
         try:
-            prepared = instance.prepare(volume, scenario, p)
-        except Exception as exc:
-            check("prepare runs", False, f"prepare() raised {_describe_exception(exc)}",
-                  ctx)
+            prepared = _call_with_limit(timeout_s, instance.prepare, volume, scenario, p)
+        except _TimedOut as exc:
+            check("finishes within the time limit", False, f"{exc} (a hang or an endless "
+                  "loop)", ctx)
+            raise
+        except BaseException as exc:  # noqa: BLE001 - SystemExit of a plugin included
+            _failed_call("prepare", exc, report.renderer, ctx, check)
             return None, False
         check("prepare runs", True)
         return prepared, True
@@ -512,8 +574,8 @@ def _run_checks(renderer, params, registry, allow_unavailable, views, check: _Ch
             return prepared, images
         for v, cam in cameras.items():
             ctx = f"{tag} scene, view {v}, {width}x{height}"
-            out = _render(instance, prepared, cam, width, height, ctx, check, report)
-            if out is None:
+            out = _render(instance, prepared, cam, width, height, ctx, check, report, timeout_s)
+            if out is _RAISED:
                 continue
             img = _check_frame(out, width, height, premultiplied=premultiplied, ctx=ctx,
                                check=check, renderer_name=report.renderer)
@@ -544,16 +606,18 @@ def _run_checks(renderer, params, registry, allow_unavailable, views, check: _Ch
     first = view_names[0]
     if images.get(first) is not None:
         ctx = f"unshaded scene, view {first}"
-        again = _render(instance, prepared, cameras[first], width, height, ctx, check, report)
+        again = _render(instance, prepared, cameras[first], width, height, ctx, check, report,
+                        timeout_s)
         check("same inputs give identical bits",
               again is not None and _same_bits(images[first], getattr(again, "image", None)),
               "rendering the same prepared scene and camera twice gave different images "
               "(uninitialised memory? a race in a parallel loop?)", ctx)
         if len(view_names) > 1:
             other = view_names[-1]
-            _render(instance, prepared, cameras[other], width, height, ctx, check, report)
+            _render(instance, prepared, cameras[other], width, height, ctx, check, report,
+                    timeout_s)
             after = _render(instance, prepared, cameras[first], width, height, ctx, check,
-                            report)
+                            report, timeout_s)
             check("render leaves the prepared state unchanged",
                   after is not None and _same_bits(images[first], getattr(after, "image", None)),
                   f"view {first} rendered differently after rendering view {other} with the "
@@ -561,7 +625,7 @@ def _run_checks(renderer, params, registry, allow_unavailable, views, check: _Ch
         prepared2, ok = prepare(unshaded, "unshaded (prepared again)")
         if ok:
             out2 = _render(instance, prepared2, cameras[first], width, height, ctx, check,
-                           report)
+                           report, timeout_s)
             check("preparing twice gives the same frame",
                   out2 is not None and _same_bits(images[first], getattr(out2, "image", None)),
                   "prepare() on the same volume, scenario and params gave a state that renders "

@@ -12,6 +12,7 @@ import hashlib
 import json
 import os
 import tempfile
+import zlib
 from pathlib import Path
 
 from vrbench import config
@@ -42,9 +43,15 @@ def sha512_file(path: str | os.PathLike) -> str:
         128 lowercase hex digits.
     """
     h = hashlib.sha512()
-    with open_decompressed(path) as f:
-        while chunk := f.read(CHUNK):
-            h.update(chunk)
+    try:
+        with open_decompressed(path) as f:
+            while chunk := f.read(CHUNK):
+                h.update(chunk)
+    except (EOFError, zlib.error) as exc:
+        from vrbench.datasets.errors import DatasetFileError
+
+        raise DatasetFileError(f"{path}: cannot be decompressed ({type(exc).__name__}: {exc}); "
+                               "the file is damaged or truncated: fetch or copy it again") from exc
     return h.hexdigest()
 
 

@@ -4,7 +4,10 @@ The download streams into a hidden temporary file *in the data directory* (so th
 is atomic on one file system), the SHA-512 of the decompressed bytes is computed on the fly
 (a ``.gz`` download is gunzipped in memory chunk by chunk just for the digest and kept
 compressed on disk), and only a verified file is renamed to ``<file>.raw`` or
-``<file>.raw.gz``. On any failure the temporary file is removed.
+``<file>.raw.gz``, readable by everyone (mode 0644: data directories are shared). On any failure
+the temporary file is removed, and the leftovers of an earlier fetch that was killed (its
+process is gone) are removed before a new download starts. A stalled or broken download reports
+the bytes that did arrive.
 """
 
 from __future__ import annotations
@@ -13,6 +16,7 @@ import hashlib
 import os
 import tempfile
 import urllib.error
+import urllib.parse
 import urllib.request
 import zlib
 from collections.abc import Callable
@@ -24,7 +28,8 @@ from vrbench.datasets.checksum import CHUNK, cached_sha512, remember_sha512
 from vrbench.datasets.errors import ChecksumMismatchError, DatasetError, FetchError
 from vrbench.datasets.registry import DatasetRegistry, DatasetSpec, default_dataset_registry
 
-__all__ = ["FetchResult", "candidate_urls", "download", "fetch_dataset"]
+__all__ = ["FetchResult", "candidate_urls", "download", "fetch_dataset",
+           "remove_stale_partials"]
 
 
 @dataclass(frozen=True)
@@ -143,11 +148,17 @@ def download(url: str, dest: Path, *, sha512: str | None = None,
     ChecksumMismatchError
         The digest differs; nothing is left behind.
     """
+    scheme = urllib.parse.urlsplit(url).scheme.lower()
+    if scheme not in ("http", "https", "file"):
+        raise FetchError(f"{url!r} is not a URL vrbench can fetch; give an http://, https:// or "
+                         "file:// URL")
     gzipped = url.split("?")[0].endswith(".gz")
     folder = dest.parent
     try:
         folder.mkdir(parents=True, exist_ok=True)
-        fd, tmp_name = tempfile.mkstemp(dir=folder, prefix=f".{dest.name}.", suffix=".part")
+        remove_stale_partials(dest)
+        fd, tmp_name = tempfile.mkstemp(dir=folder, prefix=f".{dest.name}.{os.getpid()}.",
+                                        suffix=PART_SUFFIX)
     except OSError as exc:
         raise FetchError(f"cannot write into the data directory {folder} ({exc}); choose a "
                          "writable one with --data-dir or $VRBENCH_DATA") from exc
@@ -157,6 +168,8 @@ def download(url: str, dest: Path, *, sha512: str | None = None,
         req = urllib.request.Request(url, headers={"User-Agent": f"vrbench/{__version__}"})
         try:
             resp = urllib.request.urlopen(req, timeout=timeout)
+        except ValueError as exc:
+            raise FetchError(f"{url!r}: not a valid URL ({exc})") from exc
         except urllib.error.HTTPError as exc:
             raise FetchError(f"{url}: HTTP {exc.code} {exc.reason}") from exc
         except (TimeoutError, urllib.error.URLError, ConnectionError) as exc:
@@ -170,8 +183,11 @@ def download(url: str, dest: Path, *, sha512: str | None = None,
             fd = -1
             total = resp.headers.get("Content-Length")
             total = int(total) if total and total.isdigit() else None
+            # read1: return what has arrived (up to CHUNK) instead of waiting for a full chunk,
+            # so a stalled download reports the bytes it got
+            read = getattr(resp, "read1", resp.read)
             try:
-                while chunk := resp.read(CHUNK):
+                while chunk := read(CHUNK):
                     out.write(chunk)
                     digest.update(chunk)
                     written += len(chunk)
@@ -195,6 +211,7 @@ def download(url: str, dest: Path, *, sha512: str | None = None,
                 f"match the registered one.\n  expected {sha512.lower()}\n  actual   {actual}\n"
                 "The temporary file was removed and nothing was installed. The mirror may hold "
                 "a different version or a corrupt copy: try another --url/--base-url.")
+        os.chmod(tmp, FILE_MODE)
         os.replace(tmp, dest)
         remember_sha512(dest, actual)
         return written
@@ -203,6 +220,43 @@ def download(url: str, dest: Path, *, sha512: str | None = None,
             os.close(fd)
         tmp.unlink(missing_ok=True)
         raise
+
+
+#: Mode of fetched files: readable by every user of a shared data directory.
+FILE_MODE = 0o644
+#: Suffix of a download in progress (``.<file>.<pid>.<random>.part``).
+PART_SUFFIX = ".part"
+
+
+def _pid_alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:
+        return True  # someone else's live process
+    return True
+
+
+def remove_stale_partials(dest: Path) -> list[Path]:
+    """Remove the hidden partial downloads of ``dest`` whose fetching process is gone.
+
+    A partial file is ``.<dest name>.<pid>.<random>.part`` beside ``dest``; one whose pid is
+    not a live process (a fetch killed with ``kill -9``), or that carries no pid (older
+    vrbench), is removed. Returns the removed paths.
+    """
+    removed = []
+    for part in dest.parent.glob(f".{dest.name}.*{PART_SUFFIX}"):
+        middle = part.name[len(dest.name) + 2:-len(PART_SUFFIX)]
+        pid_text = middle.split(".", 1)[0]
+        if pid_text.isdigit() and _pid_alive(int(pid_text)):
+            continue  # a download in progress (this process's own included)
+        try:
+            part.unlink()
+            removed.append(part)
+        except OSError:
+            pass
+    return removed
 
 
 def fetch_dataset(name: str, *, registry: DatasetRegistry | None = None,

@@ -12,6 +12,7 @@ from __future__ import annotations
 import hashlib
 import os
 import re
+import zlib
 from pathlib import Path
 
 import numpy as np
@@ -106,8 +107,9 @@ def read_raw_bytes(path: Path, expected_bytes: int, layout: str) -> tuple[bytear
                 n += k
             while chunk := f.read(CHUNK):
                 extra += len(chunk)
-    except (OSError, EOFError) as exc:  # gzip.BadGzipFile is an OSError
-        raise DatasetFileError(f"{path}: cannot be read ({exc}); is it a complete file?") from exc
+    except (OSError, EOFError, zlib.error) as exc:  # gzip.BadGzipFile is an OSError
+        raise DatasetFileError(f"{path}: cannot be read ({type(exc).__name__}: {exc}); is it a "
+                               "complete, undamaged file? Fetch or copy it again") from exc
     actual = n + extra
     if actual != expected_bytes:
         hint = ""
