@@ -155,7 +155,7 @@ def test_cli_fetch(shared_data, serve, tmp_path, capsys):
                      "--base-url", base]) == 0
     assert "SHA-512 verified" in capsys.readouterr().out
     assert (data_dir / f"{FUEL}.raw.gz").is_file()
-    assert cli.main(["--data-dir", str(data_dir), "datasets", "fetch", "ramp"]) == 1
+    assert cli.main(["--data-dir", str(data_dir), "datasets", "fetch", "ramp"]) == 2
     assert "procedural" in capsys.readouterr().err
 
 

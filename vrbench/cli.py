@@ -119,7 +119,38 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     module_name, func_name = HANDLERS[args.command].split(":")
     handler = getattr(importlib.import_module(module_name), func_name)
-    return int(handler(args) or 0)
+    try:
+        return int(handler(args) or 0)
+    except KeyboardInterrupt:
+        raise
+    except Exception as exc:
+        message = user_error_message(exc)
+        if message is None:
+            raise  # a bug in vrbench: keep the traceback
+        print(f"vrbench {args.command}: {message}", file=sys.stderr)
+        return 2
+
+
+def user_error_message(exc: BaseException) -> str | None:
+    """The one-line message of an error caused by the user's input or machine (a file, a
+    folder, a dataset, a scenario, memory), or ``None`` for anything else (a bug)."""
+    from vrbench.datasets.errors import DatasetError
+    from vrbench.scenario import ScenarioError
+
+    if isinstance(exc, MemoryError):
+        return ("out of memory; use smaller image sizes, fewer or smaller datasets, or a machine "
+                "with more memory")
+    if isinstance(exc, (FileExistsError, NotADirectoryError, IsADirectoryError)):
+        where = exc.filename or ""
+        return (f"{where}: {exc.strerror or exc} (a file stands where a folder is needed, or "
+                "the other way round: choose another path)")
+    if isinstance(exc, PermissionError):
+        return f"{exc.filename or ''}: permission denied (choose a path you can write)"
+    if isinstance(exc, OSError) and exc.filename:
+        return f"{exc.filename}: {exc.strerror or exc}"
+    if isinstance(exc, (DatasetError, ScenarioError)):
+        return " ".join(str(exc).split()) if "\n" not in str(exc) else str(exc)
+    return None
 
 
 if __name__ == "__main__":

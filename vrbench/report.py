@@ -6,7 +6,9 @@
     Mean frame time (``time_median_s`` averaged over the views) per scenario x renderer, one
     block per image size and magnification: the layout of Meissner et al.'s Table 3.
 ``errors``
-    Mean RMSE, PSNR, SSIM and FLIP against the reference per scenario x renderer.
+    Mean RMSE, PSNR, SSIM and FLIP against the reference per scenario x renderer. An infinite
+    PSNR (an image identical to its reference) is left out of the PSNR mean and counted in
+    ``psnr_identical``; the PSNR is ``inf`` only when every case is identical.
 ``ratios``
     Frame-time ratio ``baseline / other`` per scenario, image size and magnification, for every
     other renderer of the run: below 1 means the baseline is faster. The baseline is the
@@ -116,10 +118,25 @@ def error_table(df: pd.DataFrame) -> pd.DataFrame:
     if not len(ok):
         return pd.DataFrame()
     g = ok.groupby(["scenario", "label"], sort=True)
-    t = g[metrics].mean()
+    t = g[[m for m in metrics if m != "psnr"]].mean()
+    if "psnr" in metrics:
+        t.insert(metrics.index("psnr"), "psnr", g["psnr"].agg(finite_psnr_mean))
+        t.insert(metrics.index("psnr") + 1, "psnr_identical",
+                 g["psnr"].agg(lambda s: int(np.isposinf(s.to_numpy(float)).sum())))
     t["cases"] = g.size()
     t["with_reference"] = g["rmse"].count()
     return t.rename_axis(index=["scenario", "renderer"]).reset_index()
+
+
+def finite_psnr_mean(psnr: pd.Series) -> float:
+    """Mean of the finite PSNRs; ``inf`` when every value is ``+inf`` (identical images), NaN
+    when there are none. Infinite values (identical images) never enter a mean."""
+    values = psnr.to_numpy(dtype=float)
+    values = values[~np.isnan(values)]
+    finite = values[np.isfinite(values)]
+    if len(finite):
+        return float(finite.mean())
+    return math.inf if len(values) and np.isposinf(values).all() else math.nan
 
 
 def run_renderers(df: pd.DataFrame, manifest: dict | None = None) -> list[str]:
@@ -250,7 +267,9 @@ def to_markdown(df: pd.DataFrame) -> str:
 
 TITLES = {
     "report_table3_frame_times": "Table 3: mean frame time over the views (seconds)",
-    "report_errors": "Error against the reference (mean over views, sizes, magnifications)",
+    "report_errors": "Error against the reference (mean over views, sizes, magnifications; "
+                     "PSNR: mean of the finite values, psnr_identical counts the cases "
+                     "identical to their reference, whose PSNR is infinite)",
     "report_ratios": "Frame-time ratio baseline / other renderer (below 1: the baseline is "
                      "faster)",
     "report_failures": "Failed cases",
@@ -346,6 +365,7 @@ def write_report(run_dir, report: Report | None = None) -> list[Path]:
 def print_report(report: Report, console=None, *, leave_out: tuple[str, ...] = ()) -> None:
     """Print the tables with rich, except those whose file stems ``leave_out`` names."""
     from rich.console import Console
+    from rich.markup import escape
     from rich.table import Table
 
     if console is None:
@@ -355,14 +375,15 @@ def print_report(report: Report, console=None, *, leave_out: tuple[str, ...] = (
     for stem, table in report.tables().items():
         if stem in leave_out:
             continue
-        t = Table(title=report.title(stem), title_justify="left")
+        # every text is escaped: error messages hold brackets rich would read as markup
+        t = Table(title=escape(report.title(stem)), title_justify="left")
         for c in table.columns:
             numeric = pd.api.types.is_numeric_dtype(table[c])
-            t.add_column(str(c), justify="right" if numeric else "left")
+            t.add_column(escape(str(c)), justify="right" if numeric else "left")
         for row in table.itertuples(index=False):
-            t.add_row(*(_fmt(v) for v in row))
+            t.add_row(*(escape(_fmt(v)) for v in row))
         console.print(t)
     for note in report.notes:
-        console.print(f"note: {note}")
+        console.print(escape(f"note: {note}"))
     if not report.tables():
         console.print("no finished cases to report")

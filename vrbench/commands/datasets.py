@@ -117,7 +117,7 @@ def fetch_main(args, registry: DatasetRegistry | None = None) -> int:
         if tty:
             sys.stderr.write("\n")
         sys.stderr.write(f"vrbench datasets fetch: error: {exc}\n")
-        return 1
+        return 2
     if tty and res.downloaded:
         sys.stderr.write("\n")
     if getattr(args, "json", False):
