@@ -243,3 +243,18 @@ def test_cache_entry_recording_a_failure_is_retried(tmp_path):
     info["key_inputs"] = {"not": "this key"}
     info_path.write_text(json.dumps(info))
     assert cache.get(key) is None and "key inputs" in cache.rejected[-1]
+
+
+@pytest.mark.parametrize(("image", "needle"), [
+    (np.full((4, 5, 4), np.nan, np.float32), "NaN"),
+    (np.full((4, 5, 4), 3.0, np.float32), "outside [0, 1]"),
+    (np.zeros((4, 5, 3), np.float32), "(height, width, 4)"),
+])
+def test_cache_refuses_an_entry_with_a_valid_checksum_but_bad_values(tmp_path, image, needle):
+    from vrbench.reference_cache import ReferenceCache
+
+    cache = ReferenceCache(tmp_path)
+    key = "cd" + "1" * 62
+    cache.put(key, image)  # recorded checksum matches: only the value checks can refuse it
+    assert cache.get(key) is None
+    assert needle in cache.rejected[0], cache.rejected
