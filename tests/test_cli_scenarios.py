@@ -73,7 +73,7 @@ def test_validate_sweep_checks_renderer_names_and_params(files, capsys):
                                       + '[[renderers]]\nname = "raycats"\n')
     assert main(["validate", str(files / "sweep.toml")]) == 1
     out = capsys.readouterr().out
-    assert "renderers[0].params.step: Input should be greater than 0" in out
+    assert "renderers[0].params.step: Input should be greater than or equal to 0.001" in out
     assert "renderers[1].name:" in out and "did you mean 'raycast'" in out
 
 

@@ -249,7 +249,8 @@ def test_reference_cache_hit_on_second_run(tmp_path, refdir):
     assert first.references_rendered == 2 and first.manifest["reference"]["cache"]["misses"] == 2
     second = run_sweep(sweep, tmp_path / "two", reference_dir=refdir, progress=False)
     assert second.references_rendered == 0
-    assert second.manifest["reference"]["cache"] == {"root": str(refdir), "hits": 2, "misses": 0}
+    assert second.manifest["reference"]["cache"] == {"root": str(refdir), "hits": 2, "misses": 0,
+                                                     "rejected": []}
     a, b = first.results, second.results
     assert list(a["reference_key"]) == list(b["reference_key"])
     np.testing.assert_allclose(a["rmse"], b["rmse"], rtol=1e-6)

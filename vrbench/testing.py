@@ -24,10 +24,11 @@ What is checked
     orthographic magnification-1 view are empty (the shell does not reach them); rendering the
     same frame twice gives identical bits, also after rendering another view in between (render
     must not change the prepared state); preparing twice gives the same frame; neither prepare
-    nor render modifies the volume (its data is read-only: a write fails at once). Each
-    ``prepare`` and ``render`` call runs in a thread with a time limit (``timeout_s``): a call
-    past it fails the check "finishes within the time limit" and ends the checks (the stuck
-    thread is left behind as a daemon; run the kit in a subprocess to reclaim it). The Phong
+    nor render modifies the volume (its data is read-only: a write fails at once). Every
+    ``prepare`` and ``render`` call runs on one helper thread (the same for all calls) with a
+    time limit (``timeout_s``): a call past it fails the check "finishes within the time limit"
+    and ends the checks (the stuck thread is left behind as a daemon; run the kit in a
+    subprocess to reclaim it). The Phong
     scene is rendered only when the capabilities declare Phong, and must then differ from the
     unshaded one.
 """
@@ -35,6 +36,7 @@ What is checked
 from __future__ import annotations
 
 import math
+import queue
 import threading
 import time
 import traceback
@@ -250,26 +252,47 @@ class _TimedOut(Exception):
 _RAISED = object()
 
 
-def _call_with_limit(timeout_s: float, fn, *args) -> Any:
-    """``fn(*args)`` in a daemon thread; its result, or re-raises its exception; raises
-    :class:`_TimedOut` when it has not returned after ``timeout_s`` seconds."""
-    box: dict[str, Any] = {}
+class _CallThread:
+    """One daemon thread that runs every prepare and render call of a check, in order.
 
-    def target():
-        try:
-            box["value"] = fn(*args)
-        except BaseException as exc:  # noqa: BLE001 - SystemExit of a plugin included
-            box["error"] = exc
+    The same thread for all calls: renderers with thread-bound state (an OpenGL context, as
+    VTK's) render alike every time. :meth:`call` waits at most ``timeout_s`` per call.
+    """
 
-    thread = threading.Thread(target=target, name="vrbench-conformance-call", daemon=True)
-    thread.start()
-    thread.join(timeout_s)
-    if thread.is_alive():
-        raise _TimedOut(f"{getattr(fn, '__name__', 'call')}() did not return within "
-                        f"{timeout_s:g} s")
-    if "error" in box:
-        raise box["error"]
-    return box["value"]
+    def __init__(self):
+        self._todo: queue.Queue = queue.Queue()
+        self._thread = threading.Thread(target=self._loop, name="vrbench-conformance-calls",
+                                        daemon=True)
+        self._thread.start()
+
+    def _loop(self) -> None:
+        while True:
+            item = self._todo.get()
+            if item is None:
+                return
+            fn, args, box, done = item
+            try:
+                box["value"] = fn(*args)
+            except BaseException as exc:  # noqa: BLE001 - SystemExit of a plugin included
+                box["error"] = exc
+            done.set()
+
+    def call(self, timeout_s: float, fn, *args) -> Any:
+        """``fn(*args)`` on the thread; its result, or re-raises its exception; raises
+        :class:`_TimedOut` when it has not returned after ``timeout_s`` seconds."""
+        box: dict[str, Any] = {}
+        done = threading.Event()
+        self._todo.put((fn, args, box, done))
+        if not done.wait(timeout_s):
+            raise _TimedOut(f"{getattr(fn, '__name__', 'call')}() did not return within "
+                            f"{timeout_s:g} s")
+        if "error" in box:
+            raise box["error"]
+        return box["value"]
+
+    def close(self) -> None:
+        """Let the thread end once it is idle (a stuck call keeps it, as a daemon)."""
+        self._todo.put(None)
 
 
 def _fmt(x: float) -> str:
@@ -447,10 +470,11 @@ def _failed_call(what: str, exc: BaseException, renderer: str, ctx: str,
 
 
 def _render(renderer: Renderer, prepared: Any, camera: Camera, width: int, height: int,
-            ctx: str, check: _Checker, report: CheckReport, timeout_s: float) -> Any:
-    """The renderer's return value (``None`` included), or ``_RAISED`` when it raised."""
+            ctx: str, check: _Checker, report: CheckReport, calls) -> Any:
+    """The renderer's return value (``None`` included), or ``_RAISED`` when it raised;
+    ``calls(fn, *args)`` runs it under the time limit."""
     try:
-        out = _call_with_limit(timeout_s, renderer.render, prepared, camera, width, height)
+        out = calls(renderer.render, prepared, camera, width, height)
     except _TimedOut as exc:
         check("finishes within the time limit", False, f"{exc} (a hang or an endless loop)",
               ctx)
@@ -550,13 +574,26 @@ def _run_checks(renderer, params, registry, allow_unavailable, views, check: _Ch
 
     volume = sphere_volume()
     data_before = volume.data.copy()
+    thread = _CallThread()
+
+    def calls(fn, *args):
+        return thread.call(timeout_s, fn, *args)
+
+    try:
+        _frame_checks(cls, instance, p, volume, data_before, views, check, report, calls)
+    finally:
+        thread.close()
+
+
+def _frame_checks(cls, instance, p, volume, data_before, views, check: _Checker,
+                  report: CheckReport, calls) -> None:
     width, height = CHECK_SIZE
     view_names = list(views) if views is not None else list(CHECK_VIEWS)
     cameras = {v: make_camera(CHECK_VIEWS[v], volume) for v in view_names}
 
     def prepare(scenario: Scenario, ctx: str):
         try:
-            prepared = _call_with_limit(timeout_s, instance.prepare, volume, scenario, p)
+            prepared = calls(instance.prepare, volume, scenario, p)
         except _TimedOut as exc:
             check("finishes within the time limit", False, f"{exc} (a hang or an endless "
                   "loop)", ctx)
@@ -574,7 +611,7 @@ def _run_checks(renderer, params, registry, allow_unavailable, views, check: _Ch
             return prepared, images
         for v, cam in cameras.items():
             ctx = f"{tag} scene, view {v}, {width}x{height}"
-            out = _render(instance, prepared, cam, width, height, ctx, check, report, timeout_s)
+            out = _render(instance, prepared, cam, width, height, ctx, check, report, calls)
             if out is _RAISED:
                 continue
             img = _check_frame(out, width, height, premultiplied=premultiplied, ctx=ctx,
@@ -607,7 +644,7 @@ def _run_checks(renderer, params, registry, allow_unavailable, views, check: _Ch
     if images.get(first) is not None:
         ctx = f"unshaded scene, view {first}"
         again = _render(instance, prepared, cameras[first], width, height, ctx, check, report,
-                        timeout_s)
+                        calls)
         check("same inputs give identical bits",
               again is not None and _same_bits(images[first], getattr(again, "image", None)),
               "rendering the same prepared scene and camera twice gave different images "
@@ -615,9 +652,9 @@ def _run_checks(renderer, params, registry, allow_unavailable, views, check: _Ch
         if len(view_names) > 1:
             other = view_names[-1]
             _render(instance, prepared, cameras[other], width, height, ctx, check, report,
-                    timeout_s)
+                    calls)
             after = _render(instance, prepared, cameras[first], width, height, ctx, check,
-                            report, timeout_s)
+                            report, calls)
             check("render leaves the prepared state unchanged",
                   after is not None and _same_bits(images[first], getattr(after, "image", None)),
                   f"view {first} rendered differently after rendering view {other} with the "
@@ -625,7 +662,7 @@ def _run_checks(renderer, params, registry, allow_unavailable, views, check: _Ch
         prepared2, ok = prepare(unshaded, "unshaded (prepared again)")
         if ok:
             out2 = _render(instance, prepared2, cameras[first], width, height, ctx, check,
-                           report, timeout_s)
+                           report, calls)
             check("preparing twice gives the same frame",
                   out2 is not None and _same_bits(images[first], getattr(out2, "image", None)),
                   "prepare() on the same volume, scenario and params gave a state that renders "
