@@ -24,8 +24,13 @@ What is checked
     orthographic magnification-1 view are empty (the shell does not reach them); rendering the
     same frame twice gives identical bits, also after rendering another view in between (render
     must not change the prepared state); preparing twice gives the same frame; neither prepare
-    nor render modifies the volume. The Phong scene is rendered only when the capabilities
-    declare Phong, and must then differ from the unshaded one.
+    nor render modifies the volume (its data is read-only: a write fails at once). Every
+    ``prepare`` and ``render`` call runs on one helper thread (the same for all calls) with a
+    time limit (``timeout_s``): a call past it fails the check "finishes within the time limit"
+    and ends the checks (the stuck thread is left behind as a daemon; run the kit in a
+    subprocess to reclaim it). The Phong
+    scene is rendered only when the capabilities declare Phong, and must then differ from the
+    unshaded one.
 Front and back
     A closed 32x26x18 box (spacing 1, 1, 1.5) of six opaque slabs, one colour per face, with
     every face showing a strip of one neighbour along each image axis
@@ -42,6 +47,8 @@ Front and back
 from __future__ import annotations
 
 import math
+import queue
+import threading
 import time
 import traceback
 from collections.abc import Callable, Iterable
@@ -55,7 +62,7 @@ from vrbench.capabilities import Capabilities
 from vrbench.counters import renderer_prefix, unknown_counters
 from vrbench.renderer import Renderer, RendererParams, RendererTraits, RenderOutput
 from vrbench.scenario import Scenario, scenario_from_dict
-from vrbench.volume import Volume
+from vrbench.volume import Volume, volume_write_error
 
 if TYPE_CHECKING:
     from vrbench.plugins import RendererRegistry
@@ -98,6 +105,9 @@ RANGE_TOLERANCE = 2e-3
 PREMULTIPLIED_TOLERANCE = 2.0 / 255.0
 #: Largest alpha (and rgb) allowed for "empty" pixels and the all-transparent transfer function.
 EMPTY_TOLERANCE = 1e-4
+#: Default time limit (seconds) of one ``prepare`` or ``render`` call of the kit, first-use
+#: compilation included.
+CHECK_TIMEOUT_S = 300.0
 SPHERE_RESOLUTION = 24
 
 
@@ -418,15 +428,20 @@ def _is_order_independent(cls: type[Renderer]) -> bool:
 
 
 def _check_front_back(cls: type[Renderer], instance: Renderer, params: RendererParams,
-                      check: _Checker, report: CheckReport) -> None:
-    """The front/back check: each view shows the face towards the camera, in its place."""
+                      check: _Checker, report: CheckReport, calls) -> None:
+    """The front/back check: each view shows the face towards the camera, in its place;
+    ``calls(fn, *args)`` runs prepare and render under the time limit."""
     if _is_order_independent(cls):
         return
     volume = front_back_volume()
     width, height = FRONT_BACK_SIZE
     try:
-        prepared = instance.prepare(volume, front_back_scenario(), params)
-    except Exception as exc:
+        prepared = calls(instance.prepare, volume, front_back_scenario(), params)
+    except _TimedOut as exc:
+        check("finishes within the time limit", False, f"{exc} (a hang or an endless loop)",
+              "front/back box")
+        raise
+    except BaseException as exc:  # noqa: BLE001 - SystemExit of a plugin included
         check("prepare runs", False, f"prepare() raised {_describe_exception(exc)}",
               "front/back box")
         return
@@ -434,7 +449,7 @@ def _check_front_back(cls: type[Renderer], instance: Renderer, params: RendererP
         camera = Camera.looking_at_volume(direction, volume.shape, volume.spacing,
                                           magnification=FRONT_BACK_MAGNIFICATION)
         ctx = f"front/back box, view {view}, {width}x{height}"
-        out = _render(instance, prepared, camera, width, height, ctx, check, report)
+        out = _render(instance, prepared, camera, width, height, ctx, check, report, calls)
         image = getattr(out, "image", None)
         if not isinstance(image, np.ndarray) or image.shape != (height, width, 4):
             continue  # the frame checks of the other scenes report what is wrong with it
@@ -535,6 +550,57 @@ def _describe_exception(exc: BaseException) -> str:
     frames = traceback.extract_tb(exc.__traceback__)
     at = f" at {frames[-1].filename}:{frames[-1].lineno}" if frames else ""
     return f"{type(exc).__name__}: {exc}{at}"
+
+
+class _TimedOut(Exception):
+    """A prepare or render call of the kit ran past its time limit; the checks end."""
+
+
+#: What a kit call that raised returns (``None`` is a renderer's own, wrong, return value).
+_RAISED = object()
+
+
+class _CallThread:
+    """One daemon thread that runs every prepare and render call of a check, in order.
+
+    The same thread for all calls: renderers with thread-bound state (an OpenGL context, as
+    VTK's) render alike every time. :meth:`call` waits at most ``timeout_s`` per call.
+    """
+
+    def __init__(self):
+        self._todo: queue.Queue = queue.Queue()
+        self._thread = threading.Thread(target=self._loop, name="vrbench-conformance-calls",
+                                        daemon=True)
+        self._thread.start()
+
+    def _loop(self) -> None:
+        while True:
+            item = self._todo.get()
+            if item is None:
+                return
+            fn, args, box, done = item
+            try:
+                box["value"] = fn(*args)
+            except BaseException as exc:  # noqa: BLE001 - SystemExit of a plugin included
+                box["error"] = exc
+            done.set()
+
+    def call(self, timeout_s: float, fn, *args) -> Any:
+        """``fn(*args)`` on the thread; its result, or re-raises its exception; raises
+        :class:`_TimedOut` when it has not returned after ``timeout_s`` seconds."""
+        box: dict[str, Any] = {}
+        done = threading.Event()
+        self._todo.put((fn, args, box, done))
+        if not done.wait(timeout_s):
+            raise _TimedOut(f"{getattr(fn, '__name__', 'call')}() did not return within "
+                            f"{timeout_s:g} s")
+        if "error" in box:
+            raise box["error"]
+        return box["value"]
+
+    def close(self) -> None:
+        """Let the thread end once it is idle (a stuck call keeps it, as a daemon)."""
+        self._todo.put(None)
 
 
 def _fmt(x: float) -> str:
@@ -702,13 +768,28 @@ def _check_frame(out: Any, width: int, height: int, *, premultiplied: bool, ctx:
     return img
 
 
+def _failed_call(what: str, exc: BaseException, renderer: str, ctx: str,
+                 check: _Checker) -> None:
+    """Record why a prepare or render call failed (a volume write under its own check)."""
+    wrote = volume_write_error(exc, renderer, what) if isinstance(exc, Exception) else None
+    if wrote is not None:
+        check("the volume is not modified", False, str(wrote), ctx)
+    check(f"{what} runs", False, f"{what}() raised {_describe_exception(exc)}", ctx)
+
+
 def _render(renderer: Renderer, prepared: Any, camera: Camera, width: int, height: int,
-            ctx: str, check: _Checker, report: CheckReport) -> Any:
+            ctx: str, check: _Checker, report: CheckReport, calls) -> Any:
+    """The renderer's return value (``None`` included), or ``_RAISED`` when it raised;
+    ``calls(fn, *args)`` runs it under the time limit."""
     try:
-        out = renderer.render(prepared, camera, width, height)
-    except Exception as exc:
-        check("render runs", False, f"render() raised {_describe_exception(exc)}", ctx)
-        return None
+        out = calls(renderer.render, prepared, camera, width, height)
+    except _TimedOut as exc:
+        check("finishes within the time limit", False, f"{exc} (a hang or an endless loop)",
+              ctx)
+        raise
+    except BaseException as exc:  # noqa: BLE001 - SystemExit of a plugin included
+        _failed_call("render", exc, report.renderer, ctx, check)
+        return _RAISED
     report.frames += 1
     check("render runs", True)
     return out
@@ -725,7 +806,8 @@ def _corners(img: np.ndarray) -> np.ndarray:
 
 def check_renderer(renderer: str | type[Renderer], *, params: dict | None = None,
                    registry: RendererRegistry | None = None, allow_unavailable: bool = False,
-                   views: Iterable[str] | None = None) -> CheckReport:
+                   views: Iterable[str] | None = None,
+                   timeout_s: float = CHECK_TIMEOUT_S) -> CheckReport:
     """Check a renderer against the :class:`~vrbench.renderer.Renderer` contract.
 
     Parameters
@@ -742,6 +824,9 @@ def check_renderer(renderer: str | type[Renderer], *, params: dict | None = None
     views : iterable of str, optional
         Subset of :data:`CHECK_VIEWS` to render (default: all). The front/back check always
         renders all of :data:`FRONT_BACK_VIEWS`.
+    timeout_s : float
+        Time limit of each ``prepare`` and ``render`` call (default :data:`CHECK_TIMEOUT_S`);
+        a call past it fails "finishes within the time limit" and ends the checks.
 
     Returns
     -------
@@ -758,7 +843,10 @@ def check_renderer(renderer: str | type[Renderer], *, params: dict | None = None
     report = CheckReport(renderer=str(label))
     check = _Checker(report)
     try:
-        _run_checks(renderer, params, registry, allow_unavailable, views, check, report)
+        _run_checks(renderer, params, registry, allow_unavailable, views, check, report,
+                    timeout_s)
+    except _TimedOut:
+        pass  # recorded as a failed check; the remaining checks cannot run
     finally:
         check.finish()
         report.seconds = time.perf_counter() - t0
@@ -768,7 +856,7 @@ def check_renderer(renderer: str | type[Renderer], *, params: dict | None = None
 
 
 def _run_checks(renderer, params, registry, allow_unavailable, views, check: _Checker,
-                report: CheckReport) -> None:
+                report: CheckReport, timeout_s: float) -> None:
     cls = _resolve(renderer, registry, check)
     if cls is None:
         return
@@ -795,16 +883,32 @@ def _run_checks(renderer, params, registry, allow_unavailable, views, check: _Ch
 
     volume = sphere_volume()
     data_before = volume.data.copy()
+    thread = _CallThread()
+
+    def calls(fn, *args):
+        return thread.call(timeout_s, fn, *args)
+
+    try:
+        _frame_checks(cls, instance, p, volume, data_before, views, check, report, calls)
+    finally:
+        thread.close()
+
+
+def _frame_checks(cls, instance, p, volume, data_before, views, check: _Checker,
+                  report: CheckReport, calls) -> None:
     width, height = CHECK_SIZE
     view_names = list(views) if views is not None else list(CHECK_VIEWS)
     cameras = {v: make_camera(CHECK_VIEWS[v], volume) for v in view_names}
 
     def prepare(scenario: Scenario, ctx: str):
         try:
-            prepared = instance.prepare(volume, scenario, p)
-        except Exception as exc:
-            check("prepare runs", False, f"prepare() raised {_describe_exception(exc)}",
-                  ctx)
+            prepared = calls(instance.prepare, volume, scenario, p)
+        except _TimedOut as exc:
+            check("finishes within the time limit", False, f"{exc} (a hang or an endless "
+                  "loop)", ctx)
+            raise
+        except BaseException as exc:  # noqa: BLE001 - SystemExit of a plugin included
+            _failed_call("prepare", exc, report.renderer, ctx, check)
             return None, False
         check("prepare runs", True)
         return prepared, True
@@ -816,8 +920,8 @@ def _run_checks(renderer, params, registry, allow_unavailable, views, check: _Ch
             return prepared, images
         for v, cam in cameras.items():
             ctx = f"{tag} scene, view {v}, {width}x{height}"
-            out = _render(instance, prepared, cam, width, height, ctx, check, report)
-            if out is None:
+            out = _render(instance, prepared, cam, width, height, ctx, check, report, calls)
+            if out is _RAISED:
                 continue
             img = _check_frame(out, width, height, premultiplied=premultiplied, ctx=ctx,
                                check=check, renderer_name=report.renderer)
@@ -848,16 +952,18 @@ def _run_checks(renderer, params, registry, allow_unavailable, views, check: _Ch
     first = view_names[0]
     if images.get(first) is not None:
         ctx = f"unshaded scene, view {first}"
-        again = _render(instance, prepared, cameras[first], width, height, ctx, check, report)
+        again = _render(instance, prepared, cameras[first], width, height, ctx, check, report,
+                        calls)
         check("same inputs give identical bits",
               again is not None and _same_bits(images[first], getattr(again, "image", None)),
               "rendering the same prepared scene and camera twice gave different images "
               "(uninitialised memory? a race in a parallel loop?)", ctx)
         if len(view_names) > 1:
             other = view_names[-1]
-            _render(instance, prepared, cameras[other], width, height, ctx, check, report)
+            _render(instance, prepared, cameras[other], width, height, ctx, check, report,
+                    calls)
             after = _render(instance, prepared, cameras[first], width, height, ctx, check,
-                            report)
+                            report, calls)
             check("render leaves the prepared state unchanged",
                   after is not None and _same_bits(images[first], getattr(after, "image", None)),
                   f"view {first} rendered differently after rendering view {other} with the "
@@ -865,7 +971,7 @@ def _run_checks(renderer, params, registry, allow_unavailable, views, check: _Ch
         prepared2, ok = prepare(unshaded, "unshaded (prepared again)")
         if ok:
             out2 = _render(instance, prepared2, cameras[first], width, height, ctx, check,
-                           report)
+                           report, calls)
             check("preparing twice gives the same frame",
                   out2 is not None and _same_bits(images[first], getattr(out2, "image", None)),
                   "prepare() on the same volume, scenario and params gave a state that renders "
@@ -910,4 +1016,4 @@ def _run_checks(renderer, params, registry, allow_unavailable, views, check: _Ch
           "prepare() or render() wrote into volume.data; copy before changing it")
 
     # 5. the front/back box: every view shows the face towards the camera, where it belongs
-    _check_front_back(cls, instance, p, check, report)
+    _check_front_back(cls, instance, p, check, report, calls)
