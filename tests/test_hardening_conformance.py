@@ -6,6 +6,7 @@ hang the kit; ``SystemExit`` escaped it; a volume write is now reported under it
 
 from __future__ import annotations
 
+import re
 import time
 
 import numpy as np
@@ -86,7 +87,7 @@ def test_kit_fails_a_renderer_built_to_break_a_check(renderer, needles):
     with pytest.raises(AssertionError) as info:
         check_renderer(renderer)
     msg = str(info.value)
-    assert "0 check(s) failed" not in msg
+    assert not re.search(r"\b0 check\(s\) failed", msg), msg  # "10 check(s) failed" is fine
     for needle in needles:
         assert needle in msg, f"{renderer.__name__}: {needle!r} not in\n{msg}"
 
