@@ -217,7 +217,9 @@ def test_resume_finishes_without_duplicates_or_rerendering(tmp_path, refdir):
     with pytest.raises(KeyboardInterrupt):
         run_sweep(sweep, out, reference_dir=refdir, progress=False, on_case=interrupt)
     partial = read_results(out)
-    assert set(partial["scenario"]) == {"test/shell"}  # the group in flight was lost
+    # the case finished before the interruption is kept, not only the groups before it
+    assert set(partial["scenario"]) == {"test/shell", "test/blobs"}
+    assert len(partial) == 5
     assert json.loads((out / "manifest.json").read_text())["status"] == "interrupted"
 
     with pytest.raises(RunError, match="--resume"):
@@ -225,7 +227,7 @@ def test_resume_finishes_without_duplicates_or_rerendering(tmp_path, refdir):
 
     kept = {r["image"]: (out / r["image"]).stat().st_mtime_ns for _, r in partial.iterrows()}
     res = run_sweep(sweep, out, resume=True, reference_dir=refdir, progress=False)
-    assert res.new_cases == 4 and res.already_done == 4
+    assert res.new_cases == 3 and res.already_done == 5
     full = read_results(out)
     assert len(full) == 8 and len(full.drop_duplicates(list(CASE_KEY))) == 8
     assert {p: (out / p).stat().st_mtime_ns for p in kept} == kept  # not re-rendered

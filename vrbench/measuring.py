@@ -70,13 +70,22 @@ def base_row(group, case, plan) -> dict[str, Any]:
     return row
 
 
+#: What a renderer may raise and still have its case recorded as ``failed``: anything but a
+#: ``KeyboardInterrupt`` (which stops the run). ``SystemExit`` from a plugin is a failure of
+#: that plugin, not a request to end the benchmark.
+CASE_ERRORS = (Exception, SystemExit, GeneratorExit)
+
+
 def measure_group(group, todo: list, plan, registry, volume_for, refs, out: Path,
                   advance: Callable[[], None],
-                  on_case: Callable[[dict[str, Any]], None] | None) -> list[dict[str, Any]]:
+                  on_case: Callable[[dict[str, Any]], None] | None,
+                  on_start: Callable[[int], None] | None = None) -> list[dict[str, Any]]:
     """Run the pending cases ``todo`` of ``group``; never raises for a renderer or a volume.
 
     ``volume_for(group)`` gives ``(volume, volume_id, error)``; ``refs`` is a
-    :class:`vrbench.references.RunReferences`.
+    :class:`vrbench.references.RunReferences`. ``on_start(i)`` is called before case
+    ``todo[i]`` is measured (after the group's ``prepare`` and warm-up); a worker reports it
+    so that its run process knows which case is in flight.
     """
     rows: list[dict[str, Any]] = []
 
@@ -102,7 +111,7 @@ def measure_group(group, todo: list, plan, registry, volume_for, refs, out: Path
         return all_cases(CaseStatus.UNSUPPORTED, reason="; ".join(group.unsupported))
     try:
         cls = registry.get(group.renderer)
-    except Exception as exc:
+    except CASE_ERRORS as exc:
         return all_cases(CaseStatus.FAILED, error=error_text(exc))
     volume, vol_id, vol_error = volume_for(group)
     if vol_error is not None:
@@ -117,19 +126,21 @@ def measure_group(group, todo: list, plan, registry, volume_for, refs, out: Path
         renderer = cls()
         params = cls.make_params(group.params)
         prepared, prepare_s = time_prepare(renderer, volume, group.scenario, params)
-    except Exception as exc:
+    except CASE_ERRORS as exc:
         return all_cases(CaseStatus.FAILED, error=f"prepare: {error_text(exc)}")
     first = min(todo, key=lambda c: c.width * c.height)
     try:
         cam = make_camera(group.scenario, volume, first.direction, first.magnification)
         _, compile_s = warm_up(renderer, prepared, cam, first.width, first.height)
-    except Exception as exc:
+    except CASE_ERRORS as exc:
         return all_cases(CaseStatus.FAILED, error=f"warm-up render: {error_text(exc)}",
                          prepare_s=prepare_s)
 
     from vrbench.metrics import compare_images
 
-    for case in todo:
+    for index, case in enumerate(todo):
+        if on_start:
+            on_start(index)
         row = base_row(group, case, plan)
         row.update(prepare_s=prepare_s, compile_s=compile_s)
         try:
@@ -145,7 +156,7 @@ def measure_group(group, todo: list, plan, registry, volume_for, refs, out: Path
                 row["reference_key"] = key
                 row.update(compare_images(image, ref_image,
                                           background=group.scenario.background, data_range=1.0))
-            except Exception as exc:
+            except CASE_ERRORS as exc:
                 row["reference_error"] = error_text(exc)
             meta = {"scenario": group.scenario.name, "scenario_file": str(group.scenario_file),
                     "renderer": group.renderer, "params": group.params, "view": case.view,
@@ -161,7 +172,7 @@ def measure_group(group, todo: list, plan, registry, volume_for, refs, out: Path
             row["image"] = write_case_image(out, stem, image, meta,
                                             group.scenario.background).as_posix()
             row["status"] = CaseStatus.OK.value
-        except Exception as exc:
+        except CASE_ERRORS as exc:
             row["status"] = CaseStatus.FAILED.value
             row["error"] = error_text(exc)
             row["traceback"] = "".join(traceback.format_exception(exc, limit=-3))

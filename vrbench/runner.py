@@ -19,7 +19,7 @@ import shutil
 import sys
 from collections import Counter
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from datetime import UTC, datetime
 from pathlib import Path
 from typing import Any
@@ -177,10 +177,12 @@ def build_manifest(plan: Plan, *, renderers: Sequence[str] | None, cache: Refere
 
 
 def run_sweep(sweep_file, out, *, quick: bool = False, resume: bool = False,
-              overwrite: bool = False, renderers: Sequence[str] | None = None,
-              selection: Selection | None = None,
+              overwrite: bool = False, retry_failed: bool = False,
+              renderers: Sequence[str] | None = None, selection: Selection | None = None,
               data_dir=None, reference_dir=None, registry=None, progress: bool | None = None,
-              console=None, on_case: Callable[[dict[str, Any]], None] | None = None) -> RunResult:
+              console=None, on_case: Callable[[dict[str, Any]], None] | None = None,
+              isolation: bool = True, case_timeout: float | None = None,
+              group_timeout: float | None = None) -> RunResult:
     """Run a sweep into the run directory ``out``.
 
     Parameters
@@ -188,13 +190,18 @@ def run_sweep(sweep_file, out, *, quick: bool = False, resume: bool = False,
     sweep_file : path
         The sweep TOML file.
     out : path
-        Run directory: ``results.parquet``, ``manifest.json`` and ``images/`` go here.
+        Run directory: ``results.parquet``, ``manifest.json`` and ``images/`` go here. It is
+        locked for the run (:class:`vrbench.rundir.RunLock`).
     quick : bool
         Smoke run: first view, first magnification, smallest image size, one repeat.
     resume : bool
-        Finish an interrupted run in ``out``: finished cases are kept, not redone.
+        Finish an interrupted run in ``out``: finished cases are kept, not redone. Refused
+        when ``out`` has no manifest or was run with a different identity
+        (:func:`vrbench.rundir.run_identity`).
     overwrite : bool
         Start afresh in an ``out`` that already holds results (they are deleted).
+    retry_failed : bool
+        With ``resume``: run the ``failed`` cases again too.
     renderers : sequence of str, optional
         Only these of the sweep's renderers.
     selection : Selection, optional
@@ -211,6 +218,12 @@ def run_sweep(sweep_file, out, *, quick: bool = False, resume: bool = False,
         Where progress goes.
     on_case : callable, optional
         Called with each finished row (tests use it to interrupt a run).
+    isolation : bool
+        Run each group in a worker process under time limits (:mod:`vrbench.workers`);
+        False runs everything in this process, without time limits (for debugging).
+    case_timeout, group_timeout : float, optional
+        Time limits in seconds (default: the sweep's ``case_timeout_s`` and
+        ``group_timeout_s``, else :data:`vrbench.workers.DEFAULT_CASE_TIMEOUT_S` and none).
 
     Returns
     -------
@@ -220,35 +233,113 @@ def run_sweep(sweep_file, out, *, quick: bool = False, resume: bool = False,
     ------
     RunError
         Before any work: unknown renderers, invalid parameters, an existing run in ``out``
-        without ``resume``/``overwrite``, or a resume whose sweep differs.
+        without ``resume``/``overwrite``, a resume whose identity differs, or ``out`` locked
+        by another run.
+    KeyboardInterrupt
+        After saving the finished cases and marking the manifest ``interrupted``.
     """
     from vrbench.datasets import load_volume
     from vrbench.plugins import default_renderer_registry
+    from vrbench.rundir import RunDirectoryBusy, RunLock
     from vrbench.sweep import load_sweep
 
     sweep_file = Path(sweep_file)
     out = Path(out)
+    if retry_failed and not resume:
+        raise RunError("--retry-failed goes with --resume (it re-runs the failed cases of an "
+                       "existing run); add --resume")
+    if out.exists() and not out.is_dir():
+        raise RunError(f"--out {out} is a file, not a directory; choose a directory")
     registry = registry if registry is not None else default_renderer_registry()
     data_dir = default_data_dir(data_dir)
     sweep = load_sweep(sweep_file)
     plan = plan_sweep(sweep, sweep_file, registry=registry, quick=quick, renderers=renderers,
                       selection=selection)
+    limits = _time_limits(sweep, case_timeout, group_timeout)
+
+    lock = RunLock(out)
+    try:
+        lock.acquire()
+    except RunDirectoryBusy as exc:
+        raise RunError(str(exc)) from None
+    except OSError as exc:
+        raise RunError(f"--out {out}: cannot create or lock the run directory ({exc})") from None
+    try:
+        return _run_locked(plan, sweep_file, out, quick=quick, resume=resume,
+                           overwrite=overwrite, retry_failed=retry_failed, renderers=renderers,
+                           selection=selection, data_dir=data_dir, reference_dir=reference_dir,
+                           registry=registry, progress=progress, console=console,
+                           on_case=on_case, isolation=isolation, limits=limits,
+                           load_volume=load_volume)
+    finally:
+        lock.release()
+
+
+def _time_limits(sweep, case_timeout, group_timeout):
+    from vrbench.workers import DEFAULT_CASE_TIMEOUT_S, TimeLimits
+
+    def check(value, what):
+        if value is None:
+            return None
+        value = float(value)
+        if not (value > 0 and value < float("inf")):
+            raise RunError(f"{what} must be a positive number of seconds, not {value}")
+        return value
+
+    case_s = check(case_timeout, "--case-timeout")
+    if case_s is None:
+        case_s = getattr(sweep, "case_timeout_s", None) or DEFAULT_CASE_TIMEOUT_S
+    group_s = check(group_timeout, "--group-timeout")
+    if group_s is None:
+        group_s = getattr(sweep, "group_timeout_s", None)
+    return TimeLimits(case_s, group_s)
+
+
+def _check_resumable(out: Path, previous: dict[str, Any], identity: dict[str, Any],
+                     plan: Plan, sweep_file: Path) -> None:
+    """Raise :class:`RunError` unless ``out`` holds a run of the same identity."""
+    from vrbench.rundir import identity_changes
+
+    if not previous:
+        raise RunError(f"{out}: nothing to resume (no {MANIFEST_FILE}); a directory without a "
+                       "manifest is never appended to. Run without --resume (with --overwrite "
+                       "to replace what is there), or choose another --out")
+    if "identity" in previous:
+        changes = identity_changes(previous["identity"], identity)
+        if changes:
+            raise RunError(
+                f"{out} was run from a different sweep or selection than {sweep_file} now "
+                f"gives; what changed: {'; '.join(changes)}. Resume with the same sweep, "
+                "scenarios, renderers and options, or choose another --out")
+    elif previous.get("sweep_hash") not in (None, plan.sweep_hash):
+        raise RunError(
+            f"{out} was run from a different sweep (hash {previous.get('sweep_hash')[:12]}, "
+            f"sweep file {previous.get('sweep_file')}); {sweep_file} now hashes to "
+            f"{plan.sweep_hash[:12]}. Resume with the same sweep, or choose another --out.")
+    if "quick" in previous and bool(previous["quick"]) != bool(plan.quick):
+        raise RunError(f"{out} was run {'with' if previous['quick'] else 'without'} --quick; "
+                       f"resume it the same way")
+
+
+def _run_locked(plan: Plan, sweep_file: Path, out: Path, *, quick, resume, overwrite,
+                retry_failed, renderers, selection, data_dir, reference_dir, registry, progress,
+                console, on_case, isolation, limits, load_volume) -> RunResult:
+    """:func:`run_sweep` once ``out`` is locked."""
+    import time
+
+    from vrbench.rundir import identity_hash, run_identity
+    from vrbench.workers import GroupResult, GroupTask, IsolatedExecutor
 
     results_path, manifest_path = out / RESULTS_FILE, out / MANIFEST_FILE
+    identity = run_identity(plan, renderers=renderers, selection=selection)
     previous: dict[str, Any] = {}
     done_rows = pd.DataFrame()
     if resume:
         previous = read_manifest(out)
-        if not previous and not results_path.exists():
-            raise RunError(f"{out}: nothing to resume (no {MANIFEST_FILE}); run without --resume")
-        if previous.get("sweep_hash") not in (None, plan.sweep_hash):
-            raise RunError(
-                f"{out} was run from a different sweep (hash {previous.get('sweep_hash')[:12]}, "
-                f"sweep file {previous.get('sweep_file')}); {sweep_file} now hashes to "
-                f"{plan.sweep_hash[:12]}. Resume with the same sweep, or choose another --out.")
-        if "quick" in previous and bool(previous["quick"]) != bool(quick):
-            raise RunError(f"{out} was run {'with' if previous['quick'] else 'without'} --quick; "
-                           f"resume it the same way")
+        _check_resumable(out, previous, identity, plan, sweep_file)
+        if previous.get("status") == "running":  # we hold the lock: its writer is gone
+            previous.setdefault("killed", []).append(previous.get("resumed", [None])[-1]
+                                                     or previous.get("started"))
         if results_path.exists():
             try:
                 done_rows = read_results(results_path)
@@ -264,18 +355,27 @@ def run_sweep(sweep_file, out, *, quick: bool = False, resume: bool = False,
         shutil.rmtree(out / IMAGES_DIR, ignore_errors=True)
     out.mkdir(parents=True, exist_ok=True)
 
-    # cases that ran are done; skipped and unsupported ones are planned again
+    # cases that ran are done (failed ones too, unless retried); skipped and unsupported ones
+    # are planned again, since an install or a plugin update may have changed them
     planned = {_done_key(g, c) for g in plan.groups for c in g.cases}
+    keep = (CaseStatus.OK.value,) if retry_failed else RAN_STATUSES
     all_rows = [r for r in (done_rows.to_dict("records") if len(done_rows) else [])
-                if r.get("status") in RAN_STATUSES or case_key(r) not in planned]
-    done = {case_key(r) for r in all_rows if r.get("status") in RAN_STATUSES}
+                if r.get("status") in keep or case_key(r) not in planned]
+    done = {case_key(r) for r in all_rows if r.get("status") in keep}
     cache = ReferenceCache(reference_dir)
     manifest = build_manifest(plan, renderers=renderers, cache=cache, registry=registry,
                               previous=previous, selection=selection)
+    manifest.pop("error", None)
+    manifest["identity"] = identity
+    manifest["identity_hash"] = identity_hash(identity)
+    manifest["isolation"] = ({"mode": "worker processes", "start_method": "forkserver",
+                              **limits.describe()} if isolation else
+                             {"mode": "in process", "case_s": None, "group_s": None})
     manifest["status"] = "running"
     write_manifest(manifest_path, manifest)
     refs = RunReferences(plan, registry, cache, out)
     result = RunResult(out, pd.DataFrame(), manifest)
+    counts = GroupResult()
 
     volumes: dict[Path, tuple[Any, Any, BaseException | None]] = {}
 
@@ -299,37 +399,90 @@ def run_sweep(sweep_file, out, *, quick: bool = False, resume: bool = False,
     show = console.is_terminal if progress is None else progress
     bar = Progress(TextColumn("[bold]{task.description}"), BarColumn(), MofNCompleteColumn(),
                    TimeElapsedColumn(), console=console, disable=not show, transient=False)
+    slim_plan = replace(plan, groups=[])
+    entry_points = getattr(registry, "_given", None)
+    executor = IsolatedExecutor(limits, work_dir=out / ".work") if isolation else None
+    saved = {"rows": len(all_rows), "at": time.monotonic()}
+
+    def save(force: bool = False) -> None:
+        if len(all_rows) == saved["rows"] and results_path.exists():
+            return
+        if force or time.monotonic() - saved["at"] > 2.0:
+            write_results(results_path, results_frame(all_rows))
+            saved.update(rows=len(all_rows), at=time.monotonic())
+
     try:
         with bar:
             task = bar.add_task("cases", total=pending_total)
+
+            def take(row: dict[str, Any]) -> None:
+                all_rows.append(row)
+                result.record(row)
+                bar.advance(task)
+                if on_case:
+                    on_case(row)
+                save()
+
             for group in plan.groups:
                 todo = [c for c in group.cases if _done_key(group, c) not in done]
                 if not todo:
                     continue
                 bar.update(task, description=f"{group.renderer} {group.scenario.name}")
-                rows = measure_group(group, todo, plan, registry, volume_for, refs, out,
-                                     lambda: bar.advance(task), on_case)
-                all_rows.extend(rows)
-                for row in rows:
-                    result.record(row)
+                in_worker = executor is not None and not group.unavailable \
+                    and not group.unsupported
+                if in_worker:
+                    volume, vol_id, vol_error = volume_for(group)
+                    in_worker = vol_error is None
+                if in_worker:
+                    job = GroupTask(group, todo, slim_plan, entry_points,
+                                    executor.volume_handle(volume, vol_id), vol_id, str(out),
+                                    str(cache.root))
+                    counts.add(executor.run(
+                        job, on_row=take,
+                        failed_row=lambda case, error, g=group: _failed_row(g, case, plan,
+                                                                            error)))
+                else:  # in process: --no-isolation, or nothing of the renderer's to run
+                    measure_group(group, todo, plan, registry, volume_for, refs, out,
+                                  lambda: None, take)
                 done.update(_done_key(group, c) for c in todo)
-                write_results(results_path, results_frame(all_rows))
+                save(force=True)
         manifest["status"] = "complete"
-    except BaseException:
+    except KeyboardInterrupt:
         manifest["status"] = "interrupted"
         raise
+    except BaseException as exc:
+        manifest["status"] = "failed"
+        manifest["error"] = error_text(exc)
+        raise
     finally:
-        manifest["finished"] = _now()
-        manifest["numba"] = numba_info()
-        manifest["reference"]["cache"] = cache.stats()
-        manifest["reference"]["rendered"] = refs.rendered
-        write_manifest(manifest_path, manifest)
+        if executor is not None:
+            executor.close()
+        try:
+            save(force=True)
+        finally:
+            stats = cache.stats()
+            stats["hits"] += counts.cache_hits
+            stats["misses"] += counts.cache_misses
+            manifest["finished"] = _now()
+            manifest["numba"] = numba_info()
+            manifest["reference"]["cache"] = stats
+            manifest["reference"]["rendered"] = refs.rendered + counts.references_rendered
+            write_manifest(manifest_path, manifest)
     if not results_path.exists():
         write_results(results_path, results_frame(all_rows))
     result.results = read_results(results_path)
-    result.references_rendered = refs.rendered
+    result.references_rendered = refs.rendered + counts.references_rendered
     result.manifest = manifest
     return result
+
+
+def _failed_row(group: Group, case: Case, plan: Plan, error: str) -> dict[str, Any]:
+    """The row of a case its worker could not finish (timed out, or the worker died)."""
+    from vrbench.measuring import base_row
+
+    row = base_row(group, case, plan)
+    row.update(status=CaseStatus.FAILED.value, error=error)
+    return row
 
 
 def _done_key(group: Group, case: Case) -> tuple:

@@ -160,6 +160,15 @@ class Sweep(_Model):
                          "first, compiling call is never timed.")
     reference: ReferenceSpec = Field(default_factory=ReferenceSpec,
                                      description="The reference renderer.")
+    case_timeout_s: float | None = Field(
+        None, gt=0, allow_inf_nan=False, description="Time limit in seconds of each case (and "
+        "of each group's prepare and warm-up) when cases run in worker processes; a case past "
+        "it is recorded failed. Default: vrbench.workers.DEFAULT_CASE_TIMEOUT_S; "
+        "`vrbench run --case-timeout` overrides it.")
+    group_timeout_s: float | None = Field(
+        None, gt=0, allow_inf_nan=False, description="Time limit in seconds of each (renderer, "
+        "parameters, scenario) group as a whole; its unfinished cases are recorded failed. "
+        "Default: none beyond the per-case limit.")
     renderers: list[RendererSpec] = Field(min_length=1, description="Renderers under test.")
     views: list[ViewSpec] = Field(min_length=1, description="Viewing directions, explicit.")
     report: ReportSpec = Field(default_factory=ReportSpec,
@@ -260,13 +269,20 @@ def load_sweep(path: str | Path) -> Sweep:
     return sweep
 
 
+#: Sweep fields that say how a run is reported or guarded, not what it measures: left out of
+#: :func:`sweep_hash` and of a run's identity, so changing them does not stop a resume.
+NOT_MEASURED_FIELDS = ("report", "case_timeout_s", "group_timeout_s")
+
+
 def sweep_hash(sweep: Sweep) -> str:
     """SHA-256 (hex) of the sweep's canonical JSON (sorted keys, no whitespace).
 
     Covers the sweep's own fields as written (scenario paths as text, not the scenario files'
     contents), so it identifies a sweep definition across checkouts. The ``report`` section
-    is left out: it changes how a run is reported, not what it measures.
+    and the time limits are left out (:data:`NOT_MEASURED_FIELDS`): they change how a run is
+    reported or guarded, not what it measures.
     """
-    canonical = json.dumps(sweep.model_dump(mode="json", exclude={"report"}), sort_keys=True,
+    canonical = json.dumps(sweep.model_dump(mode="json", exclude=set(NOT_MEASURED_FIELDS)),
+                           sort_keys=True,
                            separators=(",", ":"), ensure_ascii=True)
     return hashlib.sha256(canonical.encode("utf-8")).hexdigest()
