@@ -82,6 +82,14 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--sizes", help="comma-separated subset of the sweep's image sizes, e.g. 256")
     s.add_argument("--overwrite", action="store_true",
                    help="start again in a run directory that already holds results")
+    s.add_argument("--retry-failed", action="store_true",
+                   help="with --resume: run the failed cases again too")
+    s.add_argument("--case-timeout", type=float, metavar="SECONDS",
+                   help="time limit of each case (default: the sweep's case_timeout_s, else 600)")
+    s.add_argument("--group-timeout", type=float, metavar="SECONDS",
+                   help="time limit of each (renderer, parameters, scenario) group")
+    s.add_argument("--no-isolation", action="store_true",
+                   help="run every case in this process, without time limits (for debugging)")
     s.add_argument("--reference-cache", metavar="DIR",
                    help="reference image cache (default: $VRBENCH_CACHE/references)")
 

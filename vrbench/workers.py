@@ -49,9 +49,12 @@ import numpy as np
 #: there to catch a case that never ends, so it is generous rather than tight.
 DEFAULT_CASE_TIMEOUT_S = 600.0
 
-#: Modules the forkserver imports once, so that each worker starts with them loaded.
-PRELOAD_MODULES = ["numpy", "numba", "vrbench.measuring", "vrbench.metrics",
-                   "vrbench.references", "vrbench.workers"]
+#: Modules the forkserver imports once, so that each worker starts with them loaded (the
+#: metrics' and image writers' libraries included: a worker would otherwise import them in its
+#: first case, inside that case's time limit). One that fails to import is skipped.
+PRELOAD_MODULES = ["numpy", "numba", "scipy.ndimage", "skimage.metrics", "flip_evaluator",
+                   "OpenImageIO", "vrbench.measuring", "vrbench.metrics", "vrbench.imageio",
+                   "vrbench.references", "vrbench.plugins", "vrbench.workers"]
 
 
 @dataclass
@@ -265,10 +268,11 @@ class IsolatedExecutor:
 
     def _kill(self) -> None:
         proc, self._proc = self._proc, None
-        if proc is not None and proc.is_alive():
+        if proc is None or proc.pid is None:  # never started
+            return
+        if proc.is_alive():
             proc.kill()
-        if proc is not None:
-            proc.join(5)
+        proc.join(5)
 
     def run(self, task: GroupTask, *, failed_row: Callable[[Any, str], dict[str, Any]],
             on_row: Callable[[dict[str, Any]], None] | None = None) -> GroupResult:

@@ -25,14 +25,18 @@ def main(args) -> int:
         return 2
     try:
         result = run_sweep(args.sweep, args.out, quick=args.quick, resume=args.resume,
-                           overwrite=getattr(args, "overwrite", False), renderers=renderers,
-                           selection=selection, data_dir=args.data_dir,
-                           reference_dir=getattr(args, "reference_cache", None))
+                           overwrite=getattr(args, "overwrite", False),
+                           retry_failed=getattr(args, "retry_failed", False),
+                           renderers=renderers, selection=selection, data_dir=args.data_dir,
+                           reference_dir=getattr(args, "reference_cache", None),
+                           isolation=not getattr(args, "no_isolation", False),
+                           case_timeout=getattr(args, "case_timeout", None),
+                           group_timeout=getattr(args, "group_timeout", None))
     except (RunError, ScenarioError, PluginError, ResultsError) as exc:
         print(f"vrbench run: {exc}", file=sys.stderr)
         return 2
     except KeyboardInterrupt:
-        print(f"\nvrbench run: interrupted; finished groups are saved in {args.out}. "
+        print(f"\nvrbench run: interrupted; finished cases are saved in {args.out}. "
               f"Finish with: vrbench run {args.sweep} --out {args.out} --resume", file=sys.stderr)
         return 130
     out = Path(args.out)
