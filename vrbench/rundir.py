@@ -76,16 +76,19 @@ def run_identity(plan, *, renderers=None, selection=None) -> dict[str, Any]:
     Scenario contents are resolved (defaults filled in), so editing a scenario file changes
     the identity and moving one without editing it does not.
     """
+    from vrbench.sweep import NOT_MEASURED_FIELDS
+
     sweep = plan.sweep
-    scenarios = {}
+    # scenarios by the name the sweep gives them (its text), not their absolute path
+    written = {str(p): str(text) for text, p in zip(sweep.scenarios, sweep.scenario_paths(),
+                                                     strict=True)}
+    scenarios = {text: None for text in written.values()}
     for group in plan.groups:
-        name = str(group.scenario_file)
-        if name not in scenarios:
+        name = written.get(str(group.scenario_file), str(group.scenario_file))
+        if scenarios.get(name) is None:
             scenarios[name] = group.scenario.model_dump(mode="json")
-    if not plan.groups:  # nothing selected: name the scenarios by path at least
-        scenarios = {str(p): None for p in sweep.scenario_paths()}
     return {
-        "sweep": sweep.model_dump(mode="json"),
+        "sweep": sweep.model_dump(mode="json", exclude=set(NOT_MEASURED_FIELDS)),
         "scenarios": scenarios,
         "renderers": sorted(renderers) if renderers else None,
         "selection": selection.describe() if selection is not None else None,
