@@ -162,31 +162,52 @@ if __name__ == "__main__":
     from misbehaving import registry
     from vrbench.runner import run_sweep
 
-    out = Path({out!r})
-    run_sweep({sweep!r}, out, resume=(out / "manifest.json").exists(),
+    out = Path(sys.argv[1])
+    run_sweep({sweep!r}, out, resume=(out / "manifest.json").exists(), isolation=False,
               registry=registry(Path({plugin!r})), reference_dir={refs!r}, progress=False)
 """
 
 
 @pytest.mark.slow
 def test_kill_9_at_random_moments_then_resume_loses_and_duplicates_nothing(tmp_path, plugin):
+    # in process (the run directory is what is tested; isolation only slows each start)
     sweep = write_sweep(tmp_path, ["slow", "zero"], scenarios=("shell", "blobs"), views=3)
-    expected = keys(go(tmp_path, plugin, sweep, tmp_path / "uninterrupted").results)
-    out = tmp_path / "run"
     driver = tmp_path / "driver.py"
     driver.write_text(DRIVER.format(plugin=str(plugin), tests=str(Path(__file__).parent),
-                                    out=str(out), sweep=str(sweep), refs=str(tmp_path / "refs")))
+                                    sweep=str(sweep), refs=str(tmp_path / "refs")))
+    first = tmp_path / "uninterrupted"
+    t0 = time.monotonic()
+    proc = subprocess.Popen([sys.executable, str(driver), first])
+    while not (first / "manifest.json").exists() and proc.poll() is None:
+        time.sleep(0.02)
+    startup = time.monotonic() - t0  # imports; the run's work starts with its manifest
+    assert proc.wait(timeout=120) == 0
+    work = time.monotonic() - t0 - startup
+    expected = keys(read_results(first))
+    assert len(expected) == 24
+    out = tmp_path / "run"
     rng = random.Random(11)
-    killed_running = 0
+    stale_running = partial = 0
     for _ in range(20):
-        proc = subprocess.Popen([sys.executable, str(driver)])
-        time.sleep(rng.uniform(0.5, 3.0))
+        proc = subprocess.Popen([sys.executable, str(driver), out])
+        if rng.random() < 0.2:  # now and then during start-up
+            time.sleep(rng.uniform(0, startup))
+        else:  # mostly while it works: wait for its manifest, then a random part of a run
+            started = out / "manifest.json"
+            mtime = started.stat().st_mtime_ns if started.exists() else None
+            deadline = time.monotonic() + 120
+            while proc.poll() is None and time.monotonic() < deadline and (
+                    not started.exists() or started.stat().st_mtime_ns == mtime):
+                time.sleep(0.02)
+            time.sleep(rng.uniform(0, work))
         proc.kill()  # SIGKILL: no handler, no finally
         proc.wait()
         if (out / "manifest.json").exists() and manifest(out)["status"] == "running":
-            killed_running += 1
-    assert killed_running  # some kills landed mid-run, leaving a stale "running" manifest
-    subprocess.run([sys.executable, str(driver)], check=True, timeout=120)
+            stale_running += 1
+        if (out / "results.parquet").exists() and len(read_results(out)) < len(expected):
+            partial += 1
+    assert stale_running and partial  # kills landed mid-run, after some cases were saved
+    subprocess.run([sys.executable, str(driver), out], check=True, timeout=120)
     df = read_results(out)
     assert keys(df) == expected  # nothing lost, nothing duplicated
     assert (df["status"] == "ok").all()

@@ -401,7 +401,8 @@ def _run_locked(plan: Plan, sweep_file: Path, out: Path, *, quick, resume, overw
                    TimeElapsedColumn(), console=console, disable=not show, transient=False)
     slim_plan = replace(plan, groups=[])
     entry_points = getattr(registry, "_given", None)
-    executor = IsolatedExecutor(limits, work_dir=out / ".work") if isolation else None
+    shutil.rmtree(out / WORK_DIR, ignore_errors=True)  # a killed run's volume files
+    executor = IsolatedExecutor(limits, work_dir=out / WORK_DIR) if isolation else None
     saved = {"rows": len(all_rows), "at": time.monotonic()}
 
     def save(force: bool = False) -> None:
@@ -474,6 +475,10 @@ def _run_locked(plan: Plan, sweep_file: Path, out: Path, *, quick, resume, overw
     result.references_rendered = refs.rendered + counts.references_rendered
     result.manifest = manifest
     return result
+
+
+#: Scratch folder of a run directory (the volumes handed to workers); removed at the end.
+WORK_DIR = ".work"
 
 
 def _failed_row(group: Group, case: Case, plan: Plan, error: str) -> dict[str, Any]:

@@ -216,14 +216,14 @@ class IsolatedExecutor:
     """Runs each group's cases in worker processes under :class:`TimeLimits`.
 
     Use as a context manager; it owns a scratch folder (``work_dir``, default a temporary
-    folder) for the volumes' ``.npy`` files and removes what it wrote on exit.
+    folder) for the volumes' ``.npy`` files and removes what it wrote (and the folder, when
+    empty) on exit.
     """
 
     def __init__(self, limits: TimeLimits, *, work_dir: str | os.PathLike | None = None,
                  poll_s: float = 0.2):
         self.limits = limits
         self.poll_s = poll_s
-        self._own_dir = work_dir is None
         self.work_dir = Path(work_dir) if work_dir is not None else Path(
             tempfile.mkdtemp(prefix="vrbench-work-"))
         self._volume_files: dict[str, Path] = {}
@@ -243,11 +243,10 @@ class IsolatedExecutor:
         for path in self._volume_files.values():
             path.unlink(missing_ok=True)
         self._volume_files.clear()
-        if self._own_dir:
-            try:
-                self.work_dir.rmdir()
-            except OSError:
-                pass
+        try:
+            self.work_dir.rmdir()  # when empty
+        except OSError:
+            pass
 
     def volume_handle(self, volume, identity: dict[str, Any]) -> VolumeHandle:
         """``volume`` as a read-only ``.npy`` file (one volume's file kept at a time)."""

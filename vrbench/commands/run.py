@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import signal
 import sys
 from pathlib import Path
 
@@ -23,6 +24,10 @@ def main(args) -> int:
     except ValueError as exc:
         print(f"vrbench run: {exc}", file=sys.stderr)
         return 2
+    def stop(signum, frame):  # SIGTERM ends a run as Ctrl-C does: saved, "interrupted"
+        raise KeyboardInterrupt
+
+    previous_handler = signal.signal(signal.SIGTERM, stop)
     try:
         result = run_sweep(args.sweep, args.out, quick=args.quick, resume=args.resume,
                            overwrite=getattr(args, "overwrite", False),
@@ -39,6 +44,8 @@ def main(args) -> int:
         print(f"\nvrbench run: interrupted; finished cases are saved in {args.out}. "
               f"Finish with: vrbench run {args.sweep} --out {args.out} --resume", file=sys.stderr)
         return 130
+    finally:
+        signal.signal(signal.SIGTERM, previous_handler)
     out = Path(args.out)
     report = build_report(out)
     write_report(out, report)
