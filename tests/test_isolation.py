@@ -7,6 +7,7 @@ cases of its group and of the run finish, and the run ends ``complete``.
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import signal
@@ -88,26 +89,34 @@ def test_ctrl_c_inside_a_numba_kernel_stops_the_run_within_seconds(tmp_path, plu
     proc = vrbench(["run", sweep, "--out", out, "--reference-cache", tmp_path / "refs"],
                    plugin_dir=plugin, cache=tmp_path / "cache")
     marker = plugin / "kernel_pid"
-    deadline = time.monotonic() + 120
-    while not marker.exists():
-        assert proc.poll() is None and time.monotonic() < deadline, "never reached the kernel"
-        time.sleep(0.1)
-    time.sleep(0.5)  # well inside the kernel now
-    worker = int(marker.read_text())
-    t0 = time.monotonic()
-    proc.send_signal(signal.SIGINT)  # before: ignored until the kernel returned (minutes)
-    rc = proc.wait(timeout=30)
-    assert time.monotonic() - t0 < 10
-    assert rc == 130
-    assert status(out) == "interrupted"
-    assert (read_results(out)["renderer"] == "zero").sum() == 4  # finished cases kept
-    for _ in range(50):  # the worker was killed, not left spinning
-        if not os.path.exists(f"/proc/{worker}") or \
-                "zombie" in open(f"/proc/{worker}/status").read():
-            break
-        time.sleep(0.1)
-    else:
-        pytest.fail(f"worker {worker} still runs")
+    worker = None
+    try:
+        deadline = time.monotonic() + 120
+        while not marker.exists():
+            assert proc.poll() is None and time.monotonic() < deadline, "never reached kernel"
+            time.sleep(0.1)
+        time.sleep(0.5)  # well inside the kernel now
+        worker = int(marker.read_text())
+        t0 = time.monotonic()
+        proc.send_signal(signal.SIGINT)  # before: ignored until the kernel returned (minutes)
+        rc = proc.wait(timeout=30)
+        assert time.monotonic() - t0 < 10
+        assert rc == 130
+        assert status(out) == "interrupted"
+        assert (read_results(out)["renderer"] == "zero").sum() == 4  # finished cases kept
+        for _ in range(50):  # the worker was killed, not left spinning
+            if not os.path.exists(f"/proc/{worker}") or \
+                    "zombie" in open(f"/proc/{worker}/status").read():
+                break
+            time.sleep(0.1)
+        else:
+            pytest.fail(f"worker {worker} still runs")
+    finally:  # never leave a spinning process behind, whatever failed
+        proc.kill()
+        proc.wait()
+        if worker is not None and worker != proc.pid:
+            with contextlib.suppress(ProcessLookupError):
+                os.kill(worker, signal.SIGKILL)
 
 
 def test_group_time_limit_fails_the_rest_of_the_group(tmp_path, plugin):
