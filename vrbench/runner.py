@@ -15,6 +15,7 @@ since an install or a plugin update may have changed them. A case that raises is
 
 from __future__ import annotations
 
+import os
 import shutil
 import sys
 from collections import Counter
@@ -437,7 +438,7 @@ def _run_locked(plan: Plan, sweep_file: Path, out: Path, *, quick, resume, overw
                 if in_worker:
                     job = GroupTask(group, todo, slim_plan, entry_points,
                                     executor.volume_handle(volume, vol_id), vol_id, str(out),
-                                    str(cache.root))
+                                    str(cache.root), dict(os.environ))
                     counts.add(executor.run(
                         job, on_row=take,
                         failed_row=lambda case, error, g=group: _failed_row(g, case, plan,

@@ -114,6 +114,9 @@ class GroupTask:
     volume_id: dict[str, Any] | None
     out: str
     reference_dir: str | None
+    #: The run process's environment when the task was made; a worker adopts it (a forkserver
+    #: keeps the environment it started with). None: leave the worker's own.
+    environ: dict[str, str] | None = None
 
 
 @dataclass
@@ -178,6 +181,9 @@ def _exit_when_parent_goes(conn) -> None:
 def _worker_main(conn, task: GroupTask) -> None:
     """Worker process body: run the task, streaming events to the run process."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the run process decides when to stop
+    if task.environ is not None:
+        os.environ.clear()
+        os.environ.update(task.environ)
     lock = threading.Lock()
 
     def send(*message) -> None:
