@@ -48,7 +48,7 @@ class Slow(Zero):
     name = "slow"
 
     def render(self, prepared, camera, width, height):
-        time.sleep(0.03)
+        time.sleep(float(os.environ.get("VRBENCH_TEST_SLOW_S", "0.03")))
         return super().render(prepared, camera, width, height)
 
 
@@ -173,7 +173,8 @@ def cli_env(plugin_dir: Path, cache: Path) -> dict[str, str]:
     return env
 
 
-def vrbench(args, *, plugin_dir: Path, cache: Path, **kw) -> subprocess.Popen:
-    """Start ``python -m vrbench.cli ARGS`` as a subprocess that sees the plugin."""
+def vrbench(args, *, plugin_dir: Path, cache: Path, env=None, **kw) -> subprocess.Popen:
+    """Start ``python -m vrbench.cli ARGS`` as a subprocess that sees the plugin (``env``:
+    more environment variables)."""
     return subprocess.Popen([sys.executable, "-m", "vrbench.cli", *map(str, args)],
-                            env=cli_env(plugin_dir, cache), **kw)
+                            env=dict(cli_env(plugin_dir, cache), **(env or {})), **kw)

@@ -45,7 +45,8 @@ def test_a_second_writer_is_refused_naming_the_running_ones_pid(tmp_path, plugin
     sweep = write_sweep(tmp_path, ["slow"], scenarios=("shell", "blobs"), views=3)
     out = tmp_path / "run"
     first = vrbench(["run", sweep, "--out", out, "--reference-cache", tmp_path / "refs"],
-                    plugin_dir=plugin, cache=tmp_path / "cache")
+                    plugin_dir=plugin, cache=tmp_path / "cache",
+                    env={"VRBENCH_TEST_SLOW_S": "0.3"})  # 12 cases: several seconds
     deadline = time.monotonic() + 60
     while not (out / "manifest.json").exists():
         assert first.poll() is None and time.monotonic() < deadline
