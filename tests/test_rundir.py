@@ -22,9 +22,14 @@ from vrbench.runner import RunError, run_sweep
 
 @pytest.fixture
 def plugin(tmp_path, monkeypatch):
+    from vrbench.plugins import default_renderer_registry
+
     folder = install(tmp_path / "site")
     monkeypatch.syspath_prepend(str(folder))
-    return folder
+    # the process-wide registry is made once: let the in-process CLI calls see the plugin
+    default_renderer_registry.cache_clear()
+    yield folder
+    default_renderer_registry.cache_clear()
 
 
 def go(tmp_path, plugin, sweep, out=None, **kw):

@@ -251,6 +251,13 @@ def entry_problem(rgba: np.ndarray, info: dict[str, Any], key: str,
     return None
 
 
+def print_rejected(entry: str) -> None:
+    """Say on stderr that a cache entry (``"<image path>: <why>"``) was refused."""
+    path, _, problem = entry.partition(": ")
+    print(f"vrbench: reference cache entry {path} rejected: {problem}; rendering it again",
+          file=sys.stderr)
+
+
 class ReferenceCache:
     """Reference images on disk, one ``.npy`` (float32 RGBA) and ``.json`` per key.
 
@@ -268,8 +275,9 @@ class ReferenceCache:
         ``"<image path>: <why>"`` of every entry a look-up refused (:func:`entry_problem`).
     """
 
-    def __init__(self, root: str | os.PathLike | None = None):
+    def __init__(self, root: str | os.PathLike | None = None, *, report: bool = True):
         self.root = Path(root) if root is not None else default_reference_dir()
+        self.report = report  # print rejected entries on stderr (a worker leaves it to the run)
         self.hits = 0
         self.misses = 0
         self.rejected: list[str] = []
@@ -299,8 +307,8 @@ class ReferenceCache:
                 self.hits += 1
                 return rgba, info
             self.rejected.append(f"{img_path}: {problem}")
-            print(f"vrbench: reference cache entry {img_path} rejected: {problem}; rendering "
-                  "it again", file=sys.stderr)
+            if self.report:
+                print_rejected(self.rejected[-1])
         self.misses += 1
         return None
 

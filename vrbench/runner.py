@@ -39,7 +39,7 @@ from vrbench.planning import (
     check_renderer_names,
     plan_sweep,
 )
-from vrbench.reference_cache import ReferenceCache, volume_identity
+from vrbench.reference_cache import ReferenceCache, print_rejected, volume_identity
 from vrbench.references import RunReferences
 from vrbench.results import (
     CORE_PACKAGES,
@@ -439,10 +439,13 @@ def _run_locked(plan: Plan, sweep_file: Path, out: Path, *, quick, resume, overw
                     job = GroupTask(group, todo, slim_plan, entry_points,
                                     executor.volume_handle(volume, vol_id), vol_id, str(out),
                                     str(cache.root), dict(os.environ))
-                    counts.add(executor.run(
+                    group_counts = executor.run(
                         job, on_row=take,
                         failed_row=lambda case, error, g=group: _failed_row(g, case, plan,
-                                                                            error)))
+                                                                            error))
+                    for entry in group_counts.cache_rejected:  # the worker stays quiet
+                        print_rejected(entry)
+                    counts.add(group_counts)
                 else:  # in process: --no-isolation, or nothing of the renderer's to run
                     measure_group(group, todo, plan, registry, volume_for, refs, out,
                                   lambda: None, take)
@@ -465,6 +468,7 @@ def _run_locked(plan: Plan, sweep_file: Path, out: Path, *, quick, resume, overw
             stats = cache.stats()
             stats["hits"] += counts.cache_hits
             stats["misses"] += counts.cache_misses
+            stats["rejected"] = stats.get("rejected", []) + counts.cache_rejected
             manifest["finished"] = _now()
             manifest["numba"] = numba_info()
             manifest["reference"]["cache"] = stats

@@ -127,12 +127,15 @@ class GroupResult:
     references_rendered: int = 0
     cache_hits: int = 0
     cache_misses: int = 0
+    #: cache entries refused on read (damaged or recording a failure), as ReferenceCache says
+    cache_rejected: list[str] = field(default_factory=list)
 
     def add(self, other: GroupResult) -> None:
         """Add the counts of ``other`` (its rows are the caller's to keep)."""
         self.references_rendered += other.references_rendered
         self.cache_hits += other.cache_hits
         self.cache_misses += other.cache_misses
+        self.cache_rejected.extend(other.cache_rejected)
 
 
 def run_group_task(task: GroupTask, *, registry=None, references=None,
@@ -155,9 +158,11 @@ def run_group_task(task: GroupTask, *, registry=None, references=None,
     volume = task.volume.open() if isinstance(task.volume, VolumeHandle) else task.volume
     own_refs = references is None
     if own_refs:
-        references = RunReferences(task.plan, registry, ReferenceCache(task.reference_dir),
+        references = RunReferences(task.plan, registry,
+                                   ReferenceCache(task.reference_dir, report=False),
                                    Path(task.out))
-    before = (references.rendered, references.cache.hits, references.cache.misses)
+    before = (references.rendered, references.cache.hits, references.cache.misses,
+              len(references.cache.rejected))
 
     def volume_for(_group):
         return volume, task.volume_id, None
@@ -165,7 +170,8 @@ def run_group_task(task: GroupTask, *, registry=None, references=None,
     rows = measure_group(task.group, task.todo, task.plan, registry, volume_for, references,
                          Path(task.out), lambda: None, on_row, on_start=on_start)
     return GroupResult(rows, references.rendered - before[0],
-                       references.cache.hits - before[1], references.cache.misses - before[2])
+                       references.cache.hits - before[1], references.cache.misses - before[2],
+                       list(references.cache.rejected[before[3]:]))
 
 
 # -- the worker process -------------------------------------------------------------------------
