@@ -19,7 +19,8 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 
-from vrbench.htmlreport.data import load_run, renderer_labels
+from vrbench.htmlreport.data import load_run
+from vrbench.report import renderer_labels
 from vrbench.results import CASE_KEY
 
 #: Manifest fields that must agree for frame times to be comparable: (section, key).

@@ -16,6 +16,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from vrbench.report import renderer_labels
 from vrbench.results import COUNTER_PREFIX, read_manifest, read_results
 
 STATUS_ORDER = ("ok", "failed", "skipped", "unsupported")
@@ -26,35 +27,6 @@ def case_status(df: pd.DataFrame) -> pd.Series:
     if "status" in df.columns:
         return df["status"].astype(object).where(df["status"].notna(), "unknown").astype(str)
     return pd.Series(np.where(df["error"].isna(), "ok", "failed"), index=df.index, dtype=object)
-
-
-def renderer_labels(df: pd.DataFrame) -> pd.Series:
-    """One label per row: the renderer name, plus the parameters that vary across its points.
-
-    A renderer run at one parameter point keeps its bare name; run at ``step`` 1 and 0.5 it
-    becomes ``name step=1.0`` and ``name step=0.5``.
-    """
-    labels = df["renderer"].astype(str).copy()
-    for name, sub in df.groupby("renderer", sort=False):
-        points = sub["params"].astype(str).unique()
-        if len(points) < 2:
-            continue
-        decoded = {p: _decode_params(p) for p in points}
-        keys = sorted({k for d in decoded.values() for k in d})
-        varying = [k for k in keys
-                   if len({json.dumps(d.get(k), sort_keys=True) for d in decoded.values()}) > 1]
-        for p, d in decoded.items():
-            text = " ".join(f"{k}={d.get(k)}" for k in varying) or p
-            labels[(df["renderer"] == name) & (df["params"].astype(str) == p)] = f"{name} {text}"
-    return labels
-
-
-def _decode_params(text: str) -> dict[str, Any]:
-    try:
-        value = json.loads(text)
-    except (TypeError, ValueError):
-        return {"params": text}
-    return value if isinstance(value, dict) else {"params": value}
 
 
 def report_baseline(manifest: dict[str, Any], renderers: list[str]) -> str | None:
