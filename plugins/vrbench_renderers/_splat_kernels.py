@@ -76,6 +76,19 @@ def transform_voxels(ijk, spacing, offset, cam, half, width, height, col, row, d
         depth[q] = d
 
 
+@njit(cache=True, inline="always")
+def _voxel_bands(q, col, row, key, radius_px, band, width, height):
+    """The bands ``[b0, b1]`` of ``band`` rows voxel ``q``'s footprint reaches; ``b0 > b1``
+    when its key is negative or its footprint misses the image."""
+    if key[q] < 0 or col[q] + radius_px < 0.0 or col[q] - radius_px > width - 1.0:
+        return 1, 0
+    r0 = max(int(math.ceil(row[q] - radius_px)), 0)
+    r1 = min(int(math.floor(row[q] + radius_px)), height - 1)
+    if r0 > r1:
+        return 1, 0
+    return r0 // band, r1 // band
+
+
 @njit(cache=True)
 def bin_voxels(col, row, key, nkeys, radius_px, band, width, height):
     """Bucket voxels by (image band, key): returns ``(start, members)`` with the voxels of
@@ -86,33 +99,17 @@ def bin_voxels(col, row, key, nkeys, radius_px, band, width, height):
     count = np.zeros(nbands * nkeys + 1, dtype=np.int64)
     n = col.shape[0]
     for q in range(n):
-        kk = key[q]
-        if kk < 0:
-            continue
-        if col[q] + radius_px < 0.0 or col[q] - radius_px > width - 1.0:
-            continue
-        r0 = max(int(math.ceil(row[q] - radius_px)), 0)
-        r1 = min(int(math.floor(row[q] + radius_px)), height - 1)
-        if r0 > r1:
-            continue
-        for b in range(r0 // band, r1 // band + 1):
-            count[b * nkeys + kk + 1] += 1
+        b0, b1 = _voxel_bands(q, col, row, key, radius_px, band, width, height)
+        for b in range(b0, b1 + 1):
+            count[b * nkeys + key[q] + 1] += 1
     for b in range(nbands * nkeys):
         count[b + 1] += count[b]
     cursor = count[:-1].copy()
     members = np.empty(count[-1], dtype=np.int32)
     for q in range(n):
-        kk = key[q]
-        if kk < 0:
-            continue
-        if col[q] + radius_px < 0.0 or col[q] - radius_px > width - 1.0:
-            continue
-        r0 = max(int(math.ceil(row[q] - radius_px)), 0)
-        r1 = min(int(math.floor(row[q] + radius_px)), height - 1)
-        if r0 > r1:
-            continue
-        for b in range(r0 // band, r1 // band + 1):
-            i = b * nkeys + kk
+        b0, b1 = _voxel_bands(q, col, row, key, radius_px, band, width, height)
+        for b in range(b0, b1 + 1):
+            i = b * nkeys + key[q]
             members[cursor[i]] = q
             cursor[i] += 1
     return count, members
