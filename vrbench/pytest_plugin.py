@@ -18,11 +18,19 @@ vrbench_camera
 vrbench_check_renderer
     :func:`vrbench.testing.check_renderer`; a renderer whose ``unavailable_reason()`` is not
     ``None`` makes the test skip with that reason instead of failing.
+vrbench_check_renderer_properties
+    :func:`vrbench.testing.check_renderer_properties` (random scenes and edge cases), skipping
+    an unavailable renderer the same way.
+vrbench_renderer_name
+    A test that takes this argument runs once per installed renderer plugin (built-in and
+    third-party), with its name.
 
 Examples
 --------
 >>> def test_my_renderer(vrbench_check_renderer):  # doctest: +SKIP
 ...     vrbench_check_renderer("mip")
+>>> def test_every_renderer(vrbench_check_renderer_properties, vrbench_renderer_name):
+...     vrbench_check_renderer_properties(vrbench_renderer_name, max_examples=10)  # doctest: +SKIP
 """
 
 from __future__ import annotations
@@ -80,3 +88,28 @@ def vrbench_check_renderer():
         return report
 
     return check
+
+
+@pytest.fixture
+def vrbench_check_renderer_properties():
+    """:func:`vrbench.testing.check_renderer_properties`, skipping the test when the renderer
+    is unavailable here (its ``unavailable_reason()`` says why)."""
+    from vrbench.testing import check_renderer_properties
+
+    def check(renderer, **kwargs):
+        kwargs.setdefault("allow_unavailable", True)
+        report = check_renderer_properties(renderer, **kwargs)
+        if report.skipped:
+            pytest.skip(f"renderer {report.renderer!r}: {report.skipped}")
+        return report
+
+    return check
+
+
+def pytest_generate_tests(metafunc):
+    """Parametrise ``vrbench_renderer_name`` over every installed renderer plugin."""
+    if "vrbench_renderer_name" in metafunc.fixturenames:
+        from vrbench.testing import installed_renderer_names
+
+        names = installed_renderer_names()
+        metafunc.parametrize("vrbench_renderer_name", names, ids=names)

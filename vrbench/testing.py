@@ -9,6 +9,11 @@ every failed check with what was expected, what came back and in which frame, so
 author sees all problems at once. The same scenes are available as pytest fixtures from
 :mod:`vrbench.pytest_plugin` (``vrbench_sphere_volume``, ``vrbench_unshaded_scenario``, ...).
 
+Property checks (random scenes with hypothesis, and edge cases: 1x1x1 volumes, views on an axis
+and at 45 degrees, up parallel to the view, all-opaque transfer functions, magnification 64,
+1x1 and 2048x2048 images, ...) are :func:`check_renderer_properties`, described in
+:mod:`vrbench.conformance_properties`.
+
 What is checked
     Contract: a ``Renderer`` subclass with a ``name``; ``traits`` a valid
     :class:`~vrbench.renderer.RendererTraits`; ``capabilities`` a
@@ -76,10 +81,12 @@ __all__ = [
     "CheckReport",
     "FrontBackExpectation",
     "check_renderer",
+    "check_renderer_properties",
     "front_back_expectation",
     "front_back_labels",
     "front_back_scenario",
     "front_back_volume",
+    "installed_renderer_names",
     "make_camera",
     "opaque_scenario",
     "shaded_scenario",
@@ -1017,3 +1024,25 @@ def _frame_checks(cls, instance, p, volume, data_before, views, check: _Checker,
 
     # 5. the front/back box: every view shows the face towards the camera, where it belongs
     _check_front_back(cls, instance, p, check, report, calls)
+
+
+# -- property checks (vrbench.conformance_properties) -------------------------------------------
+def check_renderer_properties(renderer: str | type[Renderer], **kwargs) -> Any:
+    """Property checks of a renderer on random scenes (hypothesis) and named edge cases; see
+    :func:`vrbench.conformance_properties.check_renderer_properties` for the keyword arguments
+    (``max_examples``, ``seed``, ``params``, ``large_images``, ...).
+
+    Returns a :class:`~vrbench.conformance_properties.PropertyReport`; raises
+    :class:`AssertionError` listing every failed check with the scene it failed in.
+    """
+    from vrbench.conformance_properties import check_renderer_properties as run
+
+    return run(renderer, **kwargs)
+
+
+def installed_renderer_names(registry: RendererRegistry | None = None) -> list[str]:
+    """Names of every installed renderer plugin (built-in and third-party), for
+    ``pytest.mark.parametrize``; loads no plugin code."""
+    from vrbench.plugins import default_renderer_registry
+
+    return (registry if registry is not None else default_renderer_registry()).names()

@@ -198,6 +198,9 @@ class VolPackRenderer(Renderer):
             raise ValueError("VolPack 1.0 renders parallel projections only (its perspective "
                              "warp is not implemented); use an orthographic scenario")
         nz, ny, nx = volume.shape
+        if min(nx, ny, nz) < 2:  # else vpWindow's "argument out of range" or np.gradient fails
+            raise ValueError(f"volpack needs at least 2 voxels along every axis, got "
+                             f"{volume.shape} (z, y, x)")
         if max(nx, ny, nz) > 1024:
             raise ValueError(f"VolPack handles at most 1024 voxels per scanline, got {volume.dims}")
         tf = scenario.classification

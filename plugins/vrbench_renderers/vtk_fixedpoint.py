@@ -130,6 +130,9 @@ class VTKFixedPointRenderer(Renderer):
     def prepare(self, volume, scenario, params):
         """Build image data, transfer functions, property, mapper and the offscreen window."""
         check_samples_per_ray(volume, params.sample_distance, self.name, "sample_distance")
+        if min(volume.shape) < 2:  # VTK's mapper crashes (SIGSEGV) on a one-voxel axis
+            raise ValueError(f"vtk-fixedpoint needs at least 2 voxels along every axis, got "
+                             f"{volume.shape} (z, y, x)")
         core, datamodel, rendering, volmod, nps = _import_vtk()
         nz, ny, nx = volume.shape
         sx, sy, sz = volume.spacing
