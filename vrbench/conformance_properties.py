@@ -82,6 +82,7 @@ __all__ = [
     "DEFAULT_MAX_EXAMPLES",
     "LARGE_IMAGE_SIZE",
     "PropertyCase",
+    "PropertyCheckError",
     "PropertyReport",
     "case_strategy",
     "check_renderer_properties",
@@ -438,6 +439,14 @@ class PropertyReport(CheckReport):
     __str__ = summary
 
 
+class PropertyCheckError(AssertionError):
+    """Some property check failed; the message lists every failure, ``report`` holds them."""
+
+    def __init__(self, report: PropertyReport):
+        super().__init__(report.summary())
+        self.report = report
+
+
 # -- running one case ---------------------------------------------------------------------------
 class _Stop(Exception):
     """A call ran past the time limit: the remaining cases cannot run."""
@@ -627,8 +636,9 @@ def check_renderer_properties(renderer: str | type[Renderer], *,
 
     Raises
     ------
-    AssertionError
-        If any check failed; the message lists every failed check with the scene it failed in.
+    PropertyCheckError
+        (an :class:`AssertionError`) If any check failed; the message lists every failed check
+        with the scene it failed in, and its ``report`` attribute holds the report.
     """
     t0 = time.perf_counter()
     label = renderer if isinstance(renderer, str) else getattr(renderer, "name", repr(renderer))
@@ -643,7 +653,7 @@ def check_renderer_properties(renderer: str | type[Renderer], *,
         check.finish()
         report.seconds = time.perf_counter() - t0
     if report.failures:
-        raise AssertionError(report.summary())
+        raise PropertyCheckError(report)
     return report
 
 
