@@ -20,13 +20,13 @@ from vrbench.plugins import default_renderer_registry
 EXAMPLES = int(os.environ.get("VRBENCH_PROPERTY_EXAMPLES", "10"))
 LARGE_REFERENCE = os.environ.get("VRBENCH_PROPERTY_LARGE") == "1"
 
-#: Known failures: (renderer, check) -> why. A listed check must fail (else the entry is
-#: stale and the test fails); any other failure fails the test.
+#: Known failures: (renderer, check) -> why. The test xfails, naming them, when only listed
+#: checks fail; any other failure fails it, and so does a listed check that passes (stale).
 KNOWN_FAILURES = {
     ("vtk-fixedpoint", "an all-opaque TF covers the centre pixel"):
-        "VTK's vtkFixedPointVolumeRayCastMapper renders nothing when the volume projects to "
-        "only a few pixels (a 1x1 image, images under 7 px on a side, thin volumes at "
-        "magnification 0.5): see reports/property/README.md",
+        "VTK's vtkFixedPointVolumeRayCastMapper leaves the image empty where the volume "
+        "projects to under about 4 pixels across (a 1x1 image, tiny images, thin volumes "
+        "zoomed out): reports/property/README.md",
 }
 
 
