@@ -251,3 +251,20 @@ def test_pytest_fixture(vrbench_check_renderer_properties):
 
     with pytest.raises(pytest.skip.Exception, match="needs libfoo"):
         vrbench_check_renderer_properties(Unavailable, max_examples=2)
+
+
+def test_a_hang_in_a_random_example_ends_the_search_without_shrinking():
+    class HangsOnWideImages(NumpyRaymarcher):
+        def render(self, prepared, camera, width, height):
+            if width >= 10:
+                time.sleep(3600)
+            return super().render(prepared, camera, width, height)
+
+    t0 = time.perf_counter()
+    with pytest.raises(AssertionError) as info:
+        check_renderer_properties(HangsOnWideImages, max_examples=30, include_edge_cases=False,
+                                  timeout_s=1.0)
+    assert time.perf_counter() - t0 < 30
+    msg = str(info.value)
+    assert "finishes within the time limit" in msg and "random example: volume" in msg, msg
+    assert "the random examples run" not in msg, msg

@@ -556,6 +556,8 @@ class _Runner:
                   "what the renderer cannot do in its capabilities or unsupported_reasons)",
                   ctx)
             return _FAILED
+        except KeyboardInterrupt:
+            raise
         except BaseException as exc:  # noqa: BLE001 - SystemExit of a plugin included
             if case.degenerate:
                 check("a degenerate volume is refused with a clear ValueError", False,
@@ -721,8 +723,12 @@ def _random_examples(cls, runner: _Runner, check: _Checker, report: PropertyRepo
         local = _Checker(CheckReport(renderer=report.renderer))
         try:
             runner.run(case, local)
-        finally:
+        except _Stop:  # a time-out: report it as it is, no shrinking (the thread is stuck)
             local.finish()
+            for f in local.report.failures:
+                check(f.check, False, f.message, case.describe())
+            return
+        local.finish()
         for name in local.report.passed:
             check(name, True)
         if local.report.failures:
@@ -733,6 +739,8 @@ def _random_examples(cls, runner: _Runner, check: _Checker, report: PropertyRepo
         example()
     except _Stop:
         pass
+    except KeyboardInterrupt:
+        raise
     except BaseException as exc:  # noqa: BLE001 - hypothesis' Flaky and ExceptionGroups too
         if "failures" not in last:
             check("the random examples run", False, _describe_exception(exc))
