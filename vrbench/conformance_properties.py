@@ -13,7 +13,7 @@ Random examples (hypothesis)
     functions of 1 to 4 opacity and 1 to 3 colour control points; shaded or not; any view
     direction (the six axis views, the 45 degree views and the body diagonal among them), up
     vectors that are default, random, parallel or antiparallel to the view; magnification 0.25
-    to 8 or exactly 64; images of 1 to 20 pixels per side. A seeded, bounded search
+    to 8, exactly 1 or exactly 64; images of 1 to 20 pixels per side. A seeded, bounded search
     (``max_examples``), so a run is repeatable and fast; a failing example is shrunk to a
     minimal one before it is reported.
 Edge cases (:func:`edge_cases`)
