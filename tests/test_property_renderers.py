@@ -25,8 +25,8 @@ LARGE_REFERENCE = os.environ.get("VRBENCH_PROPERTY_LARGE") == "1"
 KNOWN_FAILURES = {
     ("vtk-fixedpoint", "an all-opaque TF covers the centre pixel"):
         "VTK's vtkFixedPointVolumeRayCastMapper leaves the image empty where the volume "
-        "projects to under about 4 pixels across (a 1x1 image, tiny images, thin volumes "
-        "zoomed out): reports/property/README.md",
+        "covers under about 4 pixels across of it (1x1 and tiny images, thin volumes zoomed "
+        "out): reports/property/README.md",
 }
 
 
