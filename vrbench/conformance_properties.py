@@ -14,8 +14,10 @@ Random examples (hypothesis)
     direction (the six axis views, the 45 degree views and the body diagonal among them), up
     vectors that are default, random, parallel or antiparallel to the view; magnification 0.25
     to 8, exactly 1 or exactly 64; images of 1 to 20 pixels per side. A seeded, bounded search
-    (``max_examples``), so a run is repeatable and fast; a failing example is shrunk to a
-    minimal one before it is reported.
+    (``max_examples``), so a run is fast and the same test run repeats its examples (hypothesis
+    also draws on constants of the code loaded so far, so another set of imported modules, e.g.
+    another test order, can draw other examples); a failing example is shrunk to a minimal one
+    and written out in full, so it replays whatever drew it.
 Edge cases (:func:`edge_cases`)
     1x1x1 and one-voxel-thick volumes, a 2x2x2 volume, a non-cubic volume with anisotropic
     spacing, views exactly on an axis and exactly at 45 degrees, up parallel to the view and
@@ -610,7 +612,8 @@ def check_renderer_properties(renderer: str | type[Renderer], *,
     max_examples : int
         Random examples (hypothesis); 0 runs no random examples (and needs no hypothesis).
     seed : int
-        Seed of the random search: the same seed draws the same examples.
+        Seed of the random search: the same seed draws the same examples in the same process
+        state (see the module docstring).
     params : dict, optional
         Renderer parameters (validated by ``make_params``); default: the defaults.
     registry : RendererRegistry, optional
