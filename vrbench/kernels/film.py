@@ -16,7 +16,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit, prange
+from numba import njit
 
 
 def gaussian_taps(sigma: float, radius: float) -> np.ndarray:
@@ -59,8 +59,14 @@ def filter_line(src, dst, taps, n, stride):
         w0 = np.float32(taps[0] * inv)
         w1 = np.float32(taps[1] * inv)
         w2 = np.float32(taps[2] * inv)
-        for j in range(lo, hi):
-            dst[j] = w0 * src[j - stride] + w1 * src[j] + w2 * src[j + stride]
+        # slices indexed by the loop counter alone: no negative-index wrap-around to test,
+        # so the loop vectorises
+        left = src[lo - stride:hi - stride]
+        mid = src[lo:hi]
+        right = src[lo + stride:hi + stride]
+        out = dst[lo:hi]
+        for j in range(hi - lo):
+            out[j] = w0 * left[j] + w1 * mid[j] + w2 * right[j]
     else:
         for j in range(lo, hi):
             acc = 0.0
@@ -82,7 +88,7 @@ def filter_line(src, dst, taps, n, stride):
             dst[c * stride + ch] = acc / wsum
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True, error_model="numpy")
 def filter_image(image, taps):
     """Separable filter of a C-contiguous float32 ``(H, W, C)`` image with the 1D ``taps``.
 
@@ -90,35 +96,56 @@ def filter_image(image, taps):
     the samples inside the image: the weights of missing (off-image) samples are left out of
     the normalisation, so a constant image stays constant up to the border. Returns a new
     float32 array.
+
+    One thread, row by row: each row is filtered horizontally once (:func:`filter_line`) into
+    a ring of ``2 R + 1`` rows that stays in the cache, and each output row combines the
+    ring's rows (:func:`_filter_column_row`). A film is a few hundred kilobytes, less work
+    than waking a thread pool costs on a busy machine.
     """
     h, w, nc = image.shape
     m = w * nc
+    reach = taps.shape[0] // 2
+    nring = 2 * reach + 1
     flat = image.reshape(h, m)
-    rows = np.empty((h, m), dtype=np.float32)
-    for r in prange(h):  # horizontal pass, along each row
-        filter_line(flat[r], rows[r], taps, w, nc)
+    ring = np.empty((nring, m), dtype=np.float32)
     out = np.empty((h, m), dtype=np.float32)
-    for r in prange(h):  # vertical pass: whole rows at a time, contiguous
-        _filter_column_row(rows, out, taps, np.int64(r))
+    for r in range(min(reach, h)):  # the first rows the first output row needs
+        filter_line(flat[r], ring[r % nring], taps, w, nc)
+    for r in range(h):
+        if r + reach < h:  # the one new row output row r needs
+            filter_line(flat[r + reach], ring[(r + reach) % nring], taps, w, nc)
+        _filter_column_row(ring, out[r], taps, r, h)
     return out.reshape(h, w, nc)
 
 
 @njit(cache=True, error_model="numpy")
-def _filter_column_row(rows, out, taps, r):
-    """Row ``r`` of :func:`filter_image`'s vertical pass over the horizontally filtered
-    ``rows`` (H, M) into ``out``."""
-    h, m = rows.shape
+def _filter_column_row(ring, dst, taps, r, h):
+    """Output row ``r`` (of ``h``) of :func:`filter_image`'s vertical pass into ``dst``:
+    ``sum_k w_k row[r + k]`` over the horizontally filtered rows inside the image (row ``i``
+    is ``ring[i % len(ring)]``), the weights renormalised over them, summed in the order of
+    ``k``."""
+    m = dst.shape[0]
+    nring = ring.shape[0]
     reach = taps.shape[0] // 2
     wsum = 0.0
     for k in range(-reach, reach + 1):
         if 0 <= r + k < h:
             wsum += taps[k + reach]
-    dst = out[r]
+    if reach == 1 and 0 < r < h - 1:  # the common 3-tap interior row, written out to vectorise
+        w0 = np.float32(taps[0] / wsum)
+        w1 = np.float32(taps[1] / wsum)
+        w2 = np.float32(taps[2] / wsum)
+        a = ring[(r - 1) % nring]
+        b = ring[r % nring]
+        c = ring[(r + 1) % nring]
+        for j in range(m):
+            dst[j] = (w0 * a[j] + w1 * b[j]) + w2 * c[j]
+        return
     for j in range(m):
         dst[j] = 0.0
     for k in range(-reach, reach + 1):
         if 0 <= r + k < h:
             wk = np.float32(taps[k + reach] / wsum)
-            src = rows[r + k]
+            src = ring[(r + k) % nring]
             for j in range(m):
                 dst[j] += wk * src[j]
