@@ -13,10 +13,11 @@ Reported per scene and magnification: each renderer's median frame time, the rat
 VTK of the medians, raycast's cost per reconstructed sample per core (``frame time x threads /
 samples_reconstructed``, per view, then the median) and per shaded sample where the scene is
 shaded, and, unless ``--no-reference``, the RMSE of both renderers against the ``reference``
-renderer on the first ``--reference-views`` views (the reference at its defaults, or
-``--reference-param``). Reference images are kept in ``--reference-dir`` under a key made of
-the scenario, the camera, the size and :func:`vrbench.reference_cache.renderer_version` of the
-reference (a hash of the source it runs), so a changed reference is rendered again.
+renderer on the first ``--reference-views`` views at the magnifications ``--reference-mags``
+(default: view 0 at magnification 1; the reference at its defaults, or ``--reference-param``).
+Reference images are kept in ``--reference-dir`` under a key made of the scenario, the
+camera, the size and :func:`vrbench.reference_cache.renderer_version` of the reference (a hash
+of the source it runs), so a changed reference is rendered again.
 
 Usage::
 
@@ -135,7 +136,7 @@ def run_case(path: Path, mag: float, args, registry) -> dict:
         rec["ratio_raycast_over_vtk_per_view"] = [
             statistics.median(a) / statistics.median(b)
             for a, b in zip(rc.frame_s, vtk.frame_s, strict=True)]
-    if not args.no_reference and timings:
+    if not args.no_reference and timings and mag in args.reference_mags:
         ref_cls = registry.get("reference")
         ref_params = ref_cls.make_params(parse_key_values(args.reference_param,
                                                           "--reference-param"))
@@ -169,11 +170,14 @@ def main() -> None:
     p.add_argument("--no-reference", action="store_true", help="skip the error columns")
     p.add_argument("--reference-views", type=int, default=1,
                    help="views compared with the reference (default 1: the first)")
+    p.add_argument("--reference-mags", default="1",
+                   help="magnifications compared with the reference (default 1)")
     p.add_argument("--reference-param", action="append", default=[], metavar="KEY=VALUE")
     p.add_argument("--reference-dir", type=Path,
                    default=Path(os.environ.get("VRBENCH_CACHE", "/tmp")) / "raycast_speed_ref")
     p.add_argument("--data-dir", type=Path, default=None)
     args = p.parse_args()
+    args.reference_mags = {float(m) for m in args.reference_mags.split(",") if m}
 
     from vrbench.plugins import default_renderer_registry
 
