@@ -9,7 +9,8 @@ fresh ``NUMBA_CACHE_DIR``: numba's disk cache keys a kernel on its own file only
 variant renders 3 fixed views untimed (compile; the images are compared with the first
 variant's, largest absolute difference printed), then ``ROUNDS`` (environment, default 6)
 rounds of 2 timed renders per view and variant, the order of the variants reversed every other
-round. Timed by the process's CPU time (run with ``NUMBA_NUM_THREADS=1``): printed per variant
+round. Timed by the process's CPU time (run with ``NUMBA_NUM_THREADS=1``), or by the wall
+clock with ``CLOCK=wall`` (to compare how variants use several threads): printed per variant
 are the median, 25th percentile and minimum frame time, each as a ratio to the first variant,
 and the minimum per reconstructed sample.
 
@@ -51,7 +52,7 @@ def main() -> None:
         mods.append(importlib.import_module(Path(f).stem))
     cls = default_renderer_registry().get("raycast")
     r = cls()
-    clock = time.process_time
+    clock = time.perf_counter if os.environ.get("CLOCK") == "wall" else time.process_time
     rounds = int(os.environ.get("ROUNDS", "6"))
     print(f"loadavg {Path('/proc/loadavg').read_text().strip()}")
 

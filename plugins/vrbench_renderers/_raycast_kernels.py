@@ -25,6 +25,7 @@ from vrbench.kernels import (
     geometry,
     occupancy,
     sampling,
+    scheduling,
     shading,
     transfer,
 )
@@ -489,7 +490,8 @@ def render_band(q, grid, rays, march, tf, lighting, skipping, aa, image, counter
 
 
 @njit(cache=True, parallel=True)
-def render_view(grid, rays, march, tf, lighting, skipping, aa, image, counters):
+def render_view(grid, rays, march, tf, lighting, skipping, aa, image, counters, next_band,
+                workers):
     """Raycast every pixel of one view: post-classified, trilinear, Phong, front to back.
 
     The rays are those of :meth:`vrbench.camera.Camera.pixel_rays`, generated here with the
@@ -509,8 +511,9 @@ def render_view(grid, rays, march, tf, lighting, skipping, aa, image, counters):
       and at least ``block * (dist - 1)`` cells (L-infinity) further; a sample in an
       unoccupied cell is not reconstructed. With ``bounded`` 1 a ray marches only over
       ``[tmin, tmax]`` of its pixel, computed per band of ``band`` rows from the projected
-      boxes. The bands are the parallel work items (schedule them dynamically,
-      ``numba.parallel_chunksize(1)``).
+      boxes. The bands are the parallel work items, claimed one at a time by the threads
+      (:mod:`vrbench.kernels.scheduling`: a thread whose core is busy delays only the band it
+      is on).
     - Anti-aliasing pass (``aa.nsub`` > 0): flagged pixels get the mean of ``nsub`` x ``nsub``
       rays at the centres of their sub-pixels (NDC offsets ``(2 i + 1 - nsub) / (nsub *
       short)``), each with the pixel's jitter; other pixels are not written, and the depth
@@ -518,9 +521,25 @@ def render_view(grid, rays, march, tf, lighting, skipping, aa, image, counters):
 
     ``image`` float32 (H, W, 4) receives premultiplied RGBA (in the anti-aliasing pass: a copy
     of ``src``, updated); ``counters`` int64 (H, N_COUNTERS) the per-row work counters (the
-    ``C_*`` constants).
+    ``C_*`` constants). ``next_band`` int64 (1,) is the threads' shared band counter: pass
+    zeros (a new array per call); ``workers`` the number of threads to use
+    (``numba.get_num_threads()``, passed in: calling it here would keep numba from caching the
+    kernel).
     """
     nband = (rays.vrows.shape[0] + skipping.band - 1) // skipping.band
-    for q in prange(nband):
-        # np.int64: inside the parallel loop q is unsigned; one signature, not two
-        render_band(np.int64(q), grid, rays, march, tf, lighting, skipping, aa, image, counters)
+    for _ in prange(max(min(workers, nband), 1)):  # one iteration per thread
+        _render_bands(next_band, nband, grid, rays, march, tf, lighting, skipping, aa, image,
+                      counters)
+
+
+@njit(cache=True, error_model="numpy")
+def _render_bands(next_band, nband, grid, rays, march, tf, lighting, skipping, aa, image,
+                  counters):
+    """One thread of :func:`render_view`: render the bands it claims from ``next_band`` until
+    none of the ``nband`` is left (dynamic scheduling; numba's OpenMP layer schedules a
+    ``prange`` statically)."""
+    while True:
+        q = scheduling.claim(next_band, nband)
+        if q < 0:
+            return
+        render_band(q, grid, rays, march, tf, lighting, skipping, aa, image, counters)

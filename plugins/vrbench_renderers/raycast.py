@@ -237,7 +237,7 @@ class RaycastRenderer(Renderer):
 
     def render(self, prepared: RaycastPrepared, camera, width, height) -> RenderOutput:
         """Render one view; returns the image and the work counters."""
-        from numba import parallel_chunksize
+        from numba import get_num_threads, parallel_chunksize
 
         from vrbench.camera import Camera, world_to_index_transform
         from vrbench.classification import shading_arrays
@@ -292,8 +292,9 @@ class RaycastRenderer(Renderer):
         def trace(aa, rect, out, counters):
             skipping = rk.Skipping(int(prm.skip_empty), prepared.distance, BLOCK, prepared.cells,
                                    int(bounded), BAND, rect, trange, start, members)
-            with parallel_chunksize(1):  # dynamic scheduling: balanced, robust to a busy core
-                rk.render_view(grid, rays, march, tf, lighting, skipping, aa, out, counters)
+            with parallel_chunksize(1):  # one prange iteration per thread; they claim the bands
+                rk.render_view(grid, rays, march, tf, lighting, skipping, aa, out, counters,
+                               np.zeros(1, dtype=np.int64), get_num_threads())
 
         no_flags = np.zeros((1, 1), dtype=np.uint8)
         trace(rk.Antialiasing(0, float(prm.aa_threshold), int(prm.aa_neighbours), image,

@@ -21,6 +21,8 @@ Modules, one concept each:
   termination.
 - :mod:`~vrbench.kernels.film`: reconstruction filters from point samples to pixels.
 - :mod:`~vrbench.kernels.bounds`: per-view, per-pixel depth bounds from occupied bricks.
+- :mod:`~vrbench.kernels.scheduling`: dynamic scheduling of work items over the threads of a
+  ``prange`` loop (numba's OpenMP layer schedules statically).
 
 Calling pattern (correct and fast under the installed numba):
 
@@ -38,6 +40,9 @@ Calling pattern (correct and fast under the installed numba):
   then analyse a one-line loop body instead of the whole marching loop, which is most of a
   large kernel's compile time. Pass the loop index as ``np.int64(q)``: inside the parallel
   loop it is unsigned, and an unsigned index would compile the callee a second time.
+- numba's OpenMP layer schedules a ``prange`` loop statically, ``parallel_chunksize``
+  included: for work items of uneven cost, or a machine with busy cores, run one iteration
+  per thread and let the threads claim items (:mod:`~vrbench.kernels.scheduling`).
 - numba's on-disk cache keys a kernel on its own source file only: a kernel that calls (or
   inlines) these building blocks is not recompiled when only ``vrbench.kernels`` changes.
   After upgrading vrbench, clear the cache (``NUMBA_CACHE_DIR`` or the ``__pycache__``
@@ -70,9 +75,10 @@ from vrbench.kernels import (  # noqa: F401  (the public modules)
     occupancy,
     precision,
     sampling,
+    scheduling,
     shading,
     transfer,
 )
 
 __all__ = ["bounds", "compositing", "film", "geometry", "occupancy", "precision", "sampling",
-           "shading", "transfer"]
+           "scheduling", "shading", "transfer"]
