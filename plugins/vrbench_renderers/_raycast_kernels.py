@@ -528,18 +528,8 @@ def render_view(grid, rays, march, tf, lighting, skipping, aa, image, counters, 
     """
     nband = (rays.vrows.shape[0] + skipping.band - 1) // skipping.band
     for _ in prange(max(min(workers, nband), 1)):  # one iteration per thread
-        _render_bands(next_band, nband, grid, rays, march, tf, lighting, skipping, aa, image,
-                      counters)
-
-
-@njit(cache=True, error_model="numpy")
-def _render_bands(next_band, nband, grid, rays, march, tf, lighting, skipping, aa, image,
-                  counters):
-    """One thread of :func:`render_view`: render the bands it claims from ``next_band`` until
-    none of the ``nband`` is left (dynamic scheduling; numba's OpenMP layer schedules a
-    ``prange`` statically)."""
-    while True:
-        q = scheduling.claim(next_band, nband)
-        if q < 0:
-            return
-        render_band(q, grid, rays, march, tf, lighting, skipping, aa, image, counters)
+        while True:  # claim bands until none is left (a short loop: cheap to compile)
+            q = scheduling.claim(next_band, nband)
+            if q < 0:
+                break
+            render_band(q, grid, rays, march, tf, lighting, skipping, aa, image, counters)
