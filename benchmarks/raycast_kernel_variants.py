@@ -9,8 +9,9 @@ fresh ``NUMBA_CACHE_DIR``: numba's disk cache keys a kernel on its own file only
 variant renders 3 fixed views untimed (compile; the images are compared with the first
 variant's, largest absolute difference printed), then ``ROUNDS`` (environment, default 6)
 rounds of 2 timed renders per view and variant, the order of the variants reversed every other
-round. Timed by the process's CPU time (run with ``NUMBA_NUM_THREADS=1``), or by the wall
-clock with ``CLOCK=wall`` (to compare how variants use several threads): printed per variant
+round (``ROUNDS=0``: compile and compare only). Timed by the process's CPU time (run with
+``NUMBA_NUM_THREADS=1``), or by the wall clock with ``CLOCK=wall`` (to compare how variants
+use several threads): printed per variant
 are the median, 25th percentile and minimum frame time, each as a ratio to the first variant,
 and the minimum per reconstructed sample.
 
@@ -89,6 +90,8 @@ def main() -> None:
                         t0 = clock()
                         r.render(pr, c, 256, 256)
                         times[i].append(clock() - t0)
+        if rounds == 0:  # ROUNDS=0: compile times and image differences only
+            continue
         samples = sum(o.counters["samples_reconstructed"] for o in outs[0]) / len(cams)
         t_ref = {q: f(times[0]) for q, f in (("med", np.median), ("p25", lambda t:
                                                                    np.percentile(t, 25)),
