@@ -211,7 +211,9 @@ def test_exact_relevant_voxel_culling_does_not_change_the_image(sheets):
         full = _render(vol, sc, cam, 24, 20, sheets=sheets, relevant_only=False)
         assert culled.counters["voxels_skipped"] > 0
         assert full.counters["voxels_skipped"] == 0
-        assert np.array_equal(culled.image, full.image)
+        # the same sums, in another order (bricks open by their first key, which depends on
+        # the voxels they hold): equal up to float32 rounding
+        assert np.abs(culled.image - full.image).max() <= 1e-5
 
 
 def test_kernel_relevance_keeps_fewer_voxels_and_changes_little():

@@ -25,7 +25,8 @@ C_CLASSIFIED = 4
 C_COMPOSITED = 5
 C_SKIPPED = 6
 C_SHADED = 7
-N_COUNTERS = 8
+C_BLOCK_CULLED = 8
+N_COUNTERS = 9
 
 
 # -- prepare ------------------------------------------------------------------------------------
@@ -76,45 +77,6 @@ def transform_voxels(ijk, spacing, offset, cam, half, width, height, col, row, d
         depth[q] = d
 
 
-@njit(cache=True, inline="always")
-def _voxel_bands(q, col, row, key, radius_px, band, width, height):
-    """The bands ``[b0, b1]`` of ``band`` rows voxel ``q``'s footprint reaches; ``b0 > b1``
-    when its key is negative or its footprint misses the image."""
-    if key[q] < 0 or col[q] + radius_px < 0.0 or col[q] - radius_px > width - 1.0:
-        return 1, 0
-    r0 = max(int(math.ceil(row[q] - radius_px)), 0)
-    r1 = min(int(math.floor(row[q] + radius_px)), height - 1)
-    if r0 > r1:
-        return 1, 0
-    return r0 // band, r1 // band
-
-
-@njit(cache=True)
-def bin_voxels(col, row, key, nkeys, radius_px, band, width, height):
-    """Bucket voxels by (image band, key): returns ``(start, members)`` with the voxels of
-    bucket ``b * nkeys + key`` at ``members[start[..]:start[.. + 1]]``. A voxel goes into every
-    band of ``band`` rows its footprint (radius ``radius_px``) reaches, and into none when its
-    footprint misses the image or its key is negative."""
-    nbands = (height + band - 1) // band
-    count = np.zeros(nbands * nkeys + 1, dtype=np.int64)
-    n = col.shape[0]
-    for q in range(n):
-        b0, b1 = _voxel_bands(q, col, row, key, radius_px, band, width, height)
-        for b in range(b0, b1 + 1):
-            count[b * nkeys + key[q] + 1] += 1
-    for b in range(nbands * nkeys):
-        count[b + 1] += count[b]
-    cursor = count[:-1].copy()
-    members = np.empty(count[-1], dtype=np.int32)
-    for q in range(n):
-        b0, b1 = _voxel_bands(q, col, row, key, radius_px, band, width, height)
-        for b in range(b0, b1 + 1):
-            i = b * nkeys + key[q]
-            members[cursor[i]] = q
-            cursor[i] += 1
-    return count, members
-
-
 @njit(cache=True, parallel=True)
 def box_depths(ucols, vrows, cam, half, scale, offset, nx, ny, nz, tin, tout):
     """Per pixel, the depth range ``[tin, tout]`` (world units along ``forward``) of its
@@ -138,7 +100,85 @@ def _box_depth_row(r, ucols, vrows, cam, half, scale, offset, nx, ny, nz, tin, t
         tout[r, c] = t1
 
 
-# -- per band -----------------------------------------------------------------------------------
+
+# -- per view: bricks to tiles ------------------------------------------------------------------
+@njit(cache=True, parallel=True)
+def brick_extents(brick_start, key, col, row, radius_px, width, height, nkeys, bkey0, bkey1,
+                  brect):
+    """Per brick of voxels (``brick_start``: the voxels of brick ``b`` are
+    ``brick_start[b]:brick_start[b + 1]``), its smallest and largest sheet key and the pixel
+    rectangle ``[c0, c1, r0, r1]`` its footprints (radius ``radius_px``) reach, clipped to the
+    image; ``bkey0 = -1`` for a brick whose footprints all miss the image or whose keys are all
+    outside ``[0, nkeys)``."""
+    for b in prange(brick_start.shape[0] - 1):
+        _brick_extent(np.int64(b), brick_start, key, col, row, radius_px, width, height, nkeys,
+                      bkey0, bkey1, brect)
+
+
+@njit(cache=True)
+def _brick_extent(b, brick_start, key, col, row, radius_px, width, height, nkeys, bkey0, bkey1,
+                  brect):
+    k0 = nkeys
+    k1 = -1
+    cmin = math.inf
+    cmax = -math.inf
+    rmin = math.inf
+    rmax = -math.inf
+    for q in range(brick_start[b], brick_start[b + 1]):
+        k = key[q]
+        if k < 0 or k >= nkeys:
+            continue
+        k0 = min(k0, k)
+        k1 = max(k1, k)
+        cmin = min(cmin, col[q])
+        cmax = max(cmax, col[q])
+        rmin = min(rmin, row[q])
+        rmax = max(rmax, row[q])
+    c0 = max(int(math.ceil(cmin - radius_px)), 0) if k1 >= 0 else 1
+    c1 = min(int(math.floor(cmax + radius_px)), width - 1) if k1 >= 0 else 0
+    r0 = max(int(math.ceil(rmin - radius_px)), 0) if k1 >= 0 else 1
+    r1 = min(int(math.floor(rmax + radius_px)), height - 1) if k1 >= 0 else 0
+    if k1 < 0 or c0 > c1 or r0 > r1:
+        bkey0[b] = -1
+        bkey1[b] = -1
+        return
+    bkey0[b] = k0
+    bkey1[b] = k1
+    brect[b, 0] = c0
+    brect[b, 1] = c1
+    brect[b, 2] = r0
+    brect[b, 3] = r1
+
+
+@njit(cache=True)
+def bin_bricks(order, bkey0, brect, tile, tiles_x, tiles_y):
+    """Lists of the bricks each ``tile`` x ``tile`` pixel tile's rectangle meets, in the order
+    ``order`` (bricks by first key): ``(start, members)``, the bricks of tile ``t`` at
+    ``members[start[t]:start[t + 1]]``; bricks with ``bkey0 < 0`` go nowhere."""
+    ntiles = tiles_x * tiles_y
+    count = np.zeros(ntiles + 1, dtype=np.int64)
+    for b in order:
+        if bkey0[b] < 0:
+            continue
+        for ty in range(brect[b, 2] // tile, brect[b, 3] // tile + 1):
+            for tx in range(brect[b, 0] // tile, brect[b, 1] // tile + 1):
+                count[ty * tiles_x + tx + 1] += 1
+    for t in range(ntiles):
+        count[t + 1] += count[t]
+    cursor = count[:-1].copy()
+    members = np.empty(count[-1], dtype=np.int32)
+    for b in order:
+        if bkey0[b] < 0:
+            continue
+        for ty in range(brect[b, 2] // tile, brect[b, 3] // tile + 1):
+            for tx in range(brect[b, 0] // tile, brect[b, 1] // tile + 1):
+                t = ty * tiles_x + tx
+                members[cursor[t]] = b
+                cursor[t] += 1
+    return count, members
+
+
+# -- per tile -----------------------------------------------------------------------------------
 @njit(cache=True)
 def _lookup_row(table, u):
     """Row index and fraction of the table coordinate ``u`` (clamped)."""
@@ -153,7 +193,7 @@ def _lookup_row(table, u):
 
 @njit(cache=True)
 def _culled(opaque, r0, r1, c0, c1):
-    """Whether every pixel of the band-local rectangle is already opaque."""
+    """Whether every pixel of the tile-local rectangle is already opaque."""
     for r in range(r0, r1 + 1):
         for c in range(c0, c1 + 1):
             if opaque[r, c] == 0:
@@ -162,9 +202,10 @@ def _culled(opaque, r0, r1, c0, c1):
 
 
 @njit(cache=True)
-def _rasterise(sheet, table, ti, tf, qscale, cx, cy, r0, r1, c0, c1, f, g, shaded, band_row0):
+def _rasterise(sheet, table, ti, tf, qscale, cx, cy, r0, r1, c0, c1, f, gx, gy, gz, shaded):
     """Add one footprint (table row ``ti`` + fraction ``tf``; ``q = r^2 * qscale`` is the table
-    column) into the sheet (value, weight, gradient) over the band-local rows ``r0..r1``."""
+    column; centre ``(cx, cy)`` in tile-local pixels) into the sheet (value, weight, gradient)
+    over the tile-local rectangle ``r0..r1, c0..c1``. Returns the pixels written."""
     nq = table.shape[1]
     qmax = np.float32(nq - 1)
     t1 = np.float32(tf)
@@ -172,7 +213,7 @@ def _rasterise(sheet, table, ti, tf, qscale, cx, cy, r0, r1, c0, c1, f, g, shade
     npix = 0
     r2max = qmax / qscale  # squared footprint radius in pixels
     for r in range(r0, r1 + 1):
-        dy = np.float32(r + band_row0 - cy)
+        dy = np.float32(r - cy)
         dy2 = dy * dy
         if dy2 >= r2max:
             continue
@@ -191,29 +232,33 @@ def _rasterise(sheet, table, ti, tf, qscale, cx, cy, r0, r1, c0, c1, f, g, shade
             sheet[r, c, 0] += w * f
             sheet[r, c, 1] += w
             if shaded:
-                sheet[r, c, 2] += w * g[0]
-                sheet[r, c, 3] += w * g[1]
-                sheet[r, c, 4] += w * g[2]
+                sheet[r, c, 2] += w * gx
+                sheet[r, c, 3] += w * gy
+                sheet[r, c, 4] += w * gz
         npix += max(cb - ca + 1, 0)
     return npix
 
 
 @njit(cache=True)
-def _composite_sheet(sheet, image, opaque, tin, tout, r0, r1, c0, c1, band_row0, zf, zb,
+def _composite_sheet(sheet, image, opaque, tin, tout, r0, r1, c0, c1, y0, x0, zf, zb,
                      object_aligned, plane_o, plane_inv_d, plane_s, lut, lut_lo, lut_scale,
                      inv_unit, lighting, ldirs, hvecs, lcols, vx, vy, vz, threshold, eliminate,
                      counters):
-    """Classify, shade and composite the sheet's pixels in the band-local rectangle, then clear
-    them. Image-aligned: the slab ``[zf, zb]`` clipped to the pixel's box range; object-aligned:
-    the sheet is the index plane ``plane_s`` along the principal axis, met by the pixel's ray
-    at depth ``(plane_s - plane_o[r, c]) * plane_inv_d``, and it stands for ``zb - zf``."""
+    """Classify, shade and composite the sheet's pixels in the tile-local rectangle (the tile's
+    corner at image row ``y0``, column ``x0``), then clear them. Image-aligned: the slab
+    ``[zf, zb]`` clipped to the pixel's box range; object-aligned: the sheet is the index plane
+    ``plane_s`` along the principal axis, met by the pixel's ray at depth
+    ``(plane_s - plane_o[r, c]) * plane_inv_d``, and it stands for ``zb - zf``. Returns how many
+    pixels became opaque."""
     shaded = lighting[0] > 0.0
+    newly = 0
     for r in range(r0, r1 + 1):
-        ir = r + band_row0
+        ir = r + y0
         for c in range(c0, c1 + 1):
             w = sheet[r, c, 1]
             if w <= 0.0:
                 continue
+            ic = c + x0
             v = sheet[r, c, 0] / w
             gx = sheet[r, c, 2]
             gy = sheet[r, c, 3]
@@ -223,10 +268,10 @@ def _composite_sheet(sheet, image, opaque, tin, tout, r0, r1, c0, c1, band_row0,
             if eliminate and opaque[r, c]:
                 counters[C_SKIPPED] += 1
                 continue
-            t0 = tin[ir, c]
-            t1 = tout[ir, c]
+            t0 = tin[ir, ic]
+            t1 = tout[ir, ic]
             if object_aligned:
-                tp = (plane_s - plane_o[ir, c]) * plane_inv_d
+                tp = (plane_s - plane_o[ir, ic]) * plane_inv_d
                 if tp < t0 - 1e-6 or tp > t1 + 1e-6:
                     continue
                 length = zb - zf
@@ -248,100 +293,178 @@ def _composite_sheet(sheet, image, opaque, tin, tout, r0, r1, c0, c1, band_row0,
                     int(lighting[6]), ldirs, hvecs, lcols)
                 counters[C_SHADED] += 1
             cr, cg, cb, ca = compositing.over_front_to_back(
-                image[ir, c, 0], image[ir, c, 1], image[ir, c, 2], image[ir, c, 3],
+                image[ir, ic, 0], image[ir, ic, 1], image[ir, ic, 2], image[ir, ic, 3],
                 sr, sg, sb, a)
-            image[ir, c, 0] = cr
-            image[ir, c, 1] = cg
-            image[ir, c, 2] = cb
-            image[ir, c, 3] = ca
+            image[ir, ic, 0] = cr
+            image[ir, ic, 1] = cg
+            image[ir, ic, 2] = cb
+            image[ir, ic, 3] = ca
             counters[C_COMPOSITED] += 1
-            if compositing.terminated(ca, threshold):
+            if compositing.terminated(ca, threshold) and opaque[r, c] == 0:
                 opaque[r, c] = 1
+                newly += 1
+    return newly
 
 
-@njit(cache=True)
-def render_band(b, band, width, height, nkeys, span, start, members, col, row, depth, value,
+@njit(cache=True, error_model="numpy")
+def render_tile(t, tile, tiles_x, width, height, nkeys, span, sheet_ring, pending_ring,
+                tile_start, tile_bricks, brick_start, bkey0, brect, key, col, row, depth, value,
                 grad, table, qscale, radius_px, radius_w, z_start, dz, table_u0, table_du,
-                object_aligned, plane_o, plane_inv_d, plane_s0, plane_ds, tin, tout, lut, lut_lo,
-                lut_scale, inv_unit,
-                lighting, ldirs, hvecs, lcols, view, threshold, eliminate, image, counters,
-                sheet_used):
-    """Render the band ``b`` of image rows: its sheets front to back (see the module)."""
-    row0 = b * band
-    rows = min(band, height - row0)
+                object_aligned, plane_o, plane_inv_d, plane_s0, plane_ds, tin, tout, lut,
+                lut_lo, lut_scale, inv_unit, lighting, ldirs, hvecs, lcols, view, threshold,
+                eliminate, image, counters, sheet_used):
+    """Render the tile ``t``: its sheets front to back (see the module).
+
+    Its bricks come in the order of their first key; a brick is opened at the sheet of its
+    first key (where the occlusion map may cull it whole) and its voxels that reach the tile
+    wait, in ``pending_ring`` lists by key, for the sheet of their own first key; there each
+    is culled against the occlusion map or splats all its footprint slices at once into the
+    ``sheet_ring`` sheets ahead of it; then the sheet is composited and cleared."""
+    y0 = (t // tiles_x) * tile
+    x0 = (t % tiles_x) * tile
+    ths = min(tile, height - y0)
+    tws = min(tile, width - x0)
+    p = tile_start[t]
+    pend = tile_start[t + 1]
+    if p == pend:
+        return
+    cnt = counters[t]
     shaded = lighting[0] > 0.0
     nch = 5 if shaded else 2
-    sheet = np.zeros((rows, width, nch), dtype=np.float32)
-    opaque = np.zeros((rows, width), dtype=np.uint8)
-    cnt = counters[b]
-    g = np.zeros(3, dtype=np.float32)
-    base = b * nkeys
-    for k in range(nkeys):
-        zf = z_start + k * dz
-        zb = zf + dz
-        tr0 = rows
-        tr1 = -1
-        tc0 = width
-        tc1 = -1
-        for kk in range(max(0, k - span + 1), k + 1):
-            for m in range(start[base + kk], start[base + kk + 1]):
-                q = members[m]
-                z = depth[q]
-                if not object_aligned:
-                    if z - radius_w >= zb or z + radius_w <= zf:
-                        continue
-                cx = col[q]
-                cy = row[q]
-                c0 = max(int(math.ceil(cx - radius_px)), 0)
-                c1 = min(int(math.floor(cx + radius_px)), width - 1)
-                r0 = max(int(math.ceil(cy - radius_px)) - row0, 0)
-                r1 = min(int(math.floor(cy + radius_px)) - row0, rows - 1)
-                if c0 > c1 or r0 > r1:
+    cap = 0
+    for m in range(p, pend):
+        b = tile_bricks[m]
+        cap += brick_start[b + 1] - brick_start[b]
+    vid = np.empty(cap, dtype=np.int32)
+    nxt = np.empty(cap, dtype=np.int32)
+    head = np.full(pending_ring, -1, dtype=np.int32)
+    used = 0
+    npending = 0
+    sheet = np.zeros((sheet_ring, ths, tws, nch), dtype=np.float32)
+    box = np.empty((sheet_ring, 4), dtype=np.int64)  # touched rectangle per sheet slot
+    for s in range(sheet_ring):
+        box[s, 0] = tws
+        box[s, 1] = -1
+        box[s, 2] = ths
+        box[s, 3] = -1
+    opaque = np.zeros((ths, tws), dtype=np.uint8)
+    nopaque = 0
+    area = ths * tws
+    last_touched = -1
+    fy0 = np.float32(y0)
+    fx0 = np.float32(x0)
+    for k in range(bkey0[tile_bricks[p]], nkeys):
+        if p == pend and npending == 0 and k > last_touched:
+            break
+        if eliminate and nopaque == area:
+            break
+        # open the bricks whose first key is k
+        while p < pend and bkey0[tile_bricks[p]] == k:
+            b = tile_bricks[p]
+            p += 1
+            bc0 = max(brect[b, 0] - x0, 0)
+            bc1 = min(brect[b, 1] - x0, tws - 1)
+            br0 = max(brect[b, 2] - y0, 0)
+            br1 = min(brect[b, 3] - y0, ths - 1)
+            if eliminate and _culled(opaque, br0, br1, bc0, bc1):
+                cnt[C_BLOCK_CULLED] += brick_start[b + 1] - brick_start[b]
+                continue
+            for q in range(brick_start[b], brick_start[b + 1]):
+                kq = key[q]
+                if kq < 0 or kq >= nkeys:
                     continue
-                if eliminate and _culled(opaque, r0, r1, c0, c1):
-                    cnt[C_CULLED] += 1
+                cx = col[q] - fx0
+                cy = row[q] - fy0
+                if (cx + radius_px < 0.0 or cx - radius_px > tws - 1.0
+                        or cy + radius_px < 0.0 or cy - radius_px > ths - 1.0):
                     continue
+                s = kq % pending_ring
+                vid[used] = q
+                nxt[used] = head[s]
+                head[s] = used
+                used += 1
+                npending += 1
+        # splat the voxels whose first key is k
+        s = k % pending_ring
+        m = head[s]
+        head[s] = -1
+        while m >= 0:
+            q = vid[m]
+            m = nxt[m]
+            npending -= 1
+            cx = col[q] - fx0
+            cy = row[q] - fy0
+            c0 = max(int(math.ceil(cx - radius_px)), 0)
+            c1 = min(int(math.floor(cx + radius_px)), tws - 1)
+            r0 = max(int(math.ceil(cy - radius_px)), 0)
+            r1 = min(int(math.floor(cy + radius_px)), ths - 1)
+            if c0 > c1 or r0 > r1:
+                continue
+            z = depth[q]
+            nsl = 1
+            if not object_aligned:
+                nsl = 0
+                for j in range(span):
+                    if k + j >= nkeys or z_start + (k + j) * dz >= z + radius_w:
+                        break
+                    nsl += 1
+            if eliminate and _culled(opaque, r0, r1, c0, c1):
+                cnt[C_CULLED] += nsl
+                continue
+            f = value[q]
+            gx = gy = gz = np.float32(0.0)
+            if shaded:
+                gx = grad[q, 0]
+                gy = grad[q, 1]
+                gz = grad[q, 2]
+            for j in range(nsl):
+                kk = k + j
+                ss = kk % sheet_ring
                 if object_aligned:
                     ti = 0
                     tf = 0.0
                 else:
+                    zf = z_start + kk * dz
                     ti, tf = _lookup_row(table, ((zf - z) - table_u0) * table_du)
-                if shaded:
-                    g[0] = grad[q, 0]
-                    g[1] = grad[q, 1]
-                    g[2] = grad[q, 2]
-                cnt[C_FOOTPRINT_PIXELS] += _rasterise(sheet, table, ti, tf, qscale, cx, cy, r0,
-                                                      r1, c0, c1, value[q], g, shaded, row0)
+                cnt[C_FOOTPRINT_PIXELS] += _rasterise(sheet[ss], table, ti, tf, qscale, cx, cy,
+                                                      r0, r1, c0, c1, f, gx, gy, gz, shaded)
                 cnt[C_FOOTPRINTS] += 1
-                tr0 = min(tr0, r0)
-                tr1 = max(tr1, r1)
-                tc0 = min(tc0, c0)
-                tc1 = max(tc1, c1)
-        if tr1 < 0:
+                box[ss, 0] = min(box[ss, 0], c0)
+                box[ss, 1] = max(box[ss, 1], c1)
+                box[ss, 2] = min(box[ss, 2], r0)
+                box[ss, 3] = max(box[ss, 3], r1)
+                last_touched = max(last_touched, kk)
+        # composite sheet k
+        ss = k % sheet_ring
+        if box[ss, 1] < 0:
             continue
+        zf = z_start + k * dz
         cnt[C_SHEETS] += 1
         sheet_used[k] = 1
-        _composite_sheet(sheet, image, opaque, tin, tout, tr0, tr1, tc0, tc1, row0, zf, zb,
-                         object_aligned, plane_o, plane_inv_d, plane_s0 + k * plane_ds, lut,
-                         lut_lo, lut_scale, inv_unit,
-                         lighting, ldirs, hvecs, lcols, view[0], view[1], view[2], threshold,
-                         eliminate, cnt)
+        nopaque += _composite_sheet(sheet[ss], image, opaque, tin, tout, box[ss, 2], box[ss, 3],
+                                    box[ss, 0], box[ss, 1], y0, x0, zf, zf + dz, object_aligned,
+                                    plane_o, plane_inv_d, plane_s0 + k * plane_ds, lut, lut_lo,
+                                    lut_scale, inv_unit, lighting, ldirs, hvecs, lcols, view[0],
+                                    view[1], view[2], threshold, eliminate, cnt)
+        box[ss, 0] = tws
+        box[ss, 1] = -1
+        box[ss, 2] = ths
+        box[ss, 3] = -1
 
 
 @njit(cache=True, parallel=True)
-def render_bands(band, width, height, nkeys, span, start, members, col, row, depth, value,
+def render_tiles(tile, tiles_x, tiles_y, width, height, nkeys, span, sheet_ring, pending_ring,
+                 tile_start, tile_bricks, brick_start, bkey0, brect, key, col, row, depth, value,
                  grad, table, qscale, radius_px, radius_w, z_start, dz, table_u0, table_du,
-                 object_aligned, plane_o, plane_inv_d, plane_s0, plane_ds, tin, tout, lut, lut_lo,
-                lut_scale, inv_unit,
-                 lighting, ldirs, hvecs, lcols, view, threshold, eliminate, image, counters,
-                 sheet_used):
-    """Every band of rows in parallel (:func:`render_band`); ``image`` starts at zero;
-    ``sheet_used[k]`` is set to 1 where some band composited sheet ``k``."""
-    nbands = (height + band - 1) // band
-    for b in prange(nbands):
-        render_band(np.int64(b), band, width, height, nkeys, span, start, members, col, row,
-                    depth, value, grad, table, qscale, radius_px, radius_w, z_start, dz,
-                    table_u0, table_du, object_aligned, plane_o, plane_inv_d, plane_s0, plane_ds,
-                    tin, tout, lut, lut_lo,
-                    lut_scale, inv_unit, lighting, ldirs, hvecs, lcols, view, threshold,
-                    eliminate, image, counters, sheet_used)
+                 object_aligned, plane_o, plane_inv_d, plane_s0, plane_ds, tin, tout, lut,
+                 lut_lo, lut_scale, inv_unit, lighting, ldirs, hvecs, lcols, view, threshold,
+                 eliminate, image, counters, sheet_used):
+    """Every tile in parallel (:func:`render_tile`); ``image`` starts at zero;
+    ``sheet_used[k]`` is set to 1 where some tile composited sheet ``k``."""
+    for t in prange(tiles_x * tiles_y):
+        render_tile(np.int64(t), tile, tiles_x, width, height, nkeys, span, sheet_ring,
+                    pending_ring, tile_start, tile_bricks, brick_start, bkey0, brect, key, col,
+                    row, depth, value, grad, table, qscale, radius_px, radius_w, z_start, dz,
+                    table_u0, table_du, object_aligned, plane_o, plane_inv_d, plane_s0,
+                    plane_ds, tin, tout, lut, lut_lo, lut_scale, inv_unit, lighting, ldirs,
+                    hvecs, lcols, view, threshold, eliminate, image, counters, sheet_used)

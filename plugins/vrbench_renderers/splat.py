@@ -71,7 +71,8 @@ from pydantic import Field
 from vrbench.capabilities import Capabilities, GradientKind, Projection
 from vrbench.renderer import Renderer, RendererParams, RendererTraits, RenderOutput
 
-BAND = 16  # image rows per parallel work item
+TILE = 32  # pixels per side of a tile (the parallel work item)
+BRICK = 8  # voxels per side of a brick (the unit of per-view culling)
 
 
 class SplatParams(RendererParams):
@@ -138,6 +139,7 @@ class SplatPrepared:
     kunit: float  # world length of one kernel unit
     n_voxels: int
     gradient_tolerance: float
+    brick_start: np.ndarray  # int64: the voxels of brick b are [brick_start[b], brick_start[b+1])
 
 
 def footprint_table(radius: float, sigma: float, slab: float | None, resolution: int):
@@ -236,6 +238,16 @@ class SplatRenderer(Renderer):
         if not params.relevant_only:
             empty[:] = 0
         kz, jy, ix = np.nonzero(empty.reshape(data.shape) == 0)
+        # voxels grouped by brick of BRICK^3 (storage order inside a brick)
+        nbx = (data.shape[2] + BRICK - 1) // BRICK
+        nby = (data.shape[1] + BRICK - 1) // BRICK
+        bid = ((kz // BRICK).astype(np.int64) * nby + jy // BRICK) * nbx + ix // BRICK
+        order = np.argsort(bid, kind="stable")
+        kz, jy, ix, bid = kz[order], jy[order], ix[order], bid[order]
+        firsts = np.flatnonzero(np.diff(bid)) + 1 if bid.size else np.zeros(0, np.int64)
+        brick_start = np.concatenate([[0], firsts, [bid.size]]) if bid.size \
+            else np.zeros(1, np.int64)
+        brick_start = np.ascontiguousarray(brick_start, dtype=np.int64)
         ijk = np.ascontiguousarray(np.stack([ix, jy, kz], axis=1), dtype=np.int32)
         value = np.ascontiguousarray(data[kz, jy, ix], dtype=np.float32)
         if scenario.shaded:
@@ -252,7 +264,7 @@ class SplatRenderer(Renderer):
                    float(np.abs(data).max()), 1e-30)
         gtol = 1e-12 * span / volume.voxel
         return SplatPrepared(volume, scenario, params, lut, ijk, value, grad, table, u0, du,
-                             kunit, int(data.size), gtol)
+                             kunit, int(data.size), gtol, brick_start)
 
     def render(self, prepared: SplatPrepared, camera, width, height) -> RenderOutput:
         """Render one view; returns the image and the work counters."""
@@ -329,8 +341,22 @@ class SplatRenderer(Renderer):
             span = int(math.floor(2.0 * radius_w / dz)) + 2
             plane_o = np.zeros((1, 1), dtype=np.float64)
             plane_inv_d = plane_s0 = plane_ds = 0.0
-        start, members = sk.bin_voxels(col, row, key, nkeys, float(radius_px), BAND, width,
-                                       height)
+        if n:
+            key = np.ascontiguousarray(key, dtype=np.int64)
+        nbricks = prepared.brick_start.shape[0] - 1
+        bkey0 = np.empty(nbricks, dtype=np.int64)
+        bkey1 = np.empty(nbricks, dtype=np.int64)
+        brect = np.zeros((nbricks, 4), dtype=np.int64)
+        sk.brick_extents(prepared.brick_start, key, col, row, float(radius_px), width, height,
+                         nkeys, bkey0, bkey1, brect)
+        live = bkey0 >= 0
+        ext = int((bkey1[live] - bkey0[live]).max()) if live.any() else 0
+        pending_ring = 1 << int(ext).bit_length()  # > the largest key extent of a brick
+        sheet_ring = 1 << int(max(span - 1, 0)).bit_length()  # >= span
+        order = np.argsort(bkey0, kind="stable")
+        tiles_x = (width + TILE - 1) // TILE
+        tiles_y = (height + TILE - 1) // TILE
+        tile_start, tile_bricks = sk.bin_bricks(order, bkey0, brect, TILE, tiles_x, tiles_y)
 
         sh = shading_arrays(sc, camera)
         if sh.shaded:
@@ -347,16 +373,17 @@ class SplatRenderer(Renderer):
                              shading.integer_exponent(float(sh.ns))], dtype=np.float64)
         view = -fwd
         image = np.zeros((height, width, 4), dtype=np.float32)
-        nbands = (height + BAND - 1) // BAND
-        counters = np.zeros((nbands, sk.N_COUNTERS), dtype=np.int64)
+        counters = np.zeros((tiles_x * tiles_y, sk.N_COUNTERS), dtype=np.int64)
         sheet_used = np.zeros(nkeys, dtype=np.uint8)
         with parallel_chunksize(1):
-            sk.render_bands(BAND, width, height, nkeys, span, start, members, col, row, depth,
-                            prepared.value, prepared.grad, prepared.table, qscale,
-                            float(radius_px), float(radius_w), float(z_start), float(dz),
-                            prepared.table_u0 * kunit, prepared.table_du / kunit, object_aligned,
-                            plane_o, float(plane_inv_d), float(plane_s0), float(plane_ds), tin,
-                            tout, prepared.lut.rgba, np.float32(prepared.lut.lo),
+            sk.render_tiles(TILE, tiles_x, tiles_y, width, height, nkeys, span, sheet_ring,
+                            pending_ring, tile_start, tile_bricks, prepared.brick_start, bkey0,
+                            brect, key, col, row, depth, prepared.value, prepared.grad,
+                            prepared.table, qscale, float(radius_px), float(radius_w),
+                            float(z_start), float(dz), prepared.table_u0 * kunit,
+                            prepared.table_du / kunit, object_aligned, plane_o,
+                            float(plane_inv_d), float(plane_s0), float(plane_ds), tin, tout,
+                            prepared.lut.rgba, np.float32(prepared.lut.lo),
                             np.float32(prepared.lut.scale),
                             float(1.0 / prepared.lut.unit_distance), lighting, ldirs, hvecs,
                             lcols, view, float(prm.occlusion_threshold),
@@ -368,6 +395,7 @@ class SplatRenderer(Renderer):
             "splat_relevant_voxels": float(n),
             "footprints": float(total[sk.C_FOOTPRINTS]),
             "footprints_culled": float(total[sk.C_CULLED]),
+            "splat_voxels_culled_by_blocks": float(total[sk.C_BLOCK_CULLED]),
             "splat_footprint_pixels": float(total[sk.C_FOOTPRINT_PIXELS]),
             "slices": float(sheet_used.sum()),
             "splat_sheet_pieces": float(total[sk.C_SHEETS]),
