@@ -1,7 +1,8 @@
 """Quick development comparison of splat variants against raycast on one or two paper scenes.
 
 Per scene and view: raycast and each splat variant in turn (alternating order per view), one
-untimed warm-up render and ``--repeats`` timed renders, at ``--threads`` numba threads. Error
+untimed warm-up render and ``--repeats`` timed renders (the fastest counts; process CPU
+time unless ``--wall``), at ``--threads`` numba threads. Error
 is RMSE and FLIP (``vrbench.metrics.compare_images``) against ``reference`` images cached under
 ``$VRBENCH_CACHE/splat_dev_refs`` (computed once per scene, view count, size and reference
 parameters). Prints one line per renderer; ``--out`` also writes JSON. Not the issue's
@@ -47,6 +48,7 @@ def main(argv=None) -> int:
     p.add_argument("--variant", action="append", default=[], metavar="NAME:K=V,K=V")
     p.add_argument("--reference-ss", type=int, default=2)
     p.add_argument("--no-raycast", action="store_true")
+    p.add_argument("--wall", action="store_true", help="wall time instead of CPU time")
     p.add_argument("--flip", action="store_true", help="also FLIP (slower)")
     p.add_argument("--out", type=Path)
     args = p.parse_args(argv)
@@ -62,6 +64,9 @@ def main(argv=None) -> int:
     from vrbench.scenario import load_scenario
 
     numba.set_num_threads(args.threads)
+    # CPU time of the process: less disturbed by other processes than wall time on a loaded
+    # machine (the renderers' own threads all count)
+    clock = time.perf_counter if args.wall else time.process_time
     variants = dict(_variant(v) for v in (args.variant or ["splat:"]))
     cache = Path(os.environ.get("VRBENCH_CACHE", "/tmp/vrcache")) / "splat_dev_refs"
     cache.mkdir(parents=True, exist_ok=True)
@@ -98,9 +103,9 @@ def main(argv=None) -> int:
                 r.render(preps[n][0], cam, args.size, args.size)
                 ts = []
                 for _ in range(args.repeats):
-                    t0 = time.perf_counter()
+                    t0 = clock()
                     out = r.render(preps[n][0], cam, args.size, args.size)
-                    ts.append(time.perf_counter() - t0)
+                    ts.append(clock() - t0)
                 times[n].append(min(ts))
                 img = np.asarray(out.image)
                 if args.flip:

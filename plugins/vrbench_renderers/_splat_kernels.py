@@ -62,21 +62,7 @@ def grid_gradients(data, ijk, hx, hy, hz, out):
         out[q, 2] = gz
 
 
-# -- per view: transform and bin ----------------------------------------------------------------
-@njit(cache=True, parallel=True)
-def transform_voxels(ijk, spacing, offset, cam, half, width, height, col, row, depth):
-    """Screen position (fractional column and row) and depth along ``forward`` of every voxel
-    centre ``ijk`` (orthographic camera ``cam``)."""
-    for q in prange(ijk.shape[0]):
-        x = (ijk[q, 0] - offset[0]) * spacing[0]
-        y = (ijk[q, 1] - offset[1]) * spacing[1]
-        z = (ijk[q, 2] - offset[2]) * spacing[2]
-        c, r, d = geometry.project_point(x, y, z, cam, half, 0, width, height)
-        col[q] = c
-        row[q] = r
-        depth[q] = d
-
-
+# -- per view ---------------------------------------------------------------------------------
 @njit(cache=True, parallel=True)
 def box_depths(ucols, vrows, cam, half, scale, offset, nx, ny, nz, tin, tout):
     """Per pixel, the depth range ``[tin, tout]`` (world units along ``forward``) of its
@@ -102,54 +88,6 @@ def _box_depth_row(r, ucols, vrows, cam, half, scale, offset, nx, ny, nz, tin, t
 
 
 # -- per view: bricks to tiles ------------------------------------------------------------------
-@njit(cache=True, parallel=True)
-def brick_extents(brick_start, key, col, row, radius_px, width, height, nkeys, bkey0, bkey1,
-                  brect):
-    """Per brick of voxels (``brick_start``: the voxels of brick ``b`` are
-    ``brick_start[b]:brick_start[b + 1]``), its smallest and largest sheet key and the pixel
-    rectangle ``[c0, c1, r0, r1]`` its footprints (radius ``radius_px``) reach, clipped to the
-    image; ``bkey0 = -1`` for a brick whose footprints all miss the image or whose keys are all
-    outside ``[0, nkeys)``."""
-    for b in prange(brick_start.shape[0] - 1):
-        _brick_extent(np.int64(b), brick_start, key, col, row, radius_px, width, height, nkeys,
-                      bkey0, bkey1, brect)
-
-
-@njit(cache=True)
-def _brick_extent(b, brick_start, key, col, row, radius_px, width, height, nkeys, bkey0, bkey1,
-                  brect):
-    k0 = nkeys
-    k1 = -1
-    cmin = math.inf
-    cmax = -math.inf
-    rmin = math.inf
-    rmax = -math.inf
-    for q in range(brick_start[b], brick_start[b + 1]):
-        k = key[q]
-        if k < 0 or k >= nkeys:
-            continue
-        k0 = min(k0, k)
-        k1 = max(k1, k)
-        cmin = min(cmin, col[q])
-        cmax = max(cmax, col[q])
-        rmin = min(rmin, row[q])
-        rmax = max(rmax, row[q])
-    c0 = max(int(math.ceil(cmin - radius_px)), 0) if k1 >= 0 else 1
-    c1 = min(int(math.floor(cmax + radius_px)), width - 1) if k1 >= 0 else 0
-    r0 = max(int(math.ceil(rmin - radius_px)), 0) if k1 >= 0 else 1
-    r1 = min(int(math.floor(rmax + radius_px)), height - 1) if k1 >= 0 else 0
-    if k1 < 0 or c0 > c1 or r0 > r1:
-        bkey0[b] = -1
-        bkey1[b] = -1
-        return
-    bkey0[b] = k0
-    bkey1[b] = k1
-    brect[b, 0] = c0
-    brect[b, 1] = c1
-    brect[b, 2] = r0
-    brect[b, 3] = r1
-
-
 @njit(cache=True)
 def bin_bricks(order, bkey0, brect, tile, tiles_x, tiles_y):
     """Lists of the bricks each ``tile`` x ``tile`` pixel tile's rectangle meets, in the order
@@ -308,8 +246,8 @@ def _composite_sheet(sheet, image, opaque, tin, tout, r0, r1, c0, c1, y0, x0, zf
 
 @njit(cache=True, error_model="numpy")
 def render_tile(t, tile, tiles_x, width, height, nkeys, span, sheet_ring, pending_ring,
-                tile_start, tile_bricks, brick_start, bkey0, brect, key, col, row, depth, value,
-                grad, table, qscale, radius_px, radius_w, z_start, dz, table_u0, table_du,
+                tile_start, tile_bricks, brick_start, bkey0, brect, ijk, affine, axis, ascending,
+                naxis, value, grad, table, qscale, radius_px, radius_w, z_start, dz, table_u0, table_du,
                 object_aligned, plane_o, plane_inv_d, plane_s0, plane_ds, tin, tout, lut,
                 lut_lo, lut_scale, inv_unit, lighting, ldirs, hvecs, lcols, view, threshold,
                 eliminate, image, counters, sheet_used):
@@ -337,6 +275,9 @@ def render_tile(t, tile, tiles_x, width, height, nkeys, span, sheet_ring, pendin
         cap += brick_start[b + 1] - brick_start[b]
     vid = np.empty(cap, dtype=np.int32)
     nxt = np.empty(cap, dtype=np.int32)
+    pcx = np.empty(cap, dtype=np.float32)
+    pcy = np.empty(cap, dtype=np.float32)
+    pz = np.empty(cap, dtype=np.float64)
     head = np.full(pending_ring, -1, dtype=np.int32)
     used = 0
     npending = 0
@@ -351,8 +292,6 @@ def render_tile(t, tile, tiles_x, width, height, nkeys, span, sheet_ring, pendin
     nopaque = 0
     area = ths * tws
     last_touched = -1
-    fy0 = np.float32(y0)
-    fx0 = np.float32(x0)
     for k in range(bkey0[tile_bricks[p]], nkeys):
         if p == pend and npending == 0 and k > last_touched:
             break
@@ -370,16 +309,28 @@ def render_tile(t, tile, tiles_x, width, height, nkeys, span, sheet_ring, pendin
                 cnt[C_BLOCK_CULLED] += brick_start[b + 1] - brick_start[b]
                 continue
             for q in range(brick_start[b], brick_start[b + 1]):
-                kq = key[q]
-                if kq < 0 or kq >= nkeys:
-                    continue
-                cx = col[q] - fx0
-                cy = row[q] - fy0
+                vi = ijk[q, 0]
+                vj = ijk[q, 1]
+                vk = ijk[q, 2]
+                cx = np.float32(affine[0, 0] + vi * affine[0, 1] + vj * affine[0, 2]
+                                + vk * affine[0, 3] - x0)
+                cy = np.float32(affine[1, 0] + vi * affine[1, 1] + vj * affine[1, 2]
+                                + vk * affine[1, 3] - y0)
                 if (cx + radius_px < 0.0 or cx - radius_px > tws - 1.0
                         or cy + radius_px < 0.0 or cy - radius_px > ths - 1.0):
                     continue
+                z = affine[2, 0] + vi * affine[2, 1] + vj * affine[2, 2] + vk * affine[2, 3]
+                if object_aligned:
+                    kq = ijk[q, axis] if ascending else naxis - 1 - ijk[q, axis]
+                else:
+                    kq = int(math.floor((z - radius_w - z_start) / dz))
+                if kq < k or kq >= nkeys:
+                    continue
                 s = kq % pending_ring
                 vid[used] = q
+                pcx[used] = cx
+                pcy[used] = cy
+                pz[used] = z
                 nxt[used] = head[s]
                 head[s] = used
                 used += 1
@@ -390,17 +341,17 @@ def render_tile(t, tile, tiles_x, width, height, nkeys, span, sheet_ring, pendin
         head[s] = -1
         while m >= 0:
             q = vid[m]
+            cx = pcx[m]
+            cy = pcy[m]
+            z = pz[m]
             m = nxt[m]
             npending -= 1
-            cx = col[q] - fx0
-            cy = row[q] - fy0
             c0 = max(int(math.ceil(cx - radius_px)), 0)
             c1 = min(int(math.floor(cx + radius_px)), tws - 1)
             r0 = max(int(math.ceil(cy - radius_px)), 0)
             r1 = min(int(math.floor(cy + radius_px)), ths - 1)
             if c0 > c1 or r0 > r1:
                 continue
-            z = depth[q]
             nsl = 1
             if not object_aligned:
                 nsl = 0
@@ -454,8 +405,8 @@ def render_tile(t, tile, tiles_x, width, height, nkeys, span, sheet_ring, pendin
 
 @njit(cache=True, parallel=True)
 def render_tiles(tile, tiles_x, tiles_y, width, height, nkeys, span, sheet_ring, pending_ring,
-                 tile_start, tile_bricks, brick_start, bkey0, brect, key, col, row, depth, value,
-                 grad, table, qscale, radius_px, radius_w, z_start, dz, table_u0, table_du,
+                 tile_start, tile_bricks, brick_start, bkey0, brect, ijk, affine, axis, ascending,
+                 naxis, value, grad, table, qscale, radius_px, radius_w, z_start, dz, table_u0, table_du,
                  object_aligned, plane_o, plane_inv_d, plane_s0, plane_ds, tin, tout, lut,
                  lut_lo, lut_scale, inv_unit, lighting, ldirs, hvecs, lcols, view, threshold,
                  eliminate, image, counters, sheet_used):
@@ -463,8 +414,8 @@ def render_tiles(tile, tiles_x, tiles_y, width, height, nkeys, span, sheet_ring,
     ``sheet_used[k]`` is set to 1 where some tile composited sheet ``k``."""
     for t in prange(tiles_x * tiles_y):
         render_tile(np.int64(t), tile, tiles_x, width, height, nkeys, span, sheet_ring,
-                    pending_ring, tile_start, tile_bricks, brick_start, bkey0, brect, key, col,
-                    row, depth, value, grad, table, qscale, radius_px, radius_w, z_start, dz,
+                    pending_ring, tile_start, tile_bricks, brick_start, bkey0, brect, ijk, affine,
+                    axis, ascending, naxis, value, grad, table, qscale, radius_px, radius_w, z_start, dz,
                     table_u0, table_du, object_aligned, plane_o, plane_inv_d, plane_s0,
                     plane_ds, tin, tout, lut, lut_lo, lut_scale, inv_unit, lighting, ldirs,
                     hvecs, lcols, view, threshold, eliminate, image, counters, sheet_used)

@@ -72,7 +72,6 @@ from vrbench.capabilities import Capabilities, GradientKind, Projection
 from vrbench.renderer import Renderer, RendererParams, RendererTraits, RenderOutput
 
 TILE = 32  # pixels per side of a tile (the parallel work item)
-BRICK = 8  # voxels per side of a brick (the unit of per-view culling)
 
 
 class SplatParams(RendererParams):
@@ -104,7 +103,15 @@ class SplatParams(RendererParams):
         "next to a surface, which moves it slightly).")
     relevant_only: bool = Field(True, description="Keep only the relevant voxels (does not "
                                 "change the image); False splats every voxel.")
-    antialias: bool = Field(True, description="Stretch the kernel across the image plane when "
+    brick_size: int = Field(8, ge=1, le=64, description="Voxels per side of the bricks the "
+                            "relevant voxels are grouped in: a brick is projected and tested "
+                            "against the occlusion map as a whole before its voxels are.")
+    resample: Literal["isotropic", "none"] = Field(
+        "isotropic", description="'isotropic': splat a copy of an anisotropic grid resampled "
+        "(linear interpolation) to its smallest spacing along every axis whose spacing is an "
+        "integer multiple of it, so the kernel need not be as wide as the coarsest spacing; "
+        "'none': splat the grid as it is.")
+    antialias: bool = Field(False, description="Stretch the kernel across the image plane when "
                             "pixels are larger than a kernel unit.")
 
 
@@ -140,6 +147,7 @@ class SplatPrepared:
     n_voxels: int
     gradient_tolerance: float
     brick_start: np.ndarray  # int64: the voxels of brick b are [brick_start[b], brick_start[b+1])
+    brick_box: np.ndarray  # int64 (B, 6): i0 i1 j0 j1 k0 k1 of the voxels of brick b
 
 
 def footprint_table(radius: float, sigma: float, slab: float | None, resolution: int):
@@ -172,6 +180,105 @@ def footprint_table(radius: float, sigma: float, slab: float | None, resolution:
     table = np.exp(-q / (2 * sigma * sigma))[None, :] * sigma * math.sqrt(math.pi / 2.0) * seg
     table[:, -1] = 0.0
     return np.ascontiguousarray(table, dtype=np.float32), float(u0), float(du)
+
+
+def projection_affine(spacing, offset, camera, half, width, height) -> np.ndarray:
+    """float64 ``(3, 4)``: the column, row and depth of the voxel ``(i, j, k)`` are
+    ``A[:, 0] + i A[:, 1] + j A[:, 2] + k A[:, 3]`` (orthographic: an affine map; the same
+    numbers as :func:`vrbench.kernels.geometry.project_point`)."""
+    short = float(min(width, height))
+    rows = []
+    for axis in (camera.right, camera.up, camera.forward):
+        base = float(((-np.asarray(offset) * spacing) - camera.eye) @ axis)
+        steps = [float(spacing[a] * axis[a]) for a in range(3)]
+        rows.append([base] + steps)
+    a = np.array(rows, dtype=np.float64)
+    col = a[0] / half * short * 0.5
+    col[0] += width * 0.5 - 0.5
+    row = -a[1] / half * short * 0.5
+    row[0] += height * 0.5 - 0.5
+    return np.ascontiguousarray(np.stack([col, row, a[2]]), dtype=np.float64)
+
+
+def brick_extents(brick_box, affine, object_aligned, axis, ascending, naxis, nkeys, radius_px,
+                  radius_w, z_start, dz, width, height):
+    """Per brick (``brick_box``: int ``(B, 6)`` index bounds ``i0 i1 j0 j1 k0 k1`` of its
+    voxels), a key range that holds every key of its voxels (one key of margin) and the pixel
+    rectangle ``[c0, c1, r0, r1]`` (clipped to the image) its footprints can reach, from its
+    box's corners; ``bkey0 = -1`` where the rectangle misses the image."""
+    nb = brick_box.shape[0]
+    if nb == 0:
+        z = np.zeros(0, dtype=np.int64)
+        return z, z.copy(), np.zeros((0, 4), dtype=np.int64)
+    corners = np.stack([brick_box[:, [a, b, c]] for a in (0, 1) for b in (2, 3)
+                        for c in (4, 5)], axis=1).astype(np.float64)  # (B, 8, 3)
+    p = affine[:, 0] + corners @ affine[:, 1:].T  # (B, 8, 3): col, row, depth
+    cmin, cmax = p[..., 0].min(axis=1), p[..., 0].max(axis=1)
+    rmin, rmax = p[..., 1].min(axis=1), p[..., 1].max(axis=1)
+    brect = np.stack([np.maximum(np.ceil(cmin - radius_px), 0),
+                      np.minimum(np.floor(cmax + radius_px), width - 1),
+                      np.maximum(np.ceil(rmin - radius_px), 0),
+                      np.minimum(np.floor(rmax + radius_px), height - 1)],
+                     axis=1).astype(np.int64)
+    if object_aligned:
+        lo, hi = brick_box[:, 2 * axis], brick_box[:, 2 * axis + 1]
+        k0, k1 = (lo, hi) if ascending else (naxis - 1 - hi, naxis - 1 - lo)
+    else:
+        k0 = np.floor((p[..., 2].min(axis=1) - radius_w - z_start) / dz)
+        k1 = np.floor((p[..., 2].max(axis=1) - radius_w - z_start) / dz)
+    k0 = np.clip(np.asarray(k0, np.int64) - 1, 0, nkeys - 1)
+    k1 = np.clip(np.asarray(k1, np.int64) + 1, 0, nkeys - 1)
+    dead = (brect[:, 0] > brect[:, 1]) | (brect[:, 2] > brect[:, 3])
+    k0 = np.where(dead, -1, k0)
+    k1 = np.where(dead, -1, k1)
+    return np.ascontiguousarray(k0), np.ascontiguousarray(k1), np.ascontiguousarray(brect)
+
+
+def isotropic_volume(volume):
+    """``volume`` resampled by linear interpolation along each axis whose spacing is an integer
+    multiple ``f > 1`` of the smallest (``(n - 1) f + 1`` grid points, spacing / ``f``: the same
+    voxel-centre box); ``volume`` itself when no axis is."""
+    import dataclasses
+
+    data = np.asarray(volume.data, dtype=np.float32)
+    smallest = min(volume.spacing)
+    spacing = list(volume.spacing)
+    changed = False
+    for a, s in enumerate(volume.spacing):  # x y z; array axis 2 - a
+        f = int(round(s / smallest))
+        if f < 2 or abs(f * smallest - s) > 1e-6 * s:
+            continue
+        ax = 2 - a
+        n = data.shape[ax]
+        lo = np.take(data, np.arange(n - 1), axis=ax)
+        hi = np.take(data, np.arange(1, n), axis=ax)
+        parts = []
+        for m in range(f):
+            t = np.float32(m / f)
+            parts.append(lo + t * (hi - lo))
+        inter = np.stack(parts, axis=ax + 1)  # (.., n-1, f, ..)
+        shape = list(data.shape)
+        shape[ax] = (n - 1) * f
+        inter = inter.reshape(shape)
+        last = np.take(data, [n - 1], axis=ax)
+        data = np.ascontiguousarray(np.concatenate([inter, last], axis=ax))
+        spacing[a] = s / f
+        changed = True
+    if not changed:
+        return volume
+    return dataclasses.replace(volume, data=data, spacing=tuple(spacing))
+
+
+def neighbourhood(reach: float, spacing, *, ball: bool) -> np.ndarray:
+    """The voxel offsets (bool, z y x) within the world distance ``reach`` of a voxel: the
+    ellipsoid of them (``ball``) or the box around it."""
+    half = [int(math.floor(reach / s + 1e-9)) for s in spacing[::-1]]
+    if not ball:
+        return np.ones([2 * h + 1 for h in half], dtype=bool)
+    dz, dy, dx = np.meshgrid(*[np.arange(-h, h + 1) * s for h, s in zip(half, spacing[::-1],
+                                                                           strict=True)],
+                             indexing="ij")
+    return dx * dx + dy * dy + dz * dz <= reach * reach * (1 + 1e-9)
 
 
 def slab_layout(volume, camera, radius_w: float, dz: float) -> tuple[float, int]:
@@ -214,8 +321,10 @@ class SplatRenderer(Renderer):
         if min(volume.shape) < 2:
             raise ValueError(f"splat needs at least 2 voxels along every axis, got "
                              f"{volume.shape} (z, y, x)")
-        data = volume.data
         lut = build_lookup_table(scenario.classification, volume)
+        if params.resample == "isotropic":
+            volume = isotropic_volume(volume)
+        data = volume.data
         kunit = float(max(volume.spacing))
         slab_k = params.slab_width * volume.voxel / kunit
         if params.relevance == "kernel":
@@ -225,10 +334,10 @@ class SplatRenderer(Renderer):
         else:
             reach = 2.0 * math.sqrt(3.0) * params.kernel_radius
         # a box of voxels around each voxel covering the ball of radius `reach`, z y x order
-        half = [int(math.ceil(reach * kunit / s - 1e-9)) for s in volume.spacing[::-1]]
-        size = [2 * h + 1 for h in half]
-        vmin = ndimage.minimum_filter(data, size=size, mode="nearest")
-        vmax = ndimage.maximum_filter(data, size=size, mode="nearest")
+        footprint = neighbourhood(reach * kunit, volume.spacing,
+                                  ball=params.relevance == "kernel")
+        vmin = ndimage.minimum_filter(data, footprint=footprint, mode="nearest")
+        vmax = ndimage.maximum_filter(data, footprint=footprint, mode="nearest")
         alpha = np.ascontiguousarray(lut.rgba[:, 3])
         prefix = transfer.nonzero_prefix(alpha)
         empty = np.empty(data.size, dtype=np.uint8)
@@ -238,16 +347,22 @@ class SplatRenderer(Renderer):
         if not params.relevant_only:
             empty[:] = 0
         kz, jy, ix = np.nonzero(empty.reshape(data.shape) == 0)
-        # voxels grouped by brick of BRICK^3 (storage order inside a brick)
-        nbx = (data.shape[2] + BRICK - 1) // BRICK
-        nby = (data.shape[1] + BRICK - 1) // BRICK
-        bid = ((kz // BRICK).astype(np.int64) * nby + jy // BRICK) * nbx + ix // BRICK
+        # voxels grouped by brick of brick_size^3 (storage order inside a brick)
+        bs = params.brick_size
+        nbx = (data.shape[2] + bs - 1) // bs
+        nby = (data.shape[1] + bs - 1) // bs
+        bid = ((kz // bs).astype(np.int64) * nby + jy // bs) * nbx + ix // bs
         order = np.argsort(bid, kind="stable")
         kz, jy, ix, bid = kz[order], jy[order], ix[order], bid[order]
         firsts = np.flatnonzero(np.diff(bid)) + 1 if bid.size else np.zeros(0, np.int64)
         brick_start = np.concatenate([[0], firsts, [bid.size]]) if bid.size \
             else np.zeros(1, np.int64)
         brick_start = np.ascontiguousarray(brick_start, dtype=np.int64)
+        brick_box = np.zeros((brick_start.shape[0] - 1, 6), dtype=np.int64)
+        for a, idx in enumerate((ix, jy, kz)):
+            if idx.size:
+                brick_box[:, 2 * a] = np.minimum.reduceat(idx, brick_start[:-1])
+                brick_box[:, 2 * a + 1] = np.maximum.reduceat(idx, brick_start[:-1])
         ijk = np.ascontiguousarray(np.stack([ix, jy, kz], axis=1), dtype=np.int32)
         value = np.ascontiguousarray(data[kz, jy, ix], dtype=np.float32)
         if scenario.shaded:
@@ -264,7 +379,7 @@ class SplatRenderer(Renderer):
                    float(np.abs(data).max()), 1e-30)
         gtol = 1e-12 * span / volume.voxel
         return SplatPrepared(volume, scenario, params, lut, ijk, value, grad, table, u0, du,
-                             kunit, int(data.size), gtol, brick_start)
+                             kunit, int(data.size), gtol, brick_start, brick_box)
 
     def render(self, prepared: SplatPrepared, camera, width, height) -> RenderOutput:
         """Render one view; returns the image and the work counters."""
@@ -298,11 +413,7 @@ class SplatRenderer(Renderer):
                             * (ncol - 1))
 
         n = prepared.ijk.shape[0]
-        col = np.empty(n, dtype=np.float32)
-        row = np.empty(n, dtype=np.float32)
-        depth = np.empty(n, dtype=np.float64)
-        sk.transform_voxels(prepared.ijk, spacing, offset, cam, half, width, height, col, row,
-                            depth)
+        affine = projection_affine(spacing, offset, camera, half, width, height)
         ucols, vrows = Camera.ndc_axes(width, height)
         tin = np.empty((height, width), dtype=np.float64)
         tout = np.empty((height, width), dtype=np.float64)
@@ -317,11 +428,6 @@ class SplatRenderer(Renderer):
             na = (nx, ny, nz)[axis]
             ascending = d_index[axis] > 0
             nkeys = na
-            if n:
-                key = (prepared.ijk[:, axis] if ascending
-                       else na - 1 - prepared.ijk[:, axis]).astype(np.int64)
-            else:
-                key = np.zeros(0, dtype=np.int64)
             dz = 1.0 / abs(d_index[axis])  # world distance between slices along the ray
             z_start = 0.0
             span = 1
@@ -337,18 +443,15 @@ class SplatRenderer(Renderer):
             # slabs from the voxel-centre box's front minus a kernel radius (the layout does
             # not depend on which voxels are relevant)
             z_start, nkeys = slab_layout(vol, camera, radius_w, dz)
-            key = ((depth - radius_w - z_start) / dz).astype(np.int64)
             span = int(math.floor(2.0 * radius_w / dz)) + 2
             plane_o = np.zeros((1, 1), dtype=np.float64)
             plane_inv_d = plane_s0 = plane_ds = 0.0
-        if n:
-            key = np.ascontiguousarray(key, dtype=np.int64)
-        nbricks = prepared.brick_start.shape[0] - 1
-        bkey0 = np.empty(nbricks, dtype=np.int64)
-        bkey1 = np.empty(nbricks, dtype=np.int64)
-        brect = np.zeros((nbricks, 4), dtype=np.int64)
-        sk.brick_extents(prepared.brick_start, key, col, row, float(radius_px), width, height,
-                         nkeys, bkey0, bkey1, brect)
+        if not object_aligned:
+            axis, ascending, na = 0, True, 0
+        bkey0, bkey1, brect = brick_extents(prepared.brick_box, affine, object_aligned, axis,
+                                            ascending, na, nkeys, float(radius_px),
+                                            float(radius_w), float(z_start), float(dz), width,
+                                            height)
         live = bkey0 >= 0
         ext = int((bkey1[live] - bkey0[live]).max()) if live.any() else 0
         pending_ring = 1 << int(ext).bit_length()  # > the largest key extent of a brick
@@ -378,7 +481,8 @@ class SplatRenderer(Renderer):
         with parallel_chunksize(1):
             sk.render_tiles(TILE, tiles_x, tiles_y, width, height, nkeys, span, sheet_ring,
                             pending_ring, tile_start, tile_bricks, prepared.brick_start, bkey0,
-                            brect, key, col, row, depth, prepared.value, prepared.grad,
+                            brect, prepared.ijk, affine, int(axis), bool(ascending), int(na),
+                            prepared.value, prepared.grad,
                             prepared.table, qscale, float(radius_px), float(radius_w),
                             float(z_start), float(dz), prepared.table_u0 * kunit,
                             prepared.table_du / kunit, object_aligned, plane_o,
