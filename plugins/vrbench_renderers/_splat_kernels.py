@@ -140,41 +140,48 @@ def _culled(opaque, r0, r1, c0, c1):
 
 
 @njit(cache=True)
-def _rasterise(sheet, table, ti, tf, qscale, cx, cy, r0, r1, c0, c1, f, gx, gy, gz, shaded):
-    """Add one footprint (table row ``ti`` + fraction ``tf``; ``q = r^2 * qscale`` is the table
-    column; centre ``(cx, cy)`` in tile-local pixels) into the sheet (value, weight, gradient)
-    over the tile-local rectangle ``r0..r1, c0..c1``. Returns the pixels written."""
-    nq = table.shape[1]
-    qmax = np.float32(nq - 1)
-    t1 = np.float32(tf)
-    t0 = np.float32(1.0) - t1
-    npix = 0
-    r2max = qmax / qscale  # squared footprint radius in pixels
+def _footprint_pixels(cx, cy, r0, r1, c0, c1, qscale, qmax, pr, pc, pj, pf):
+    """The pixels of the tile-local rectangle ``r0..r1, c0..c1`` inside the footprint centred
+    at ``(cx, cy)`` (table column ``u = r^2 * qscale < qmax``): rows, columns, the column's
+    integer part and fraction into ``pr, pc, pj, pf``. Returns how many."""
+    n = 0
     for r in range(r0, r1 + 1):
         dy = np.float32(r - cy)
         dy2 = dy * dy
-        if dy2 >= r2max:
-            continue
-        hw = math.sqrt(r2max - dy2)  # the footprint's chord along this row
-        ca = max(c0, int(math.ceil(cx - hw)))
-        cb = min(c1, int(math.floor(cx + hw)))
-        for c in range(ca, cb + 1):
+        for c in range(c0, c1 + 1):
             dx = np.float32(c - cx)
             u = (dx * dx + dy2) * qscale
             if u >= qmax:
                 continue
             j = int(u)
-            fj = u - np.float32(j)
-            w = (t0 * (table[ti, j] + fj * (table[ti, j + 1] - table[ti, j]))
-                 + t1 * (table[ti + 1, j] + fj * (table[ti + 1, j + 1] - table[ti + 1, j])))
-            sheet[r, c, 0] += w * f
-            sheet[r, c, 1] += w
-            if shaded:
-                sheet[r, c, 2] += w * gx
-                sheet[r, c, 3] += w * gy
-                sheet[r, c, 4] += w * gz
-        npix += max(cb - ca + 1, 0)
-    return npix
+            pr[n] = r
+            pc[n] = c
+            pj[n] = j
+            pf[n] = u - np.float32(j)
+            n += 1
+    return n
+
+
+@njit(cache=True)
+def _add_footprint(sheet, ss, table, ti, tf, npx, pr, pc, pj, pf, f, gx, gy, gz, shaded):
+    """Add one footprint slice (table row ``ti`` + fraction ``tf``) over the pixels listed by
+    :func:`_footprint_pixels` into sheet slot ``ss`` (value, weight, gradient)."""
+    t1 = tf
+    t0 = np.float32(1.0) - t1
+    for p in range(npx):
+        j = pj[p]
+        fj = pf[p]
+        a = table[ti, j]
+        b = table[ti + 1, j]
+        w = (t0 * (a + fj * (table[ti, j + 1] - a)) + t1 * (b + fj * (table[ti + 1, j + 1] - b)))
+        r = pr[p]
+        c = pc[p]
+        sheet[ss, r, c, 0] += w * f
+        sheet[ss, r, c, 1] += w
+        if shaded:
+            sheet[ss, r, c, 2] += w * gx
+            sheet[ss, r, c, 3] += w * gy
+            sheet[ss, r, c, 4] += w * gz
 
 
 @njit(cache=True)
@@ -246,8 +253,9 @@ def _composite_sheet(sheet, image, opaque, tin, tout, r0, r1, c0, c1, y0, x0, zf
 
 @njit(cache=True, error_model="numpy")
 def render_tile(t, tile, tiles_x, width, height, nkeys, span, sheet_ring, pending_ring,
-                tile_start, tile_bricks, brick_start, bkey0, brect, ijk, affine, axis, ascending,
-                naxis, value, grad, table, qscale, radius_px, radius_w, z_start, dz, table_u0, table_du,
+                tile_start, tile_bricks, brick_start, bkey0, brect, ijk, affine, axis,
+                ascending, naxis, value, grad, table, qscale, radius_px, radius_w, z_start, dz,
+                table_u0, table_du,
                 object_aligned, plane_o, plane_inv_d, plane_s0, plane_ds, tin, tout, lut,
                 lut_lo, lut_scale, inv_unit, lighting, ldirs, hvecs, lcols, view, threshold,
                 eliminate, image, counters, sheet_used):
@@ -291,11 +299,18 @@ def render_tile(t, tile, tiles_x, width, height, nkeys, span, sheet_ring, pendin
     opaque = np.zeros((ths, tws), dtype=np.uint8)
     nopaque = 0
     area = ths * tws
+    side = int(2.0 * radius_px) + 2
+    pr = np.empty(side * side, dtype=np.int64)  # one footprint's pixels and table columns
+    pc = np.empty(side * side, dtype=np.int64)
+    pj = np.empty(side * side, dtype=np.int64)
+    pf = np.empty(side * side, dtype=np.float32)
+    qmax = np.float32(table.shape[1] - 1)
+    n_footprints = 0
+    n_footprint_pixels = 0
     last_touched = -1
     for k in range(bkey0[tile_bricks[p]], nkeys):
-        if p == pend and npending == 0 and k > last_touched:
-            break
-        if eliminate and nopaque == area:
+        if (p == pend and npending == 0 and k > last_touched) or (eliminate
+                                                                   and nopaque == area):
             break
         # open the bricks whose first key is k
         while p < pend and bkey0[tile_bricks[p]] == k:
@@ -368,6 +383,7 @@ def render_tile(t, tile, tiles_x, width, height, nkeys, span, sheet_ring, pendin
                 gx = grad[q, 0]
                 gy = grad[q, 1]
                 gz = grad[q, 2]
+            npx = _footprint_pixels(cx, cy, r0, r1, c0, c1, qscale, qmax, pr, pc, pj, pf)
             for j in range(nsl):
                 kk = k + j
                 ss = kk % sheet_ring
@@ -377,14 +393,15 @@ def render_tile(t, tile, tiles_x, width, height, nkeys, span, sheet_ring, pendin
                 else:
                     zf = z_start + kk * dz
                     ti, tf = _lookup_row(table, ((zf - z) - table_u0) * table_du)
-                cnt[C_FOOTPRINT_PIXELS] += _rasterise(sheet[ss], table, ti, tf, qscale, cx, cy,
-                                                      r0, r1, c0, c1, f, gx, gy, gz, shaded)
-                cnt[C_FOOTPRINTS] += 1
+                _add_footprint(sheet, ss, table, ti, np.float32(tf), npx, pr, pc, pj, pf, f, gx,
+                               gy, gz, shaded)
                 box[ss, 0] = min(box[ss, 0], c0)
                 box[ss, 1] = max(box[ss, 1], c1)
                 box[ss, 2] = min(box[ss, 2], r0)
                 box[ss, 3] = max(box[ss, 3], r1)
-                last_touched = max(last_touched, kk)
+            n_footprints += nsl
+            n_footprint_pixels += nsl * npx
+            last_touched = max(last_touched, k + nsl - 1)
         # composite sheet k
         ss = k % sheet_ring
         if box[ss, 1] < 0:
@@ -401,12 +418,15 @@ def render_tile(t, tile, tiles_x, width, height, nkeys, span, sheet_ring, pendin
         box[ss, 1] = -1
         box[ss, 2] = ths
         box[ss, 3] = -1
+    cnt[C_FOOTPRINTS] += n_footprints
+    cnt[C_FOOTPRINT_PIXELS] += n_footprint_pixels
 
 
 @njit(cache=True, parallel=True)
 def render_tiles(tile, tiles_x, tiles_y, width, height, nkeys, span, sheet_ring, pending_ring,
-                 tile_start, tile_bricks, brick_start, bkey0, brect, ijk, affine, axis, ascending,
-                 naxis, value, grad, table, qscale, radius_px, radius_w, z_start, dz, table_u0, table_du,
+                 tile_start, tile_bricks, brick_start, bkey0, brect, ijk, affine, axis,
+                 ascending, naxis, value, grad, table, qscale, radius_px, radius_w, z_start, dz,
+                 table_u0, table_du,
                  object_aligned, plane_o, plane_inv_d, plane_s0, plane_ds, tin, tout, lut,
                  lut_lo, lut_scale, inv_unit, lighting, ldirs, hvecs, lcols, view, threshold,
                  eliminate, image, counters, sheet_used):
@@ -414,8 +434,9 @@ def render_tiles(tile, tiles_x, tiles_y, width, height, nkeys, span, sheet_ring,
     ``sheet_used[k]`` is set to 1 where some tile composited sheet ``k``."""
     for t in prange(tiles_x * tiles_y):
         render_tile(np.int64(t), tile, tiles_x, width, height, nkeys, span, sheet_ring,
-                    pending_ring, tile_start, tile_bricks, brick_start, bkey0, brect, ijk, affine,
-                    axis, ascending, naxis, value, grad, table, qscale, radius_px, radius_w, z_start, dz,
-                    table_u0, table_du, object_aligned, plane_o, plane_inv_d, plane_s0,
-                    plane_ds, tin, tout, lut, lut_lo, lut_scale, inv_unit, lighting, ldirs,
-                    hvecs, lcols, view, threshold, eliminate, image, counters, sheet_used)
+                    pending_ring, tile_start, tile_bricks, brick_start, bkey0, brect, ijk,
+                    affine, axis, ascending, naxis, value, grad, table, qscale, radius_px,
+                    radius_w, z_start, dz, table_u0, table_du, object_aligned, plane_o,
+                    plane_inv_d, plane_s0, plane_ds, tin, tout, lut, lut_lo, lut_scale,
+                    inv_unit, lighting, ldirs, hvecs, lcols, view, threshold, eliminate, image,
+                    counters, sheet_used)
