@@ -43,8 +43,14 @@ HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
 
 SCENES = ("aneurism", "skull", "fuel", "neghip", "shockwave", "marschner_lobb")
+# the configuration the issue's target is measured with (FAST); the others change one thing
+FAST = {"kernel_radius": 1.58, "gaussian_sigma": 0.4, "relevance": "kernel"}
 VARIANTS = {
     "splat": {},
+    "splat-fast": FAST,
+    "splat-fast-r2.0": {**FAST, "kernel_radius": 2.0, "gaussian_sigma": 0.45},
+    "splat-fast-no-ese": {**FAST, "early_splat_elimination": False},
+    "splat-fast-object": {**FAST, "sheets": "object-aligned"},
     "splat-r1.58": {"kernel_radius": 1.58},
     "splat-kernel": {"relevance": "kernel"},
     "splat-no-ese": {"early_splat_elimination": False},
@@ -58,16 +64,70 @@ def _parse_args(argv):
     p.add_argument("--scenes", default=",".join(SCENES))
     p.add_argument("--variants", default=",".join(VARIANTS),
                    help=f"comma-separated subset of {', '.join(VARIANTS)}")
+    p.add_argument("--variant", action="append", default=[], metavar="NAME:KEY=V,KEY=V",
+                   help="an extra splat variant (its own name and parameters)")
+    p.add_argument("--threads", type=int, default=None, help="numba threads (default: "
+                   "numba's)")
+    p.add_argument("--popping-params", default="", metavar="KEY=V,KEY=V",
+                   help="splat parameters of the popping rotation (both sheets options)")
     p.add_argument("--size", type=int, default=256)
     p.add_argument("--views", type=int, default=24, help="fixed random views (24)")
     p.add_argument("--repeats", type=int, default=3)
     p.add_argument("--reference-param", action="append", default=[], metavar="KEY=VALUE")
     p.add_argument("--no-reference", action="store_true")
+    cache = os.environ.get("VRBENCH_CACHE")
+    p.add_argument("--reference-cache", type=Path,
+                   default=Path(cache) / "splat_vs_raycast_refs" if cache else None,
+                   help="folder keeping the reference images between runs (default: "
+                   "$VRBENCH_CACHE/splat_vs_raycast_refs)")
     p.add_argument("--popping-scene", default="fuel", help="scene of the popping rotation "
                    "('' to skip)")
     p.add_argument("--popping-step", type=float, default=0.5)
     p.add_argument("--data-dir", type=Path, default=None)
     return p.parse_args(argv)
+
+
+def _variants(args) -> dict:
+    from _bench_support import parse_key_values
+
+    out = {}
+    for v in [v for v in args.variants.split(",") if v]:
+        if v not in VARIANTS:
+            raise SystemExit(f"unknown variant {v!r}; known: {', '.join(VARIANTS)} (or give "
+                             "--variant NAME:KEY=V,...)")
+        out[v] = VARIANTS[v]
+    for text in args.variant:
+        name, _, rest = text.partition(":")
+        out[name] = parse_key_values([kv for kv in rest.split(",") if kv], "--variant")
+    return out
+
+
+def _references(scene, volume, scenario, cameras, args, reference_params, rec):
+    """The reference images of the views, from ``--reference-cache`` where they were stored
+    by an earlier run with the same scene, size, views and reference parameters."""
+    import hashlib
+
+    import numpy as np
+    from vrbench_renderers.reference import ReferenceRenderer
+
+    tag = hashlib.sha1(json.dumps([scene, args.size, args.views, reference_params],
+                                  sort_keys=True).encode()).hexdigest()[:12]
+    cache = args.reference_cache
+    files = [cache / f"{scene}_{tag}_{i}.npy" for i in range(len(cameras))] if cache else []
+    if files and all(f.exists() for f in files):
+        rec["reference_cached"] = True
+        return [np.load(f) for f in files]
+    rr = ReferenceRenderer()
+    prep = rr.prepare(volume, scenario, rr.make_params(reference_params))
+    t0 = time.perf_counter()
+    refs = [np.asarray(rr.render(prep, cam, args.size, args.size).image) for cam in cameras]
+    rec["reference_s"] = time.perf_counter() - t0
+    rec["reference_cached"] = False
+    if cache:
+        cache.mkdir(parents=True, exist_ok=True)
+        for f, img in zip(files, refs, strict=True):
+            np.save(f, img)
+    return refs
 
 
 def _cameras(volume, scenario, directions):
@@ -84,7 +144,6 @@ def _luminance(img) -> float:
 def run_scene(scene, args, reference_params) -> dict:
     from _bench_support import load_volume, time_renderers, view_directions
     from vrbench_renderers.raycast import RaycastRenderer
-    from vrbench_renderers.reference import ReferenceRenderer
     from vrbench_renderers.splat import SplatRenderer
 
     from vrbench.metrics import compare_images
@@ -95,9 +154,9 @@ def run_scene(scene, args, reference_params) -> dict:
     cameras = _cameras(volume, scenario, view_directions(args.views))
     renderers = {"raycast": RaycastRenderer()}
     params = {"raycast": RaycastRenderer.make_params({})}
-    for v in args.variants.split(","):
+    for v, kv in _variants(args).items():
         renderers[v] = SplatRenderer()
-        params[v] = SplatRenderer.make_params(VARIANTS[v])
+        params[v] = SplatRenderer.make_params(kv)
     timings = time_renderers(renderers, volume, scenario, params, cameras, args.size,
                              args.size, args.repeats)
     threads = _threads()
@@ -105,11 +164,7 @@ def run_scene(scene, args, reference_params) -> dict:
            "renderers": {}}
     refs = []
     if not args.no_reference:
-        rr = ReferenceRenderer()
-        prep = rr.prepare(volume, scenario, rr.make_params(reference_params))
-        t0 = time.perf_counter()
-        refs = [rr.render(prep, cam, args.size, args.size).image for cam in cameras]
-        rec["reference_s"] = time.perf_counter() - t0
+        refs = _references(scene, volume, scenario, cameras, args, reference_params, rec)
     base = timings["raycast"].median_frame_s
     for name, t in timings.items():
         r = {"params": params[name].model_dump(mode="json"), "prepare_s": t.prepare_s,
@@ -117,10 +172,14 @@ def run_scene(scene, args, reference_params) -> dict:
              "ratio_to_raycast": t.median_frame_s / base,
              "per_view_median_s": [statistics.median(v) for v in t.frame_s]}
         if refs:
-            errs = [compare_images(img, ref, background=scenario.background)["rmse"]
-                    for img, ref in zip(t.images, refs, strict=True)]
+            metrics = [compare_images(img, ref, background=scenario.background)
+                       for img, ref in zip(t.images, refs, strict=True)]
+            errs = [m["rmse"] for m in metrics]
             r["rmse_median"] = statistics.median(errs)
             r["rmse_per_view"] = errs
+            flips = [m["flip"] for m in metrics]
+            r["flip_median"] = statistics.median(flips)
+            r["flip_per_view"] = flips
         if name != "raycast":
             c = {k: statistics.median(cv[k] for cv in t.counters) for k in t.counters[0]}
             r["counters_median"] = c
@@ -132,6 +191,9 @@ def run_scene(scene, args, reference_params) -> dict:
     if refs:
         rec["rmse_ratio_to_raycast"] = {
             n: r["rmse_median"] / rec["renderers"]["raycast"]["rmse_median"]
+            for n, r in rec["renderers"].items()}
+        rec["flip_ratio_to_raycast"] = {
+            n: r["flip_median"] / rec["renderers"]["raycast"]["flip_median"]
             for n, r in rec["renderers"].items()}
     return rec
 
@@ -150,8 +212,12 @@ def popping(scene, args) -> dict:
     cameras = _cameras(volume, scenario, dirs)
     out = {"scene": scene, "angles_deg": angles, "elevation_z": 0.3, "size": 128}
     for sheets in ("image-aligned", "object-aligned"):
+        from _bench_support import parse_key_values
+
+        kv = parse_key_values([x for x in args.popping_params.split(",") if x],
+                              "--popping-params")
         r = SplatRenderer()
-        prep = r.prepare(volume, scenario, r.make_params({"sheets": sheets}))
+        prep = r.prepare(volume, scenario, r.make_params({**kv, "sheets": sheets}))
         lum = [_luminance(r.render(prep, cam, 128, 128).image) for cam in cameras]
         rel = [abs(b - a) / max(a, 1e-12) for a, b in zip(lum, lum[1:], strict=False)]
         out[sheets] = {"mean_luminance": lum, "max_rel_change": max(rel),
@@ -171,6 +237,10 @@ def main(argv=None) -> int:
     from _bench_support import parse_key_values
 
     args = _parse_args(argv)
+    if args.threads:
+        import numba
+
+        numba.set_num_threads(args.threads)
     reference_params = parse_key_values(args.reference_param, "--reference-param")
     result = {"benchmark": "splat_vs_raycast", "size": args.size, "views": args.views,
               "repeats": args.repeats, "reference_params": reference_params,
@@ -182,9 +252,13 @@ def main(argv=None) -> int:
         rec["wall_s"] = time.perf_counter() - t0
         rec["load_after"] = os.getloadavg()
         result["scenes"].append(rec)
-        print(json.dumps({scene: {n: (round(r["median_frame_s"] * 1e3, 1),
-                                      round(r.get("rmse_median", float("nan")), 4))
-                                  for n, r in rec["renderers"].items()}}), flush=True)
+        for n, r in rec["renderers"].items():
+            print(f"{scene:15s} {n:20s} {r['median_frame_s'] * 1e3:9.1f} ms "
+                  f"x{r['ratio_to_raycast']:6.2f}  rmse {r.get('rmse_median', float('nan')):.4f}"
+                  f" x{rec.get('rmse_ratio_to_raycast', {}).get(n, float('nan')):5.2f}  flip "
+                  f"{r.get('flip_median', float('nan')):.4f}"
+                  f" x{rec.get('flip_ratio_to_raycast', {}).get(n, float('nan')):5.2f}",
+                  flush=True)
         args.out.parent.mkdir(parents=True, exist_ok=True)
         args.out.write_text(json.dumps(result, indent=1))
     if args.popping_scene:

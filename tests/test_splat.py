@@ -238,6 +238,7 @@ def test_early_splat_elimination_stays_within_its_bound(sheets):
     assert on.counters["footprints_culled"] > 0 and on.counters["pixels_skipped"] > 0
     assert off.counters["footprints_culled"] == 0 and off.counters["pixels_skipped"] == 0
     assert on.counters["footprints"] < off.counters["footprints"]
+    assert off.counters["splat_voxels_culled_by_blocks"] == 0
     bound = (1 - 0.95) * max(1.0, float(off.image.max())) + 1e-5
     assert np.abs(on.image - off.image).max() <= bound
 
@@ -310,3 +311,63 @@ def test_perspective_is_declared_unsupported():
 def test_conformance_kit(sheets):
     report = check_renderer("splat", params={"sheets": sheets})
     assert report.ok
+
+
+def test_kernel_relevance_drops_only_voxels_whose_kernel_ball_is_transparent():
+    """Brute force on an anisotropic grid: every voxel the 'kernel' list drops has only values
+    the transfer function maps to zero opacity within its kernel radius (world distance)."""
+    shell = sphere_shell(10)
+    vol = Volume("aniso shell", np.ascontiguousarray(shell.data[::2]), (1.0, 1.0, 2.0))
+    sc = _scenario([[0.5, 0.0], [0.6, 0.9], [0.7, 0.0]])
+    r = SplatRenderer()
+    prm = r.make_params({"relevance": "kernel", "kernel_radius": 1.58, "resample": "none"})
+    prep = r.prepare(vol, sc, prm)
+    kept = np.zeros(vol.shape, dtype=bool)
+    kept[prep.ijk[:, 2], prep.ijk[:, 1], prep.ijk[:, 0]] = True
+    assert 0 < kept.sum() < kept.size
+    lut = build_lookup_table(sc.classification, vol)
+    xs = lut.lo + np.arange(lut.rgba.shape[0]) / lut.scale
+    reach = prm.kernel_radius * max(vol.spacing)
+    nz, ny, nx = vol.shape
+    zz, yy, xx = np.meshgrid(np.arange(nz), np.arange(ny), np.arange(nx), indexing="ij")
+    for k, j, i in zip(*np.nonzero(~kept), strict=True):
+        d2 = ((xx - i) * vol.spacing[0]) ** 2 + ((yy - j) * vol.spacing[1]) ** 2 \
+            + ((zz - k) * vol.spacing[2]) ** 2
+        vals = vol.data[d2 <= reach * reach]
+        inside = (xs >= vals.min() - 1 / lut.scale) & (xs <= vals.max() + 1 / lut.scale)
+        assert not lut.rgba[inside, 3].any(), (i, j, k, vals.min(), vals.max())
+
+
+def test_isotropic_resampling_interpolates_linearly_and_keeps_the_box():
+    from vrbench_renderers.splat import isotropic_volume
+
+    rng = np.random.default_rng(3)
+    vol = Volume("aniso", rng.random((4, 5, 6), dtype=np.float32), (1.0, 2.0, 3.0))
+    iso = isotropic_volume(vol)
+    assert iso.spacing == (1.0, 1.0, 1.0) and iso.shape == (10, 9, 6)
+    zi = np.arange(10) / 3.0
+    want = np.empty((10, 5, 6))
+    for j in range(5):
+        for i in range(6):
+            want[:, j, i] = np.interp(zi, np.arange(4), vol.data[:, j, i])
+    yi = np.arange(9) / 2.0
+    want = np.stack([np.stack([np.interp(yi, np.arange(5), want[k, :, i]) for i in range(6)],
+                              axis=1) for k in range(10)])
+    assert np.abs(iso.data - want).max() < 1e-5
+    # the same voxel-centre box in world units
+    assert [(n - 1) * s for n, s in zip(iso.dims, iso.spacing, strict=True)] == \
+        [(n - 1) * s for n, s in zip(vol.dims, vol.spacing, strict=True)]
+    assert isotropic_volume(sphere_shell(8)) is not None
+
+
+def test_isotropic_resampling_renders_close_to_the_grid_as_it_is():
+    shell = sphere_shell(16)
+    vol = Volume("aniso shell", np.ascontiguousarray(shell.data[::2]), (1.0, 1.0, 2.0))
+    sc = _scenario(SEMI, shaded=True)
+    cam = _camera(vol)
+    iso = _render(vol, sc, cam, 24, 24, kernel_radius=1.58, gaussian_sigma=0.45)
+    raw = _render(vol, sc, cam, 24, 24, kernel_radius=1.58, gaussian_sigma=0.45,
+                  resample="none")
+    assert iso.image[..., 3].max() > 0.3
+    assert iso.counters["voxels_projected"] > raw.counters["voxels_projected"]
+    assert 0 < _rmse(iso.image, raw.image) < 0.05, _rmse(iso.image, raw.image)
