@@ -1,10 +1,11 @@
 """numba kernels of the ``splat`` renderer (see :mod:`vrbench_renderers.splat` for the method).
 
-Per view: :func:`transform_voxels` projects the relevant voxels, :func:`bin_voxels` buckets
-them by image band and by first sheet (a counting sort), then :func:`render_bands` renders
-every band of image rows on its own (a parallel loop over bands): the band's sheets front to
-back, each rasterised from the footprint table, classified, shaded and composited over the
-region its footprints touched.
+Per view: :func:`bin_bricks` lists, per tile of pixels, the bricks of relevant voxels whose
+footprints reach it, in the order of their first sheet; then :func:`render_tiles` renders every
+tile on its own (a parallel loop over tiles): the tile's sheets front to back, each brick
+opened at its first sheet (or culled whole by the occlusion map), its voxels projected and held
+until their own first sheet, where each adds all its footprint slices to a ring of sheets; each
+sheet then classified, shaded and composited over the region its footprints touched.
 """
 
 from __future__ import annotations
@@ -16,7 +17,7 @@ from numba import njit, prange
 
 from vrbench.kernels import compositing, geometry, sampling, shading, transfer
 
-# counters, per band
+# counters, per tile
 C_FOOTPRINTS = 0
 C_CULLED = 1
 C_FOOTPRINT_PIXELS = 2

@@ -4,37 +4,47 @@ sheet buffers (Westover 1990, Mueller and Yagel 1996) whose brightness pops.
 
 The method, as implemented (numba, float32, orthographic):
 
+- **Grid.** With ``resample = "isotropic"`` an anisotropic grid whose spacings are integer
+  multiples of the smallest is first resampled by linear interpolation to that spacing (the
+  same voxel-centre box; the raycaster's trilinear field at those points), so the kernel need
+  not be as wide as the coarsest spacing.
 - **Kernel.** Each relevant voxel is a spherical Gaussian ``exp(-d^2 / (2 sigma^2))`` cut off
-  at ``kernel_radius``, ``d`` measured in kernel units: the largest voxel spacing, so the
-  kernels cover an anisotropic grid without gaps (on anisotropic data the kernel is wider
-  than the fine spacings need). Where the image's pixels are larger than a kernel unit
-  (minification) and ``antialias`` is on, the kernel is stretched across the image plane by
-  their ratio so every footprint covers at least its pixel spacing (the anti-aliasing of
-  Swan et al. 1997, "An anti-aliasing technique for splatting").
+  at ``kernel_radius``, ``d`` measured in kernel units: the largest voxel spacing (of the grid
+  splatted), so the kernels cover an anisotropic grid without gaps. Where the image's pixels
+  are larger than a kernel unit (minification) and ``antialias`` is on, the kernel is
+  stretched across the image plane by their ratio so every footprint covers at least its
+  pixel spacing (the anti-aliasing of Swan et al. 1997, "An anti-aliasing technique for
+  splatting"; ``relevance = "exact"`` holds only without the stretch).
 - **Footprint table** (prepare). Image-aligned: the kernel integrated exactly (``erf``) over a
   slab of ``slab_width`` voxels, as a function of the slab's front relative to the kernel
   centre (``footprint_resolution`` rows per kernel radius) and of the squared distance ``r^2``
   across the image plane (``footprint_resolution`` columns); object-aligned: one row, the
   kernel integrated along the whole ray. Looked up bilinearly.
-- **Relevant voxels** (prepare; ``relevance = "exact"``). A voxel is dropped only when every
-  value within its reach (``2 kernel_radius + slab_width`` kernel units image-aligned,
-  ``2 sqrt(3) kernel_radius`` object-aligned; a box of voxels around it) lies in a range the
-  transfer function maps to
-  zero opacity (one table entry of margin). Because the sheets are normalised (below), every
-  sheet value a dropped voxel could take part in is then a weighted mean of values in that
-  range, transparent with or without it: dropping it never changes the image.
-  ``relevance = "kernel"`` uses the kernel radius as the reach (closer to the paper's list of
-  voxels that can themselves produce opacity): fewer voxels, but a dropped transparent voxel
-  near a surface no longer pulls the sheet values next to it, so the surface moves slightly.
-- **Per view.** The relevant voxels' centres are transformed to the screen; each is bucketed
-  (a counting sort) by the bands of ``BAND`` image rows its footprint reaches and by its first
-  slab; the bands render in parallel, each independently. Image-aligned: the slabs of
-  ``slab_width`` voxels perpendicular to the view, from the first kernel's front to the last
-  kernel's back; every kernel overlapping a slab adds its footprint slice, scaled by the
-  voxel's value (and its central-difference gradient for shaded scenes), to the slab's sheet
-  buffers together with the footprint weight itself. Object-aligned: one sheet per voxel slice
-  perpendicular to the principal axis (the axis most parallel to the view), front to back; each
-  voxel adds its whole footprint to its slice's sheet.
+- **Relevant voxels** (prepare). ``relevance = "kernel"`` (the issue's definition): a voxel is
+  dropped when every value within its kernel radius (the ellipsoid of voxels within that
+  world distance) lies in a range the transfer function maps to zero opacity (one table entry
+  of margin). Such a voxel can produce no opacity itself, but it would still have pulled the
+  normalised sheet values (below) next to a surface, which therefore moves slightly.
+  ``relevance = "exact"`` uses the box of ``2 kernel_radius + slab_width`` kernel units
+  image-aligned (``2 sqrt(3) kernel_radius`` object-aligned) instead: every sheet value a
+  dropped voxel could take part in is then a weighted mean of values in a transparent range,
+  transparent with or without it, so dropping it never changes the image (up to the float
+  rounding of another summation order). The relevant voxels are grouped by bricks of
+  ``brick_size``^3 voxels.
+- **Per view.** Each brick's box is projected (an affine map: orthographic) to the pixel
+  rectangle its footprints can reach and the range of sheets they can start in; the bricks are
+  binned into tiles of ``TILE`` x ``TILE`` pixels, in the order of their first sheet, and the
+  tiles render in parallel, each independently: sheets front to back, a brick opened at its
+  first sheet (culled whole when every pixel of its rectangle in the tile is opaque), its
+  voxels projected and held in lists by their own first sheet; there each voxel is culled
+  against the occlusion map or adds all its footprint slices at once into a ring of the sheets
+  ahead. Image-aligned: the slabs of ``slab_width`` voxels perpendicular to the view, from the
+  first kernel's front to the last kernel's back; every kernel overlapping a slab adds its
+  footprint slice, scaled by the voxel's value (and its central-difference gradient for shaded
+  scenes), to the slab's sheet buffers together with the footprint weight itself.
+  Object-aligned: one sheet per voxel slice perpendicular to the principal axis (the axis most
+  parallel to the view), front to back; each voxel adds its whole footprint to its slice's
+  sheet.
 - **Sheets** (post-classified). Each sheet pixel's value is the weighted mean
   ``sum(w f) / sum(w)`` (normalised splatting: no ripple from the truncated kernel, no dark
   seams), likewise its gradient. It is classified with the 4096-entry table, its opacity
@@ -43,11 +53,11 @@ The method, as implemented (numba, float32, orthographic):
   between slices along the ray (object-aligned: the sheet counts where its plane meets the
   ray inside the box), shaded with eq. 9 (:func:`vrbench.kernels.shading.phong`, two-sided; a
   zero gradient gives ambient only) and composited front to back. Only the rectangle of the
-  sheet that footprints touched is visited.
+  tile's sheet that footprints touched is visited.
 - **Early splat elimination** (``early_splat_elimination``). A pixel whose opacity reaches
-  ``occlusion_threshold`` is marked in the band's occlusion map and composited no more; a
-  footprint every pixel of which is marked is not rasterised (the voxel was still
-  transformed). With it off, every footprint is rasterised and every sheet pixel composited,
+  ``occlusion_threshold`` is marked in the tile's occlusion map and composited no more; a
+  brick, or a voxel, every pixel of whose rectangle is marked when its first sheet comes is
+  not splatted. With it off, every footprint is rasterised and every sheet pixel composited,
   and the images differ by at most ``1 - occlusion_threshold`` times the largest shaded colour.
 
 Counters (:mod:`vrbench.counters`): ``voxels_projected`` (relevant voxels transformed),
@@ -56,7 +66,8 @@ rasterised), ``footprints_culled`` (by the occlusion map), ``slices`` (sheets co
 ``fragments`` (sheet pixels composited with opacity > 0), ``pixels_skipped`` (sheet pixels
 passed over as already opaque), ``samples_shaded``; its own: ``splat_relevant_voxels``,
 ``splat_footprint_pixels`` (pixels written by footprints), ``splat_sheet_pixels_classified``,
-``splat_sheet_pieces`` (sheets composited, counted once per band of rows that composited it).
+``splat_sheet_pieces`` (sheets composited, counted once per tile that composited it),
+``splat_voxels_culled_by_blocks`` (voxels of bricks culled whole).
 """
 
 from __future__ import annotations
