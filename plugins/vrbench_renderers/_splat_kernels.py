@@ -278,6 +278,8 @@ def render_tile(t, tile, tiles_x, width, height, nkeys, span, sheet_ring, pendin
     cnt = counters[t]
     shaded = lighting[0] > 0.0
     nch = 5 if shaded else 2
+    pmask = pending_ring - 1  # both rings hold a power of two of entries
+    smask = sheet_ring - 1
     cap = 0
     for m in range(p, pend):
         b = tile_bricks[m]
@@ -342,7 +344,7 @@ def render_tile(t, tile, tiles_x, width, height, nkeys, span, sheet_ring, pendin
                     kq = int(math.floor((z - radius_w - z_start) / dz))
                 if kq < k or kq >= nkeys:
                     continue
-                s = kq % pending_ring
+                s = kq & pmask
                 vid[used] = q
                 pcx[used] = cx
                 pcy[used] = cy
@@ -352,7 +354,7 @@ def render_tile(t, tile, tiles_x, width, height, nkeys, span, sheet_ring, pendin
                 used += 1
                 npending += 1
         # splat the voxels whose first key is k
-        s = k % pending_ring
+        s = k & pmask
         m = head[s]
         head[s] = -1
         while m >= 0:
@@ -387,7 +389,7 @@ def render_tile(t, tile, tiles_x, width, height, nkeys, span, sheet_ring, pendin
             npx = _footprint_pixels(cx, cy, r0, r1, c0, c1, qscale, qmax, pr, pc, pj, pf)
             for j in range(nsl):
                 kk = k + j
-                ss = kk % sheet_ring
+                ss = kk & smask
                 if object_aligned:
                     ti = 0
                     tf = 0.0
@@ -404,7 +406,7 @@ def render_tile(t, tile, tiles_x, width, height, nkeys, span, sheet_ring, pendin
             n_footprint_pixels += nsl * npx
             last_touched = max(last_touched, k + nsl - 1)
         # composite sheet k
-        ss = k % sheet_ring
+        ss = k & smask
         if box[ss, 1] < 0:
             continue
         zf = z_start + k * dz
