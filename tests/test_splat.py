@@ -371,3 +371,18 @@ def test_isotropic_resampling_renders_close_to_the_grid_as_it_is():
     assert iso.image[..., 3].max() > 0.3
     assert iso.counters["voxels_projected"] > raw.counters["voxels_projected"]
     assert 0 < _rmse(iso.image, raw.image) < 0.05, _rmse(iso.image, raw.image)
+
+
+def test_volume_gradient_shades_like_the_splatted_one():
+    """The grid's gradient at the sheet pixel and the splatted gradient estimate the same
+    normal on a smooth shell: the shaded images agree closely; unshaded, bit for bit."""
+    vol = sphere_shell(24)
+    cam = _camera(vol)
+    sc = _scenario(SEMI, shaded=True)
+    spl = _render(vol, sc, cam, 32, 32)
+    grid = _render(vol, sc, cam, 32, 32, gradient="volume")
+    assert grid.image[..., 3].max() > 0.5
+    assert _rmse(spl.image, grid.image) < 0.01, _rmse(spl.image, grid.image)
+    plain = _scenario(SEMI)
+    assert np.array_equal(_render(vol, plain, cam, 32, 32).image,
+                          _render(vol, plain, cam, 32, 32, gradient="volume").image)

@@ -186,16 +186,36 @@ def _add_footprint(sheet, ss, table, ti, tf, npx, pr, pc, pj, pf, f, gx, gy, gz,
 
 
 @njit(cache=True)
+def _field_gradient(field, x, y, z, pdir):
+    """The grid's gradient (float32, world units) at the index-space point ``(x, y, z)``,
+    clamped into the grid; ``pdir[3:]`` are the spacings."""
+    nz, ny, nx = field.shape
+    x = min(max(x, 0.0), nx - 1.0)
+    y = min(max(y, 0.0), ny - 1.0)
+    z = min(max(z, 0.0), nz - 1.0)
+    i0 = min(int(x), nx - 2)
+    j0 = min(int(y), ny - 2)
+    k0 = min(int(z), nz - 2)
+    return sampling.central_gradient(field, i0, j0, k0, np.float32(x - i0), np.float32(y - j0),
+                                     np.float32(z - k0), np.float32(pdir[3]),
+                                     np.float32(pdir[4]), np.float32(pdir[5]))
+
+
+@njit(cache=True)
 def _composite_sheet(sheet, image, opaque, tin, tout, r0, r1, c0, c1, y0, x0, zf, zb,
                      object_aligned, plane_o, plane_inv_d, plane_s, lut, lut_lo, lut_scale,
                      inv_unit, lighting, ldirs, hvecs, lcols, vx, vy, vz, threshold, eliminate,
-                     counters):
+                     counters, volume_gradient, field, porig, pdir):
     """Classify, shade and composite the sheet's pixels in the tile-local rectangle (the tile's
     corner at image row ``y0``, column ``x0``), then clear them. Image-aligned: the slab
     ``[zf, zb]`` clipped to the pixel's box range; object-aligned: the sheet is the index plane
     ``plane_s`` along the principal axis, met by the pixel's ray at depth
-    ``(plane_s - plane_o[r, c]) * plane_inv_d``, and it stands for ``zb - zf``. Returns how many
-    pixels became opaque."""
+    ``(plane_s - plane_o[r, c]) * plane_inv_d``, and it stands for ``zb - zf``. With
+    ``volume_gradient`` the shading normal is the grid's central-difference gradient
+    (:func:`vrbench.kernels.sampling.central_gradient`) at the pixel's ray (index-space origin
+    ``porig[r, c]``, direction ``pdir[:3]`` per world unit of depth) in the middle of the slab's
+    part inside the box (object-aligned: where it meets the sheet's plane), ``pdir[3:]`` the
+    spacings; otherwise the splatted gradient. Returns how many pixels became opaque."""
     shaded = lighting[0] > 0.0
     newly = 0
     for r in range(r0, r1 + 1):
@@ -206,9 +226,11 @@ def _composite_sheet(sheet, image, opaque, tin, tout, r0, r1, c0, c1, y0, x0, zf
                 continue
             ic = c + x0
             v = sheet[r, c, 0] / w
-            gx = sheet[r, c, 2]
-            gy = sheet[r, c, 3]
-            gz = sheet[r, c, 4]
+            gx = gy = gz = np.float32(0.0)
+            if shaded and not volume_gradient:
+                gx = sheet[r, c, 2]
+                gy = sheet[r, c, 3]
+                gz = sheet[r, c, 4]
             for ch in range(sheet.shape[2]):
                 sheet[r, c, ch] = 0.0
             if eliminate and opaque[r, c]:
@@ -225,13 +247,20 @@ def _composite_sheet(sheet, image, opaque, tin, tout, r0, r1, c0, c1, y0, x0, zf
                 length = min(zb, t1) - max(zf, t0)
                 if length <= 0.0:
                     continue
+                tp = 0.5 * (min(zb, t1) + max(zf, t0))
             counters[C_CLASSIFIED] += 1
             a, sr, sg, sb = transfer.lookup(lut, v, lut_lo, lut_scale)
             if a <= 0.0:
                 continue
             a = transfer.correct_opacity(a, np.float32(length * inv_unit))
             if shaded:
-                inv = np.float32(1.0) / w
+                if volume_gradient:
+                    gx, gy, gz = _field_gradient(field, porig[ir, ic, 0] + pdir[0] * tp,
+                                                 porig[ir, ic, 1] + pdir[1] * tp,
+                                                 porig[ir, ic, 2] + pdir[2] * tp, pdir)
+                    inv = np.float32(1.0)
+                else:
+                    inv = np.float32(1.0) / w
                 sr, sg, sb = shading.phong(
                     sr, sg, sb, gx * inv, gy * inv, gz * inv, np.float32(lighting[5]),
                     np.float32(vx), np.float32(vy), np.float32(vz), np.float32(lighting[1]),
@@ -259,7 +288,7 @@ def render_tile(t, tile, tiles_x, width, height, nkeys, span, sheet_ring, pendin
                 table_u0, table_du,
                 object_aligned, plane_o, plane_inv_d, plane_s0, plane_ds, tin, tout, lut,
                 lut_lo, lut_scale, inv_unit, lighting, ldirs, hvecs, lcols, view, threshold,
-                eliminate, image, counters, sheet_used):
+                eliminate, image, counters, sheet_used, volume_gradient, field, porig, pdir):
     """Render the tile ``t``: its sheets front to back (see the module).
 
     Its bricks come in the order of their first key; a brick is opened at the sheet of its
@@ -277,7 +306,7 @@ def render_tile(t, tile, tiles_x, width, height, nkeys, span, sheet_ring, pendin
         return
     cnt = counters[t]
     shaded = lighting[0] > 0.0
-    nch = 5 if shaded else 2
+    nch = 5 if shaded and not volume_gradient else 2
     pmask = pending_ring - 1  # both rings hold a power of two of entries
     smask = sheet_ring - 1
     cap = 0
@@ -382,7 +411,7 @@ def render_tile(t, tile, tiles_x, width, height, nkeys, span, sheet_ring, pendin
                 continue
             f = value[q]
             gx = gy = gz = np.float32(0.0)
-            if shaded:
+            if shaded and not volume_gradient:
                 gx = grad[q, 0]
                 gy = grad[q, 1]
                 gz = grad[q, 2]
@@ -397,7 +426,7 @@ def render_tile(t, tile, tiles_x, width, height, nkeys, span, sheet_ring, pendin
                     zf = z_start + kk * dz
                     ti, tf = _lookup_row(table, ((zf - z) - table_u0) * table_du)
                 _add_footprint(sheet, ss, table, ti, np.float32(tf), npx, pr, pc, pj, pf, f, gx,
-                               gy, gz, shaded)
+                               gy, gz, nch == 5)
                 box[ss, 0] = min(box[ss, 0], c0)
                 box[ss, 1] = max(box[ss, 1], c1)
                 box[ss, 2] = min(box[ss, 2], r0)
@@ -416,7 +445,8 @@ def render_tile(t, tile, tiles_x, width, height, nkeys, span, sheet_ring, pendin
                                     box[ss, 0], box[ss, 1], y0, x0, zf, zf + dz, object_aligned,
                                     plane_o, plane_inv_d, plane_s0 + k * plane_ds, lut, lut_lo,
                                     lut_scale, inv_unit, lighting, ldirs, hvecs, lcols, view[0],
-                                    view[1], view[2], threshold, eliminate, cnt)
+                                    view[1], view[2], threshold, eliminate, cnt,
+                                    volume_gradient, field, porig, pdir)
         box[ss, 0] = tws
         box[ss, 1] = -1
         box[ss, 2] = ths
@@ -432,7 +462,7 @@ def render_tiles(tile, tiles_x, tiles_y, width, height, nkeys, span, sheet_ring,
                  table_u0, table_du,
                  object_aligned, plane_o, plane_inv_d, plane_s0, plane_ds, tin, tout, lut,
                  lut_lo, lut_scale, inv_unit, lighting, ldirs, hvecs, lcols, view, threshold,
-                 eliminate, image, counters, sheet_used):
+                 eliminate, image, counters, sheet_used, volume_gradient, field, porig, pdir):
     """Every tile in parallel (:func:`render_tile`); ``image`` starts at zero;
     ``sheet_used[k]`` is set to 1 where some tile composited sheet ``k``."""
     for t in prange(tiles_x * tiles_y):
@@ -442,4 +472,4 @@ def render_tiles(tile, tiles_x, tiles_y, width, height, nkeys, span, sheet_ring,
                     radius_w, z_start, dz, table_u0, table_du, object_aligned, plane_o,
                     plane_inv_d, plane_s0, plane_ds, tin, tout, lut, lut_lo, lut_scale,
                     inv_unit, lighting, ldirs, hvecs, lcols, view, threshold, eliminate, image,
-                    counters, sheet_used)
+                    counters, sheet_used, volume_gradient, field, porig, pdir)

@@ -114,6 +114,12 @@ class SplatParams(RendererParams):
         "next to a surface, which moves it slightly).")
     relevant_only: bool = Field(True, description="Keep only the relevant voxels (does not "
                                 "change the image); False splats every voxel.")
+    gradient: Literal["splatted", "volume"] = Field(
+        "splatted", description="Shading normal of a shaded scene: 'splatted', the voxels' "
+        "central-difference gradients splatted with their values (three more sheet channels); "
+        "'volume', the grid's central-difference gradient, trilinearly interpolated, at the "
+        "pixel's ray in the middle of the slab (the raycaster's estimator), computed only for "
+        "the sheet pixels that are composited.")
     brick_size: int = Field(8, ge=1, le=64, description="Voxels per side of the bricks the "
                             "relevant voxels are grouped in: a brick is projected and tested "
                             "against the occlusion map as a whole before its voxels are.")
@@ -376,7 +382,7 @@ class SplatRenderer(Renderer):
                 brick_box[:, 2 * a + 1] = np.maximum.reduceat(idx, brick_start[:-1])
         ijk = np.ascontiguousarray(np.stack([ix, jy, kz], axis=1), dtype=np.int32)
         value = np.ascontiguousarray(data[kz, jy, ix], dtype=np.float32)
-        if scenario.shaded:
+        if scenario.shaded and params.gradient == "splatted":
             grad = np.empty((ijk.shape[0], 3), dtype=np.float32)
             hx, hy, hz = (np.float32(h) for h in volume.spacing)
             sk.grid_gradients(np.ascontiguousarray(data, dtype=np.float32), ijk, hx, hy, hz,
@@ -487,6 +493,18 @@ class SplatRenderer(Renderer):
                              shading.integer_exponent(float(sh.ns))], dtype=np.float64)
         view = -fwd
         image = np.zeros((height, width, 4), dtype=np.float32)
+        volume_gradient = bool(sh.shaded and prm.gradient == "volume")
+        if volume_gradient:
+            field = vol.data
+            porig = np.ascontiguousarray(
+                (camera.eye[None, None, :] + half * (ucols[None, :, None] * camera.right
+                                                     + vrows[:, None, None] * camera.up))
+                * scale + offset, dtype=np.float64)
+            pdir = np.concatenate([fwd * scale, spacing]).astype(np.float64)
+        else:
+            field = np.zeros((2, 2, 2), dtype=np.float32)
+            porig = np.zeros((1, 1, 3), dtype=np.float64)
+            pdir = np.zeros(6, dtype=np.float64)
         counters = np.zeros((tiles_x * tiles_y, sk.N_COUNTERS), dtype=np.int64)
         sheet_used = np.zeros(nkeys, dtype=np.uint8)
         with parallel_chunksize(1):
@@ -502,7 +520,8 @@ class SplatRenderer(Renderer):
                             np.float32(prepared.lut.scale),
                             float(1.0 / prepared.lut.unit_distance), lighting, ldirs, hvecs,
                             lcols, view, float(prm.occlusion_threshold),
-                            bool(prm.early_splat_elimination), image, counters, sheet_used)
+                            bool(prm.early_splat_elimination), image, counters, sheet_used,
+                            volume_gradient, field, porig, pdir)
         total = counters.sum(axis=0)
         return RenderOutput(image=image, counters={
             "voxels_projected": float(n),
