@@ -44,11 +44,12 @@ sys.path.insert(0, str(HERE))
 
 SCENES = ("aneurism", "skull", "fuel", "neghip", "shockwave", "marschner_lobb")
 # the configuration the target is measured with (FAST); the others change one thing
-FAST = {"kernel_radius": 1.58, "gaussian_sigma": 0.4, "relevance": "kernel"}
+FAST = {"kernel_radius": 1.58, "gaussian_sigma": 0.45, "relevance": "kernel",
+        "slab_width": 0.7}
 VARIANTS = {
     "splat": {},
     "splat-fast": FAST,
-    "splat-fast-r2.0": {**FAST, "kernel_radius": 2.0, "gaussian_sigma": 0.45},
+    "splat-fast-r2.0": {**FAST, "kernel_radius": 2.0},
     "splat-fast-no-ese": {**FAST, "early_splat_elimination": False},
     "splat-fast-object": {**FAST, "sheets": "object-aligned"},
     "splat-r1.58": {"kernel_radius": 1.58},

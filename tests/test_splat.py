@@ -67,7 +67,7 @@ def _phong(s, g, view, sh, gtol2):
     return s * diff + spec
 
 
-def splat_oracle(vol: Volume, sc, cam: Camera, width, height, *, radius=2.0, sigma=0.7,
+def splat_oracle(vol: Volume, sc, cam: Camera, width, height, *, radius=2.0, sigma=0.45,
                  slab_width=1.0, quadrature=24):
     """Slow float64 splatting of EVERY voxel: per pixel and slab, the sums of Gaussians
     ``sum f h`` and ``sum h`` integrated numerically (midpoint rule) along the pixel's ray over
@@ -162,12 +162,12 @@ def test_matches_numpy_oracle(shaded):
 
 
 def test_oracle_check_fails_on_a_different_kernel():
-    """The oracle comparison can fail: a kernel 7% wider is far outside its tolerance."""
+    """The oracle comparison can fail: a kernel 11% wider is far outside its tolerance."""
     vol = sphere_shell(8)
     sc = _scenario(SEMI)
     cam = _camera(vol, magnification=1.5)
     got = _render(vol, sc, cam, 12, 10, early_splat_elimination=False).image
-    want = splat_oracle(vol, sc, cam, 12, 10, sigma=0.75)
+    want = splat_oracle(vol, sc, cam, 12, 10, sigma=0.5)
     assert np.abs(got - want).max() > 1e-2
 
 
@@ -291,8 +291,11 @@ def test_object_aligned_sheets_pop_where_the_principal_axis_changes():
              for a in (43.5, 44.5, 45.5)]
     jumps = {}
     for sheets in ("image-aligned", "object-aligned"):
-        lum = [_mean_luminance(_render(vol, sc, _camera(vol, v), 24, 24,
-                                       sheets=sheets).image) for v in views]
+        # sigma 0.7: with the narrower default the object-aligned brightness also moves by
+        # about as much a degree before 45 (a narrow kernel's footprint sum depends on the
+        # view), which hides the step this test isolates
+        lum = [_mean_luminance(_render(vol, sc, _camera(vol, v), 24, 24, sheets=sheets,
+                                       gaussian_sigma=0.7).image) for v in views]
         jumps[sheets] = (abs(lum[1] - lum[0]) / lum[0], abs(lum[2] - lum[1]) / lum[1])
     obj_before, obj_across = jumps["object-aligned"]
     img_before, img_across = jumps["image-aligned"]

@@ -91,7 +91,7 @@ class SplatParams(RendererParams):
     kernel_radius: float = Field(2.0, gt=0.5, le=4.0, description="Radius of the Gaussian "
                                  "kernel in kernel units (the largest voxel spacing); 1.58 is "
                                  "the paper's faster option.")
-    gaussian_sigma: float = Field(0.7, gt=0.2, le=2.0, description="Standard deviation of "
+    gaussian_sigma: float = Field(0.45, gt=0.2, le=2.0, description="Standard deviation of "
                                   "the Gaussian kernel in kernel units.")
     footprint_resolution: int = Field(64, ge=4, le=1024, description="Footprint table entries "
                                       "per kernel radius, along the slab offset and along the "
