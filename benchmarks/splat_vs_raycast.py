@@ -200,6 +200,7 @@ def run_scene(scene, args, reference_params) -> dict:
 
 
 def popping(scene, args) -> dict:
+    import numpy as np
     from _bench_support import load_volume
     from vrbench_renderers.splat import SplatRenderer
 
@@ -219,12 +220,28 @@ def popping(scene, args) -> dict:
                               "--popping-params")
         r = SplatRenderer()
         prep = r.prepare(volume, scenario, r.make_params({**kv, "sheets": sheets}))
-        lum = [_luminance(r.render(prep, cam, 128, 128).image) for cam in cameras]
+        images = [np.asarray(r.render(prep, cam, 128, 128).image) for cam in cameras]
+        lum_img = [0.2126 * im[..., 0] + 0.7152 * im[..., 1] + 0.0722 * im[..., 2]
+                   for im in images]
+        lum = [float(x.mean()) for x in lum_img]
         rel = [abs(b - a) / max(a, 1e-12) for a, b in zip(lum, lum[1:], strict=False)]
+        # per-pixel change: RMS of the luminance difference of consecutive frames, relative
+        # to the frames' mean luminance
+        rms = [float(np.sqrt(np.mean((b - a) ** 2))) / max(0.5 * (la + lb), 1e-12)
+               for a, b, la, lb in zip(lum_img, lum_img[1:], lum, lum[1:], strict=False)]
+        across = next(i for i in range(len(angles) - 1) if angles[i] < 45.0 <= angles[i + 1])
+        mid = [a + args.popping_step / 2 for a in angles[:-1]]
         out[sheets] = {"mean_luminance": lum, "max_rel_change": max(rel),
                        "median_rel_change": statistics.median(rel),
                        "max_over_median": max(rel) / max(statistics.median(rel), 1e-12),
-                       "angle_of_max_change": angles[rel.index(max(rel))] + args.popping_step / 2}
+                       "angle_of_max_change": mid[rel.index(max(rel))],
+                       "rel_change_across_45": rel[across],
+                       "pixel_rms_change": rms,
+                       "pixel_rms_change_across_45": rms[across],
+                       "pixel_rms_change_median": statistics.median(rms),
+                       "pixel_rms_across_45_over_median":
+                           rms[across] / max(statistics.median(rms), 1e-12),
+                       "angle_of_max_pixel_rms_change": mid[rms.index(max(rms))]}
     return out
 
 
@@ -247,7 +264,7 @@ def main(argv=None) -> int:
               "repeats": args.repeats, "reference_params": reference_params,
               "threads": _threads(), "machine": platform.node(), "cpu_count": os.cpu_count(),
               "load_before": os.getloadavg(), "scenes": []}
-    for scene in args.scenes.split(","):
+    for scene in [x for x in args.scenes.split(",") if x]:
         t0 = time.perf_counter()
         rec = run_scene(scene, args, reference_params)
         rec["wall_s"] = time.perf_counter() - t0
@@ -264,8 +281,13 @@ def main(argv=None) -> int:
         args.out.write_text(json.dumps(result, indent=1))
     if args.popping_scene:
         result["popping"] = popping(args.popping_scene, args)
-        print(json.dumps({k: v for k, v in result["popping"].items()
-                          if k in ("image-aligned", "object-aligned")}, default=str)[:600])
+        for k in ("image-aligned", "object-aligned"):
+            v = result["popping"][k]
+            print(f"popping {args.popping_scene} {k:15s} mean luminance change across 45: "
+                  f"{v['rel_change_across_45']:.4f} (median step {v['median_rel_change']:.4f});"
+                  f" per-pixel RMS change across 45: {v['pixel_rms_change_across_45']:.4f} "
+                  f"(median {v['pixel_rms_change_median']:.4f}, largest at "
+                  f"{v['angle_of_max_pixel_rms_change']:.2f} deg)", flush=True)
     result["load_after"] = os.getloadavg()
     args.out.write_text(json.dumps(result, indent=1))
     return 0
