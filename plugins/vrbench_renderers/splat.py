@@ -33,18 +33,18 @@ The method, as implemented (numba, float32, orthographic):
   ``brick_size``^3 voxels.
 - **Per view.** Each brick's box is projected (an affine map: orthographic) to the pixel
   rectangle its footprints can reach and the range of sheets they can start in; the bricks are
-  binned into tiles of ``TILE`` x ``TILE`` pixels, in the order of their first sheet, and the
-  tiles render in parallel, each independently: sheets front to back, a brick opened at its
-  first sheet (culled whole when every pixel of its rectangle in the tile is opaque), its
-  voxels projected and held in lists by their own first sheet; there each voxel is culled
-  against the occlusion map or adds all its footprint slices at once into a ring of the sheets
-  ahead. Image-aligned: the slabs of ``slab_width`` voxels perpendicular to the view, from the
-  first kernel's front to the last kernel's back; every kernel overlapping a slab adds its
-  footprint slice, scaled by the voxel's value (and its central-difference gradient for shaded
-  scenes), to the slab's sheet buffers together with the footprint weight itself.
-  Object-aligned: one sheet per voxel slice perpendicular to the principal axis (the axis most
-  parallel to the view), front to back; each voxel adds its whole footprint to its slice's
-  sheet.
+  binned into tiles of ``tile_size`` x ``tile_size`` pixels, in the order of their first
+  sheet, and the tiles render in parallel, each independently: sheets front to back, a brick
+  opened at its first sheet (culled whole when every pixel of its rectangle in the tile is
+  opaque), its voxels projected and held in lists by their own first sheet; there each voxel
+  is culled against the occlusion map or adds all its footprint slices at once into a ring of
+  the sheets ahead. Image-aligned: the slabs of ``slab_width`` voxels perpendicular to the
+  view, from the first kernel's front to the last kernel's back; every kernel overlapping a
+  slab adds its footprint slice, scaled by the voxel's value (and its central-difference
+  gradient for shaded scenes), to the slab's sheet buffers together with the footprint weight
+  itself. Object-aligned: one sheet per voxel slice perpendicular to the principal axis (the
+  axis most parallel to the view), front to back; each voxel adds its whole footprint to its
+  slice's sheet.
 - **Sheets** (post-classified). Each sheet pixel's value is the weighted mean
   ``sum(w f) / sum(w)`` (normalised splatting: no ripple from the truncated kernel, no dark
   seams), likewise its gradient. It is classified with the 4096-entry table, its opacity
@@ -82,8 +82,6 @@ from pydantic import Field
 from vrbench.capabilities import Capabilities, GradientKind, Projection
 from vrbench.renderer import Renderer, RendererParams, RendererTraits, RenderOutput
 
-TILE = 32  # pixels per side of a tile (the parallel work item)
-
 
 class SplatParams(RendererParams):
     """Parameters of the ``splat`` renderer."""
@@ -120,6 +118,9 @@ class SplatParams(RendererParams):
         "'volume', the grid's central-difference gradient, trilinearly interpolated, at the "
         "pixel's ray in the middle of the slab (the raycaster's estimator), computed only for "
         "the sheet pixels that are composited.")
+    tile_size: int = Field(32, ge=4, le=1024, description="Pixels per side of the image "
+                           "tiles rendered in parallel, each with its own sheets and occlusion "
+                           "map.")
     brick_size: int = Field(8, ge=1, le=64, description="Voxels per side of the bricks the "
                             "relevant voxels are grouped in: a brick is projected and tested "
                             "against the occlusion map as a whole before its voxels are.")
@@ -474,9 +475,10 @@ class SplatRenderer(Renderer):
         pending_ring = 1 << int(ext).bit_length()  # > the largest key extent of a brick
         sheet_ring = 1 << int(max(span - 1, 0)).bit_length()  # >= span
         order = np.argsort(bkey0, kind="stable")
-        tiles_x = (width + TILE - 1) // TILE
-        tiles_y = (height + TILE - 1) // TILE
-        tile_start, tile_bricks = sk.bin_bricks(order, bkey0, brect, TILE, tiles_x, tiles_y)
+        tile = prm.tile_size
+        tiles_x = (width + tile - 1) // tile
+        tiles_y = (height + tile - 1) // tile
+        tile_start, tile_bricks = sk.bin_bricks(order, bkey0, brect, tile, tiles_x, tiles_y)
 
         sh = shading_arrays(sc, camera)
         if sh.shaded:
@@ -508,7 +510,7 @@ class SplatRenderer(Renderer):
         counters = np.zeros((tiles_x * tiles_y, sk.N_COUNTERS), dtype=np.int64)
         sheet_used = np.zeros(nkeys, dtype=np.uint8)
         with parallel_chunksize(1):
-            sk.render_tiles(TILE, tiles_x, tiles_y, width, height, nkeys, span, sheet_ring,
+            sk.render_tiles(tile, tiles_x, tiles_y, width, height, nkeys, span, sheet_ring,
                             pending_ring, tile_start, tile_bricks, prepared.brick_start, bkey0,
                             brect, prepared.ijk, affine, int(axis), bool(ascending), int(na),
                             prepared.value, prepared.grad,
