@@ -4,37 +4,47 @@ sheet buffers (Westover 1990, Mueller and Yagel 1996) whose brightness pops.
 
 The method, as implemented (numba, float32, orthographic):
 
+- **Grid.** With ``resample = "isotropic"`` an anisotropic grid whose spacings are integer
+  multiples of the smallest is first resampled by linear interpolation to that spacing (the
+  same voxel-centre box; the raycaster's trilinear field at those points), so the kernel need
+  not be as wide as the coarsest spacing.
 - **Kernel.** Each relevant voxel is a spherical Gaussian ``exp(-d^2 / (2 sigma^2))`` cut off
-  at ``kernel_radius``, ``d`` measured in kernel units: the largest voxel spacing, so the
-  kernels cover an anisotropic grid without gaps (on anisotropic data the kernel is wider
-  than the fine spacings need). Where the image's pixels are larger than a kernel unit
-  (minification) and ``antialias`` is on, the kernel is stretched across the image plane by
-  their ratio so every footprint covers at least its pixel spacing (the anti-aliasing of
-  Swan et al. 1997, "An anti-aliasing technique for splatting").
+  at ``kernel_radius``, ``d`` measured in kernel units: the largest voxel spacing (of the grid
+  splatted), so the kernels cover an anisotropic grid without gaps. Where the image's pixels
+  are larger than a kernel unit (minification) and ``antialias`` is on, the kernel is
+  stretched across the image plane by their ratio so every footprint covers at least its
+  pixel spacing (the anti-aliasing of Swan et al. 1997, "An anti-aliasing technique for
+  splatting"; ``relevance = "exact"`` holds only without the stretch).
 - **Footprint table** (prepare). Image-aligned: the kernel integrated exactly (``erf``) over a
   slab of ``slab_width`` voxels, as a function of the slab's front relative to the kernel
   centre (``footprint_resolution`` rows per kernel radius) and of the squared distance ``r^2``
   across the image plane (``footprint_resolution`` columns); object-aligned: one row, the
   kernel integrated along the whole ray. Looked up bilinearly.
-- **Relevant voxels** (prepare; ``relevance = "exact"``). A voxel is dropped only when every
-  value within its reach (``2 kernel_radius + slab_width`` kernel units image-aligned,
-  ``2 sqrt(3) kernel_radius`` object-aligned; a box of voxels around it) lies in a range the
-  transfer function maps to
-  zero opacity (one table entry of margin). Because the sheets are normalised (below), every
-  sheet value a dropped voxel could take part in is then a weighted mean of values in that
-  range, transparent with or without it: dropping it never changes the image.
-  ``relevance = "kernel"`` uses the kernel radius as the reach (closer to the paper's list of
-  voxels that can themselves produce opacity): fewer voxels, but a dropped transparent voxel
-  near a surface no longer pulls the sheet values next to it, so the surface moves slightly.
-- **Per view.** The relevant voxels' centres are transformed to the screen; each is bucketed
-  (a counting sort) by the bands of ``BAND`` image rows its footprint reaches and by its first
-  slab; the bands render in parallel, each independently. Image-aligned: the slabs of
-  ``slab_width`` voxels perpendicular to the view, from the first kernel's front to the last
-  kernel's back; every kernel overlapping a slab adds its footprint slice, scaled by the
-  voxel's value (and its central-difference gradient for shaded scenes), to the slab's sheet
-  buffers together with the footprint weight itself. Object-aligned: one sheet per voxel slice
-  perpendicular to the principal axis (the axis most parallel to the view), front to back; each
-  voxel adds its whole footprint to its slice's sheet.
+- **Relevant voxels** (prepare). ``relevance = "kernel"`` (the issue's definition): a voxel is
+  dropped when every value within its kernel radius (the ellipsoid of voxels within that
+  world distance) lies in a range the transfer function maps to zero opacity (one table entry
+  of margin). Such a voxel can produce no opacity itself, but it would still have pulled the
+  normalised sheet values (below) next to a surface, which therefore moves slightly.
+  ``relevance = "exact"`` uses the box of ``2 kernel_radius + slab_width`` kernel units
+  image-aligned (``2 sqrt(3) kernel_radius`` object-aligned) instead: every sheet value a
+  dropped voxel could take part in is then a weighted mean of values in a transparent range,
+  transparent with or without it, so dropping it never changes the image (up to the float
+  rounding of another summation order). The relevant voxels are grouped by bricks of
+  ``brick_size``^3 voxels.
+- **Per view.** Each brick's box is projected (an affine map: orthographic) to the pixel
+  rectangle its footprints can reach and the range of sheets they can start in; the bricks are
+  binned into tiles of ``tile_size`` x ``tile_size`` pixels, in the order of their first
+  sheet, and the tiles render in parallel, each independently: sheets front to back, a brick
+  opened at its first sheet (culled whole when every pixel of its rectangle in the tile is
+  opaque), its voxels projected and held in lists by their own first sheet; there each voxel
+  is culled against the occlusion map or adds all its footprint slices at once into a ring of
+  the sheets ahead. Image-aligned: the slabs of ``slab_width`` voxels perpendicular to the
+  view, from the first kernel's front to the last kernel's back; every kernel overlapping a
+  slab adds its footprint slice, scaled by the voxel's value (and its central-difference
+  gradient for shaded scenes), to the slab's sheet buffers together with the footprint weight
+  itself. Object-aligned: one sheet per voxel slice perpendicular to the principal axis (the
+  axis most parallel to the view), front to back; each voxel adds its whole footprint to its
+  slice's sheet.
 - **Sheets** (post-classified). Each sheet pixel's value is the weighted mean
   ``sum(w f) / sum(w)`` (normalised splatting: no ripple from the truncated kernel, no dark
   seams), likewise its gradient. It is classified with the 4096-entry table, its opacity
@@ -43,11 +53,11 @@ The method, as implemented (numba, float32, orthographic):
   between slices along the ray (object-aligned: the sheet counts where its plane meets the
   ray inside the box), shaded with eq. 9 (:func:`vrbench.kernels.shading.phong`, two-sided; a
   zero gradient gives ambient only) and composited front to back. Only the rectangle of the
-  sheet that footprints touched is visited.
+  tile's sheet that footprints touched is visited.
 - **Early splat elimination** (``early_splat_elimination``). A pixel whose opacity reaches
-  ``occlusion_threshold`` is marked in the band's occlusion map and composited no more; a
-  footprint every pixel of which is marked is not rasterised (the voxel was still
-  transformed). With it off, every footprint is rasterised and every sheet pixel composited,
+  ``occlusion_threshold`` is marked in the tile's occlusion map and composited no more; a
+  brick, or a voxel, every pixel of whose rectangle is marked when its first sheet comes is
+  not splatted. With it off, every footprint is rasterised and every sheet pixel composited,
   and the images differ by at most ``1 - occlusion_threshold`` times the largest shaded colour.
 
 Counters (:mod:`vrbench.counters`): ``voxels_projected`` (relevant voxels transformed),
@@ -56,7 +66,8 @@ rasterised), ``footprints_culled`` (by the occlusion map), ``slices`` (sheets co
 ``fragments`` (sheet pixels composited with opacity > 0), ``pixels_skipped`` (sheet pixels
 passed over as already opaque), ``samples_shaded``; its own: ``splat_relevant_voxels``,
 ``splat_footprint_pixels`` (pixels written by footprints), ``splat_sheet_pixels_classified``,
-``splat_sheet_pieces`` (sheets composited, counted once per band of rows that composited it).
+``splat_sheet_pieces`` (sheets composited, counted once per tile that composited it),
+``splat_voxels_culled_by_blocks`` (voxels of bricks culled whole).
 """
 
 from __future__ import annotations
@@ -71,8 +82,6 @@ from pydantic import Field
 from vrbench.capabilities import Capabilities, GradientKind, Projection
 from vrbench.renderer import Renderer, RendererParams, RendererTraits, RenderOutput
 
-BAND = 16  # image rows per parallel work item
-
 
 class SplatParams(RendererParams):
     """Parameters of the ``splat`` renderer."""
@@ -80,7 +89,7 @@ class SplatParams(RendererParams):
     kernel_radius: float = Field(2.0, gt=0.5, le=4.0, description="Radius of the Gaussian "
                                  "kernel in kernel units (the largest voxel spacing); 1.58 is "
                                  "the paper's faster option.")
-    gaussian_sigma: float = Field(0.7, gt=0.2, le=2.0, description="Standard deviation of "
+    gaussian_sigma: float = Field(0.45, gt=0.2, le=2.0, description="Standard deviation of "
                                   "the Gaussian kernel in kernel units.")
     footprint_resolution: int = Field(64, ge=4, le=1024, description="Footprint table entries "
                                       "per kernel radius, along the slab offset and along the "
@@ -103,7 +112,24 @@ class SplatParams(RendererParams):
         "next to a surface, which moves it slightly).")
     relevant_only: bool = Field(True, description="Keep only the relevant voxels (does not "
                                 "change the image); False splats every voxel.")
-    antialias: bool = Field(True, description="Stretch the kernel across the image plane when "
+    gradient: Literal["splatted", "volume"] = Field(
+        "splatted", description="Shading normal of a shaded scene: 'splatted', the voxels' "
+        "central-difference gradients splatted with their values (three more sheet channels); "
+        "'volume', the grid's central-difference gradient, trilinearly interpolated, at the "
+        "pixel's ray in the middle of the slab (the raycaster's estimator), computed only for "
+        "the sheet pixels that are composited.")
+    tile_size: int = Field(32, ge=4, le=1024, description="Pixels per side of the image "
+                           "tiles rendered in parallel, each with its own sheets and occlusion "
+                           "map.")
+    brick_size: int = Field(8, ge=1, le=64, description="Voxels per side of the bricks the "
+                            "relevant voxels are grouped in: a brick is projected and tested "
+                            "against the occlusion map as a whole before its voxels are.")
+    resample: Literal["isotropic", "none"] = Field(
+        "isotropic", description="'isotropic': splat a copy of an anisotropic grid resampled "
+        "(linear interpolation) to its smallest spacing along every axis whose spacing is an "
+        "integer multiple of it, so the kernel need not be as wide as the coarsest spacing; "
+        "'none': splat the grid as it is.")
+    antialias: bool = Field(False, description="Stretch the kernel across the image plane when "
                             "pixels are larger than a kernel unit.")
 
 
@@ -138,6 +164,8 @@ class SplatPrepared:
     kunit: float  # world length of one kernel unit
     n_voxels: int
     gradient_tolerance: float
+    brick_start: np.ndarray  # int64: the voxels of brick b are [brick_start[b], brick_start[b+1])
+    brick_box: np.ndarray  # int64 (B, 6): i0 i1 j0 j1 k0 k1 of the voxels of brick b
 
 
 def footprint_table(radius: float, sigma: float, slab: float | None, resolution: int):
@@ -170,6 +198,105 @@ def footprint_table(radius: float, sigma: float, slab: float | None, resolution:
     table = np.exp(-q / (2 * sigma * sigma))[None, :] * sigma * math.sqrt(math.pi / 2.0) * seg
     table[:, -1] = 0.0
     return np.ascontiguousarray(table, dtype=np.float32), float(u0), float(du)
+
+
+def projection_affine(spacing, offset, camera, half, width, height) -> np.ndarray:
+    """float64 ``(3, 4)``: the column, row and depth of the voxel ``(i, j, k)`` are
+    ``A[:, 0] + i A[:, 1] + j A[:, 2] + k A[:, 3]`` (orthographic: an affine map; the same
+    numbers as :func:`vrbench.kernels.geometry.project_point`)."""
+    short = float(min(width, height))
+    rows = []
+    for axis in (camera.right, camera.up, camera.forward):
+        base = float(((-np.asarray(offset) * spacing) - camera.eye) @ axis)
+        steps = [float(spacing[a] * axis[a]) for a in range(3)]
+        rows.append([base] + steps)
+    a = np.array(rows, dtype=np.float64)
+    col = a[0] / half * short * 0.5
+    col[0] += width * 0.5 - 0.5
+    row = -a[1] / half * short * 0.5
+    row[0] += height * 0.5 - 0.5
+    return np.ascontiguousarray(np.stack([col, row, a[2]]), dtype=np.float64)
+
+
+def brick_extents(brick_box, affine, object_aligned, axis, ascending, naxis, nkeys, radius_px,
+                  radius_w, z_start, dz, width, height):
+    """Per brick (``brick_box``: int ``(B, 6)`` index bounds ``i0 i1 j0 j1 k0 k1`` of its
+    voxels), a key range that holds every key of its voxels (one key of margin) and the pixel
+    rectangle ``[c0, c1, r0, r1]`` (clipped to the image) its footprints can reach, from its
+    box's corners; ``bkey0 = -1`` where the rectangle misses the image."""
+    nb = brick_box.shape[0]
+    if nb == 0:
+        z = np.zeros(0, dtype=np.int64)
+        return z, z.copy(), np.zeros((0, 4), dtype=np.int64)
+    corners = np.stack([brick_box[:, [a, b, c]] for a in (0, 1) for b in (2, 3)
+                        for c in (4, 5)], axis=1).astype(np.float64)  # (B, 8, 3)
+    p = affine[:, 0] + corners @ affine[:, 1:].T  # (B, 8, 3): col, row, depth
+    cmin, cmax = p[..., 0].min(axis=1), p[..., 0].max(axis=1)
+    rmin, rmax = p[..., 1].min(axis=1), p[..., 1].max(axis=1)
+    brect = np.stack([np.maximum(np.ceil(cmin - radius_px), 0),
+                      np.minimum(np.floor(cmax + radius_px), width - 1),
+                      np.maximum(np.ceil(rmin - radius_px), 0),
+                      np.minimum(np.floor(rmax + radius_px), height - 1)],
+                     axis=1).astype(np.int64)
+    if object_aligned:
+        lo, hi = brick_box[:, 2 * axis], brick_box[:, 2 * axis + 1]
+        k0, k1 = (lo, hi) if ascending else (naxis - 1 - hi, naxis - 1 - lo)
+    else:
+        k0 = np.floor((p[..., 2].min(axis=1) - radius_w - z_start) / dz)
+        k1 = np.floor((p[..., 2].max(axis=1) - radius_w - z_start) / dz)
+    k0 = np.clip(np.asarray(k0, np.int64) - 1, 0, nkeys - 1)
+    k1 = np.clip(np.asarray(k1, np.int64) + 1, 0, nkeys - 1)
+    dead = (brect[:, 0] > brect[:, 1]) | (brect[:, 2] > brect[:, 3])
+    k0 = np.where(dead, -1, k0)
+    k1 = np.where(dead, -1, k1)
+    return np.ascontiguousarray(k0), np.ascontiguousarray(k1), np.ascontiguousarray(brect)
+
+
+def isotropic_volume(volume):
+    """``volume`` resampled by linear interpolation along each axis whose spacing is an integer
+    multiple ``f > 1`` of the smallest (``(n - 1) f + 1`` grid points, spacing / ``f``: the same
+    voxel-centre box); ``volume`` itself when no axis is."""
+    import dataclasses
+
+    data = np.asarray(volume.data, dtype=np.float32)
+    smallest = min(volume.spacing)
+    spacing = list(volume.spacing)
+    changed = False
+    for a, s in enumerate(volume.spacing):  # x y z; array axis 2 - a
+        f = int(round(s / smallest))
+        if f < 2 or abs(f * smallest - s) > 1e-6 * s:
+            continue
+        ax = 2 - a
+        n = data.shape[ax]
+        lo = np.take(data, np.arange(n - 1), axis=ax)
+        hi = np.take(data, np.arange(1, n), axis=ax)
+        parts = []
+        for m in range(f):
+            t = np.float32(m / f)
+            parts.append(lo + t * (hi - lo))
+        inter = np.stack(parts, axis=ax + 1)  # (.., n-1, f, ..)
+        shape = list(data.shape)
+        shape[ax] = (n - 1) * f
+        inter = inter.reshape(shape)
+        last = np.take(data, [n - 1], axis=ax)
+        data = np.ascontiguousarray(np.concatenate([inter, last], axis=ax))
+        spacing[a] = s / f
+        changed = True
+    if not changed:
+        return volume
+    return dataclasses.replace(volume, data=data, spacing=tuple(spacing))
+
+
+def neighbourhood(reach: float, spacing, *, ball: bool) -> np.ndarray:
+    """The voxel offsets (bool, z y x) within the world distance ``reach`` of a voxel: the
+    ellipsoid of them (``ball``) or the box around it."""
+    half = [int(math.floor(reach / s + 1e-9)) for s in spacing[::-1]]
+    if not ball:
+        return np.ones([2 * h + 1 for h in half], dtype=bool)
+    dz, dy, dx = np.meshgrid(*[np.arange(-h, h + 1) * s for h, s in zip(half, spacing[::-1],
+                                                                           strict=True)],
+                             indexing="ij")
+    return dx * dx + dy * dy + dz * dz <= reach * reach * (1 + 1e-9)
 
 
 def slab_layout(volume, camera, radius_w: float, dz: float) -> tuple[float, int]:
@@ -212,8 +339,10 @@ class SplatRenderer(Renderer):
         if min(volume.shape) < 2:
             raise ValueError(f"splat needs at least 2 voxels along every axis, got "
                              f"{volume.shape} (z, y, x)")
-        data = volume.data
         lut = build_lookup_table(scenario.classification, volume)
+        if params.resample == "isotropic":
+            volume = isotropic_volume(volume)
+        data = volume.data
         kunit = float(max(volume.spacing))
         slab_k = params.slab_width * volume.voxel / kunit
         if params.relevance == "kernel":
@@ -223,10 +352,10 @@ class SplatRenderer(Renderer):
         else:
             reach = 2.0 * math.sqrt(3.0) * params.kernel_radius
         # a box of voxels around each voxel covering the ball of radius `reach`, z y x order
-        half = [int(math.ceil(reach * kunit / s - 1e-9)) for s in volume.spacing[::-1]]
-        size = [2 * h + 1 for h in half]
-        vmin = ndimage.minimum_filter(data, size=size, mode="nearest")
-        vmax = ndimage.maximum_filter(data, size=size, mode="nearest")
+        footprint = neighbourhood(reach * kunit, volume.spacing,
+                                  ball=params.relevance == "kernel")
+        vmin = ndimage.minimum_filter(data, footprint=footprint, mode="nearest")
+        vmax = ndimage.maximum_filter(data, footprint=footprint, mode="nearest")
         alpha = np.ascontiguousarray(lut.rgba[:, 3])
         prefix = transfer.nonzero_prefix(alpha)
         empty = np.empty(data.size, dtype=np.uint8)
@@ -236,9 +365,25 @@ class SplatRenderer(Renderer):
         if not params.relevant_only:
             empty[:] = 0
         kz, jy, ix = np.nonzero(empty.reshape(data.shape) == 0)
+        # voxels grouped by brick of brick_size^3 (storage order inside a brick)
+        bs = params.brick_size
+        nbx = (data.shape[2] + bs - 1) // bs
+        nby = (data.shape[1] + bs - 1) // bs
+        bid = ((kz // bs).astype(np.int64) * nby + jy // bs) * nbx + ix // bs
+        order = np.argsort(bid, kind="stable")
+        kz, jy, ix, bid = kz[order], jy[order], ix[order], bid[order]
+        firsts = np.flatnonzero(np.diff(bid)) + 1 if bid.size else np.zeros(0, np.int64)
+        brick_start = np.concatenate([[0], firsts, [bid.size]]) if bid.size \
+            else np.zeros(1, np.int64)
+        brick_start = np.ascontiguousarray(brick_start, dtype=np.int64)
+        brick_box = np.zeros((brick_start.shape[0] - 1, 6), dtype=np.int64)
+        for a, idx in enumerate((ix, jy, kz)):
+            if idx.size:
+                brick_box[:, 2 * a] = np.minimum.reduceat(idx, brick_start[:-1])
+                brick_box[:, 2 * a + 1] = np.maximum.reduceat(idx, brick_start[:-1])
         ijk = np.ascontiguousarray(np.stack([ix, jy, kz], axis=1), dtype=np.int32)
         value = np.ascontiguousarray(data[kz, jy, ix], dtype=np.float32)
-        if scenario.shaded:
+        if scenario.shaded and params.gradient == "splatted":
             grad = np.empty((ijk.shape[0], 3), dtype=np.float32)
             hx, hy, hz = (np.float32(h) for h in volume.spacing)
             sk.grid_gradients(np.ascontiguousarray(data, dtype=np.float32), ijk, hx, hy, hz,
@@ -252,7 +397,7 @@ class SplatRenderer(Renderer):
                    float(np.abs(data).max()), 1e-30)
         gtol = 1e-12 * span / volume.voxel
         return SplatPrepared(volume, scenario, params, lut, ijk, value, grad, table, u0, du,
-                             kunit, int(data.size), gtol)
+                             kunit, int(data.size), gtol, brick_start, brick_box)
 
     def render(self, prepared: SplatPrepared, camera, width, height) -> RenderOutput:
         """Render one view; returns the image and the work counters."""
@@ -286,11 +431,7 @@ class SplatRenderer(Renderer):
                             * (ncol - 1))
 
         n = prepared.ijk.shape[0]
-        col = np.empty(n, dtype=np.float32)
-        row = np.empty(n, dtype=np.float32)
-        depth = np.empty(n, dtype=np.float64)
-        sk.transform_voxels(prepared.ijk, spacing, offset, cam, half, width, height, col, row,
-                            depth)
+        affine = projection_affine(spacing, offset, camera, half, width, height)
         ucols, vrows = Camera.ndc_axes(width, height)
         tin = np.empty((height, width), dtype=np.float64)
         tout = np.empty((height, width), dtype=np.float64)
@@ -305,11 +446,6 @@ class SplatRenderer(Renderer):
             na = (nx, ny, nz)[axis]
             ascending = d_index[axis] > 0
             nkeys = na
-            if n:
-                key = (prepared.ijk[:, axis] if ascending
-                       else na - 1 - prepared.ijk[:, axis]).astype(np.int64)
-            else:
-                key = np.zeros(0, dtype=np.int64)
             dz = 1.0 / abs(d_index[axis])  # world distance between slices along the ray
             z_start = 0.0
             span = 1
@@ -325,12 +461,24 @@ class SplatRenderer(Renderer):
             # slabs from the voxel-centre box's front minus a kernel radius (the layout does
             # not depend on which voxels are relevant)
             z_start, nkeys = slab_layout(vol, camera, radius_w, dz)
-            key = ((depth - radius_w - z_start) / dz).astype(np.int64)
             span = int(math.floor(2.0 * radius_w / dz)) + 2
             plane_o = np.zeros((1, 1), dtype=np.float64)
             plane_inv_d = plane_s0 = plane_ds = 0.0
-        start, members = sk.bin_voxels(col, row, key, nkeys, float(radius_px), BAND, width,
-                                       height)
+        if not object_aligned:
+            axis, ascending, na = 0, True, 0
+        bkey0, bkey1, brect = brick_extents(prepared.brick_box, affine, object_aligned, axis,
+                                            ascending, na, nkeys, float(radius_px),
+                                            float(radius_w), float(z_start), float(dz), width,
+                                            height)
+        live = bkey0 >= 0
+        ext = int((bkey1[live] - bkey0[live]).max()) if live.any() else 0
+        pending_ring = 1 << int(ext).bit_length()  # > the largest key extent of a brick
+        sheet_ring = 1 << int(max(span - 1, 0)).bit_length()  # >= span
+        order = np.argsort(bkey0, kind="stable")
+        tile = prm.tile_size
+        tiles_x = (width + tile - 1) // tile
+        tiles_y = (height + tile - 1) // tile
+        tile_start, tile_bricks = sk.bin_bricks(order, bkey0, brect, tile, tiles_x, tiles_y)
 
         sh = shading_arrays(sc, camera)
         if sh.shaded:
@@ -347,20 +495,35 @@ class SplatRenderer(Renderer):
                              shading.integer_exponent(float(sh.ns))], dtype=np.float64)
         view = -fwd
         image = np.zeros((height, width, 4), dtype=np.float32)
-        nbands = (height + BAND - 1) // BAND
-        counters = np.zeros((nbands, sk.N_COUNTERS), dtype=np.int64)
+        volume_gradient = bool(sh.shaded and prm.gradient == "volume")
+        if volume_gradient:
+            field = vol.data
+            porig = np.ascontiguousarray(
+                (camera.eye[None, None, :] + half * (ucols[None, :, None] * camera.right
+                                                     + vrows[:, None, None] * camera.up))
+                * scale + offset, dtype=np.float64)
+            pdir = np.concatenate([fwd * scale, spacing]).astype(np.float64)
+        else:
+            field = np.zeros((2, 2, 2), dtype=np.float32)
+            porig = np.zeros((1, 1, 3), dtype=np.float64)
+            pdir = np.zeros(6, dtype=np.float64)
+        counters = np.zeros((tiles_x * tiles_y, sk.N_COUNTERS), dtype=np.int64)
         sheet_used = np.zeros(nkeys, dtype=np.uint8)
         with parallel_chunksize(1):
-            sk.render_bands(BAND, width, height, nkeys, span, start, members, col, row, depth,
-                            prepared.value, prepared.grad, prepared.table, qscale,
-                            float(radius_px), float(radius_w), float(z_start), float(dz),
-                            prepared.table_u0 * kunit, prepared.table_du / kunit, object_aligned,
-                            plane_o, float(plane_inv_d), float(plane_s0), float(plane_ds), tin,
-                            tout, prepared.lut.rgba, np.float32(prepared.lut.lo),
+            sk.render_tiles(tile, tiles_x, tiles_y, width, height, nkeys, span, sheet_ring,
+                            pending_ring, tile_start, tile_bricks, prepared.brick_start, bkey0,
+                            brect, prepared.ijk, affine, int(axis), bool(ascending), int(na),
+                            prepared.value, prepared.grad,
+                            prepared.table, qscale, float(radius_px), float(radius_w),
+                            float(z_start), float(dz), prepared.table_u0 * kunit,
+                            prepared.table_du / kunit, object_aligned, plane_o,
+                            float(plane_inv_d), float(plane_s0), float(plane_ds), tin, tout,
+                            prepared.lut.rgba, np.float32(prepared.lut.lo),
                             np.float32(prepared.lut.scale),
                             float(1.0 / prepared.lut.unit_distance), lighting, ldirs, hvecs,
                             lcols, view, float(prm.occlusion_threshold),
-                            bool(prm.early_splat_elimination), image, counters, sheet_used)
+                            bool(prm.early_splat_elimination), image, counters, sheet_used,
+                            volume_gradient, field, porig, pdir)
         total = counters.sum(axis=0)
         return RenderOutput(image=image, counters={
             "voxels_projected": float(n),
@@ -368,6 +531,7 @@ class SplatRenderer(Renderer):
             "splat_relevant_voxels": float(n),
             "footprints": float(total[sk.C_FOOTPRINTS]),
             "footprints_culled": float(total[sk.C_CULLED]),
+            "splat_voxels_culled_by_blocks": float(total[sk.C_BLOCK_CULLED]),
             "splat_footprint_pixels": float(total[sk.C_FOOTPRINT_PIXELS]),
             "slices": float(sheet_used.sum()),
             "splat_sheet_pieces": float(total[sk.C_SHEETS]),
