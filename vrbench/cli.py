@@ -92,6 +92,16 @@ def build_parser() -> argparse.ArgumentParser:
                    help="run every case in this process, without time limits (for debugging)")
     s.add_argument("--reference-cache", metavar="DIR",
                    help="reference image cache (default: $VRBENCH_CACHE/references)")
+    s.add_argument("--executor", choices=("local", "dask"), default="local",
+                   help="local: this machine (default); dask: a Dask cluster (pip install "
+                   "'vrbench[dask]')")
+    s.add_argument("--scheduler", metavar="tcp://HOST:PORT",
+                   help="with --executor dask: the running Dask scheduler to use")
+    s.add_argument("--workers", type=int, metavar="N",
+                   help="with --executor dask and no --scheduler: a local cluster of N worker "
+                   "processes (default: one per core)")
+    s.add_argument("--threads-per-worker", type=int, metavar="T",
+                   help="with --workers: rendering threads of each worker (default 1)")
 
     s = sub.add_parser("report", help="tables (CSV, Markdown) and plots of a run directory")
     s.add_argument("run_dir", help="run directory written by vrbench run")

@@ -183,7 +183,9 @@ def run_sweep(sweep_file, out, *, quick: bool = False, resume: bool = False,
               data_dir=None, reference_dir=None, registry=None, progress: bool | None = None,
               console=None, on_case: Callable[[dict[str, Any]], None] | None = None,
               isolation: bool = True, case_timeout: float | None = None,
-              group_timeout: float | None = None) -> RunResult:
+              group_timeout: float | None = None, executor: str = "local",
+              scheduler: str | None = None, workers: int | None = None,
+              threads_per_worker: int | None = None) -> RunResult:
     """Run a sweep into the run directory ``out``.
 
     Parameters
@@ -214,7 +216,9 @@ def run_sweep(sweep_file, out, *, quick: bool = False, resume: bool = False,
     registry : vrbench.plugins.RendererRegistry, optional
         Renderer registry (default: the installed plugins).
     progress : bool, optional
-        Show a rich progress bar (default: when stderr is a terminal).
+        None (default): a rich progress bar when stderr is a terminal, else one plain line
+        per finished group on stderr (:mod:`vrbench.progress`); True: the bar; False:
+        nothing.
     console : rich.console.Console, optional
         Where progress goes.
     on_case : callable, optional
@@ -225,6 +229,15 @@ def run_sweep(sweep_file, out, *, quick: bool = False, resume: bool = False,
     case_timeout, group_timeout : float, optional
         Time limits in seconds (default: the sweep's ``case_timeout_s`` and
         ``group_timeout_s``, else :data:`vrbench.workers.DEFAULT_CASE_TIMEOUT_S` and none).
+    executor : str
+        ``"local"`` (this machine: worker processes, or in process without ``isolation``) or
+        ``"dask"`` (:mod:`vrbench.dask_executor`: a Dask cluster).
+    scheduler : str, optional
+        With ``executor="dask"``: the address of a running scheduler (``tcp://HOST:PORT``).
+    workers, threads_per_worker : int, optional
+        With ``executor="dask"`` and no ``scheduler``: a local cluster of ``workers``
+        processes (default: one per core), each rendering with ``threads_per_worker``
+        threads (default 1).
 
     Returns
     -------
@@ -234,8 +247,9 @@ def run_sweep(sweep_file, out, *, quick: bool = False, resume: bool = False,
     ------
     RunError
         Before any work: unknown renderers, invalid parameters, an existing run in ``out``
-        without ``resume``/``overwrite``, a resume whose identity differs, or ``out`` locked
-        by another run.
+        without ``resume``/``overwrite``, a resume whose identity differs, ``out`` locked
+        by another run, or a Dask cluster that cannot be reached (within seconds). During
+        the run: the Dask scheduler lost (the finished groups are saved).
     KeyboardInterrupt
         After saving the finished cases and marking the manifest ``interrupted``.
     """
@@ -257,6 +271,11 @@ def run_sweep(sweep_file, out, *, quick: bool = False, resume: bool = False,
     plan = plan_sweep(sweep, sweep_file, registry=registry, quick=quick, renderers=renderers,
                       selection=selection)
     limits = _time_limits(sweep, case_timeout, group_timeout)
+    if executor not in ("local", "dask"):
+        raise RunError(f"unknown executor {executor!r}; choose local or dask")
+    if executor != "dask" and (scheduler or workers or threads_per_worker):
+        raise RunError("--scheduler, --workers and --threads-per-worker go with "
+                       "--executor dask")
 
     lock = RunLock(out)
     try:
@@ -265,15 +284,30 @@ def run_sweep(sweep_file, out, *, quick: bool = False, resume: bool = False,
         raise RunError(str(exc)) from None
     except OSError as exc:
         raise RunError(f"--out {out}: cannot create or lock the run directory ({exc})") from None
+    dask = None
     try:
+        if executor == "dask":
+            from vrbench.dask_executor import DaskExecutor, DaskSetupError
+
+            dask = DaskExecutor(scheduler=scheduler, workers=workers,
+                                threads_per_worker=threads_per_worker, data_dir=data_dir)
+            try:
+                dask.start()
+            except DaskSetupError as exc:
+                dask.close()
+                raise RunError(str(exc)) from None
         return _run_locked(plan, sweep_file, out, quick=quick, resume=resume,
                            overwrite=overwrite, retry_failed=retry_failed, renderers=renderers,
                            selection=selection, data_dir=data_dir, reference_dir=reference_dir,
                            registry=registry, progress=progress, console=console,
                            on_case=on_case, isolation=isolation, limits=limits,
-                           load_volume=load_volume)
+                           load_volume=load_volume, dask=dask)
     finally:
-        lock.release()
+        try:
+            if dask is not None:
+                dask.close()
+        finally:
+            lock.release()
 
 
 def _time_limits(sweep, case_timeout, group_timeout):
@@ -324,7 +358,7 @@ def _check_resumable(out: Path, previous: dict[str, Any], identity: dict[str, An
 
 def _run_locked(plan: Plan, sweep_file: Path, out: Path, *, quick, resume, overwrite,
                 retry_failed, renderers, selection, data_dir, reference_dir, registry, progress,
-                console, on_case, isolation, limits, load_volume) -> RunResult:
+                console, on_case, isolation, limits, load_volume, dask=None) -> RunResult:
     """:func:`run_sweep` once ``out`` is locked."""
     import time
 
@@ -372,6 +406,11 @@ def _run_locked(plan: Plan, sweep_file: Path, out: Path, *, quick, resume, overw
     manifest["isolation"] = ({"mode": "worker processes", "start_method": "forkserver",
                               **limits.describe()} if isolation else
                              {"mode": "in process", "case_s": None, "group_s": None})
+    if dask is not None and isolation:
+        manifest["isolation"]["mode"] = ("worker processes on every Dask worker that may "
+                                         "start them (see executor.workers[].mode)")
+    manifest["executor"] = {"kind": "local", "hosts": [machine_info()["hostname"]],
+                            "shared_hosts": {}} if dask is None else dask.describe()
     manifest["status"] = "running"
     write_manifest(manifest_path, manifest)
     refs = RunReferences(plan, registry, cache, out)
@@ -390,21 +429,25 @@ def _run_locked(plan: Plan, sweep_file: Path, out: Path, *, quick, resume, overw
                 volumes[group.scenario_file] = (None, None, exc)
         return volumes[group.scenario_file]
 
-    pending_total = sum(1 for g in plan.groups for c in g.cases if _done_key(g, c) not in done)
+    work = [(g, [c for c in g.cases if _done_key(g, c) not in done]) for g in plan.groups]
+    work = [(g, todo) for g, todo in work if todo]
+    pending_total = sum(len(todo) for _, todo in work)
     result.already_done = plan.n_cases - pending_total
 
-    from rich.console import Console
-    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+    from vrbench.progress import RunProgress
+    from vrbench.workers import timing_site
 
-    console = console or Console(stderr=True)
-    show = console.is_terminal if progress is None else progress
-    bar = Progress(TextColumn("[bold]{task.description}"), BarColumn(), MofNCompleteColumn(),
-                   TimeElapsedColumn(), console=console, disable=not show, transient=False)
+    bar = RunProgress(work, bar=None if progress in (None, False) else progress is True,
+                      console=console)
+    quiet = progress is False
     slim_plan = replace(plan, groups=[])
     entry_points = getattr(registry, "_given", None)
     shutil.rmtree(out / WORK_DIR, ignore_errors=True)  # a killed run's volume files
-    executor = IsolatedExecutor(limits, work_dir=out / WORK_DIR) if isolation else None
+    executor = (IsolatedExecutor(limits, work_dir=out / WORK_DIR)
+                if isolation and dask is None else None)
     saved = {"rows": len(all_rows), "at": time.monotonic()}
+    site = timing_site()
+    taken = set(done)
 
     def save(force: bool = False) -> None:
         if len(all_rows) == saved["rows"] and results_path.exists():
@@ -413,44 +456,90 @@ def _run_locked(plan: Plan, sweep_file: Path, out: Path, *, quick, resume, overw
             write_results(results_path, results_frame(all_rows))
             saved.update(rows=len(all_rows), at=time.monotonic())
 
+    def take(row: dict[str, Any]) -> None:
+        key = case_key(row)
+        if key in taken:  # a task that ran twice on a cluster: its first rows count
+            return
+        taken.add(key)
+        for column, value in site.items():  # rows made in this process were timed here
+            row.setdefault(column, value)
+        all_rows.append(row)
+        result.record(row)
+        if not quiet:
+            bar.case_done(row)
+        if on_case:
+            on_case(row)
+        save()
+
+    def group_done(group: Group, rows: list[dict[str, Any]]) -> None:
+        if not quiet:
+            bar.group_done(group, rows)
+        save(force=True)
+
+    def run_here(group: Group, todo: list[Case]) -> None:
+        """One group by the in-process or isolated executor."""
+        if not quiet:
+            bar.group_started(group)
+        rows: list[dict[str, Any]] = []
+
+        def keep(row):
+            rows.append(row)
+            take(row)
+
+        in_worker = executor is not None and not group.unavailable and not group.unsupported
+        if in_worker:
+            volume, vol_id, vol_error = volume_for(group)
+            in_worker = vol_error is None
+        if in_worker:
+            job = GroupTask(group, todo, slim_plan, entry_points,
+                            executor.volume_handle(volume, vol_id), vol_id, str(out),
+                            str(cache.root), dict(os.environ))
+            group_counts = executor.run(
+                job, on_row=keep,
+                failed_row=lambda case, error, g=group: _failed_row(g, case, plan, error))
+            for entry in group_counts.cache_rejected:  # the worker stays quiet
+                print_rejected(entry)
+            counts.add(group_counts)
+        else:  # in process: --no-isolation, or nothing of the renderer's to run
+            measure_group(group, todo, plan, registry, volume_for, refs, out,
+                          lambda: None, keep)
+        done.update(_done_key(group, c) for c in todo)
+        group_done(group, rows)
+
     try:
-        with bar:
-            task = bar.add_task("cases", total=pending_total)
+        with bar if not quiet else _nothing():
+            if dask is None:
+                for group, todo in work:
+                    run_here(group, todo)
+            else:
+                # what needs no worker (not installed or unsupported here, a volume the
+                # client cannot load) is recorded here; the rest goes to the cluster
+                remote = []
+                for group, todo in work:
+                    if group.unavailable or group.unsupported or volume_for(group)[2]:
+                        run_here(group, todo)
+                    else:
+                        remote.append((group, todo))
 
-            def take(row: dict[str, Any]) -> None:
-                all_rows.append(row)
-                result.record(row)
-                bar.advance(task)
-                if on_case:
-                    on_case(row)
-                save()
+                def remote_rows(group, rows):
+                    for row in rows:
+                        take(row)
+                    done.update(_done_key(group, c) for c in todo_of[id(group)])
+                    group_done(group, rows)
 
-            for group in plan.groups:
-                todo = [c for c in group.cases if _done_key(group, c) not in done]
-                if not todo:
-                    continue
-                bar.update(task, description=f"{group.renderer} {group.scenario.name}")
-                in_worker = executor is not None and not group.unavailable \
-                    and not group.unsupported
-                if in_worker:
-                    volume, vol_id, vol_error = volume_for(group)
-                    in_worker = vol_error is None
-                if in_worker:
-                    job = GroupTask(group, todo, slim_plan, entry_points,
-                                    executor.volume_handle(volume, vol_id), vol_id, str(out),
-                                    str(cache.root), dict(os.environ))
-                    group_counts = executor.run(
-                        job, on_row=take,
-                        failed_row=lambda case, error, g=group: _failed_row(g, case, plan,
-                                                                            error))
-                    for entry in group_counts.cache_rejected:  # the worker stays quiet
-                        print_rejected(entry)
-                    counts.add(group_counts)
-                else:  # in process: --no-isolation, or nothing of the renderer's to run
-                    measure_group(group, todo, plan, registry, volume_for, refs, out,
-                                  lambda: None, take)
-                done.update(_done_key(group, c) for c in todo)
-                save(force=True)
+                todo_of = {id(g): todo for g, todo in remote}
+                manifest["executor"] = dask.describe()
+                write_manifest(manifest_path, manifest)
+                dask_stats = dask.run(
+                    remote, plan=slim_plan, entry_points=entry_points, cache=cache, out=out,
+                    volume_for=volume_for, limits=limits, isolation=isolation,
+                    on_rows=remote_rows,
+                    on_submit=None if quiet else bar.group_started)
+                counts.references_rendered += dask_stats["references_rendered"]
+                counts.cache_rejected.extend(dask_stats["cache_rejected"])
+                for entry in dask_stats["cache_rejected"]:
+                    print_rejected(entry)
+                manifest["executor"] = dict(dask.describe(), tasks=_task_summary(dask_stats))
         manifest["status"] = "complete"
     except KeyboardInterrupt:
         manifest["status"] = "interrupted"
@@ -480,6 +569,27 @@ def _run_locked(plan: Plan, sweep_file: Path, out: Path, *, quick, resume, overw
     result.references_rendered = refs.rendered + counts.references_rendered
     result.manifest = manifest
     return result
+
+
+class _nothing:
+    """A context manager that does nothing (progress=False)."""
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        return None
+
+
+def _task_summary(stats: dict[str, Any]) -> dict[str, Any]:
+    """Counts and mean seconds per kind of Dask task, for the manifest."""
+    out: dict[str, Any] = {k: stats[k] for k in ("group_tasks", "reference_tasks",
+                                                  "reference_failures")}
+    for kind in ("group", "reference"):
+        times = [t for k, t in stats["task_seconds"] if k == kind]
+        out[f"{kind}_seconds_total"] = round(sum(times), 3)
+        out[f"{kind}_seconds_mean"] = round(sum(times) / len(times), 4) if times else None
+    return out
 
 
 #: Scratch folder of a run directory (the volumes handed to workers); removed at the end.

@@ -167,11 +167,38 @@ def run_group_task(task: GroupTask, *, registry=None, references=None,
     def volume_for(_group):
         return volume, task.volume_id, None
 
+    site = timing_site()
+
+    def stamped(row):
+        row.update(site)
+        if on_row:
+            on_row(row)
+
     rows = measure_group(task.group, task.todo, task.plan, registry, volume_for, references,
-                         Path(task.out), lambda: None, on_row, on_start=on_start)
+                         Path(task.out), lambda: None, stamped, on_start=on_start)
     return GroupResult(rows, references.rendered - before[0],
                        references.cache.hits - before[1], references.cache.misses - before[2],
                        list(references.cache.rejected[before[3]:]))
+
+
+#: Row columns saying where a case was timed (:func:`timing_site`).
+SITE_COLUMNS = ("worker_host", "worker_cpu", "worker_threads")
+
+
+def timing_site() -> dict[str, Any]:
+    """Where this process times cases: ``worker_host`` (host name), ``worker_cpu`` (CPU
+    model) and ``worker_threads`` (numba's thread count here)."""
+    import platform
+
+    from vrbench.results import cpu_model
+
+    try:
+        import numba
+
+        threads = int(numba.get_num_threads())
+    except ImportError:
+        threads = None
+    return {"worker_host": platform.node(), "worker_cpu": cpu_model(), "worker_threads": threads}
 
 
 # -- the worker process -------------------------------------------------------------------------

@@ -36,7 +36,8 @@ def main(args) -> int:
                            reference_dir=getattr(args, "reference_cache", None),
                            isolation=not getattr(args, "no_isolation", False),
                            case_timeout=getattr(args, "case_timeout", None),
-                           group_timeout=getattr(args, "group_timeout", None))
+                           group_timeout=getattr(args, "group_timeout", None),
+                           **_executor_options(args))
     except (RunError, ScenarioError, PluginError, ResultsError) as exc:
         print(f"vrbench run: {exc}", file=sys.stderr)
         return 2
@@ -71,6 +72,14 @@ def summary_lines(result) -> list[str]:
             what = "not installed here" if status == "skipped" else "cannot render the scene"
             lines.append(f"{status}: {renderer} ({n} case(s)), {what}: {reason}")
     return lines
+
+
+def _executor_options(args) -> dict:
+    """run_sweep's executor keywords from the ``--executor`` options (absent: local)."""
+    return {"executor": getattr(args, "executor", None) or "local",
+            "scheduler": getattr(args, "scheduler", None),
+            "workers": getattr(args, "workers", None),
+            "threads_per_worker": getattr(args, "threads_per_worker", None)}
 
 
 def _split(text: str | None, kind):
