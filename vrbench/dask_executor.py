@@ -275,9 +275,26 @@ def _worker_unavailable(group, registry) -> str | None:
     try:
         cls = registry.get(group.renderer)
     except PluginError:
+        if not _module_present(registry, group.renderer):
+            return (f"renderer {group.renderer!r}'s module is not installed on worker "
+                    f"{host}: install its plugin there (the same `pip install` as on the "
+                    "client), then restart the worker")
         return None  # broken, not absent: its cases fail with the load error, as in process
     reason = renderer_unavailable(cls)
     return None if reason is None else f"{reason} (on worker {host})"
+
+
+def _module_present(registry, name: str) -> bool:
+    """Whether the module of plugin ``name``'s entry point can be found here."""
+    import importlib.util
+
+    try:
+        module = registry.record(name).value.partition(":")[0].strip()
+        return importlib.util.find_spec(module) is not None
+    except ModuleNotFoundError:
+        return False
+    except Exception:  # noqa: BLE001 - a collision or odd value: not "absent"
+        return True
 
 
 def run_dask_group_task(task: DaskGroupTask, *references: ReferenceResult) -> DaskGroupResult:

@@ -277,25 +277,29 @@ def run_sweep(sweep_file, out, *, quick: bool = False, resume: bool = False,
         raise RunError("--scheduler, --workers and --threads-per-worker go with "
                        "--executor dask")
 
+    dask = None
+    if executor == "dask":  # before the run directory is touched: a bad address writes nothing
+        from vrbench.dask_executor import DaskExecutor, DaskSetupError
+
+        dask = DaskExecutor(scheduler=scheduler, workers=workers,
+                            threads_per_worker=threads_per_worker, data_dir=data_dir)
+        try:
+            dask.start()
+        except DaskSetupError as exc:
+            dask.close()
+            raise RunError(str(exc)) from None
     lock = RunLock(out)
     try:
         lock.acquire()
     except RunDirectoryBusy as exc:
+        if dask is not None:
+            dask.close()
         raise RunError(str(exc)) from None
     except OSError as exc:
+        if dask is not None:
+            dask.close()
         raise RunError(f"--out {out}: cannot create or lock the run directory ({exc})") from None
-    dask = None
     try:
-        if executor == "dask":
-            from vrbench.dask_executor import DaskExecutor, DaskSetupError
-
-            dask = DaskExecutor(scheduler=scheduler, workers=workers,
-                                threads_per_worker=threads_per_worker, data_dir=data_dir)
-            try:
-                dask.start()
-            except DaskSetupError as exc:
-                dask.close()
-                raise RunError(str(exc)) from None
         return _run_locked(plan, sweep_file, out, quick=quick, resume=resume,
                            overwrite=overwrite, retry_failed=retry_failed, renderers=renderers,
                            selection=selection, data_dir=data_dir, reference_dir=reference_dir,
