@@ -28,7 +28,7 @@ from test_runner import BOOM_MODULE, SCENARIO, STATUS_MODULE, write_sweep  # noq
 from vrbench.imageio import read_exr  # noqa: E402
 from vrbench.plugins import RendererRegistry, discover_entry_points  # noqa: E402
 from vrbench.results import CASE_KEY, read_results  # noqa: E402
-from vrbench.runner import RunError, run_sweep  # noqa: E402
+from vrbench.runner import RunError, Selection, run_sweep  # noqa: E402
 
 SLOW_MODULE = '''
 import time
@@ -91,6 +91,11 @@ def cluster(plugin_dir):
         yield c, client
 
 
+def same(x, y) -> bool:
+    missing = [v is None or (isinstance(v, float) and v != v) for v in (x, y)]
+    return all(missing) or (not any(missing) and x == y)
+
+
 def keyed(df):
     return {tuple(r[c] for c in CASE_KEY): r for r in df.to_dict("records")}
 
@@ -117,7 +122,7 @@ def test_dask_gives_the_rows_images_and_errors_of_the_local_executor(tmp_path, c
         other = b[key]
         statuses[row["status"]] = statuses.get(row["status"], 0) + 1
         for column in ("status", "error", "reason", "reference_key", "reference_error"):
-            assert row[column] == other[column], (key, column, row[column], other[column])
+            assert same(row[column], other[column]), (key, column, row[column], other[column])
         if row["status"] == "ok":
             img_a, _ = read_exr(tmp_path / "local" / row["image"])
             img_b, _ = read_exr(tmp_path / "dask" / other["image"])
@@ -128,7 +133,8 @@ def test_dask_gives_the_rows_images_and_errors_of_the_local_executor(tmp_path, c
     assert set(statuses) == {"ok", "failed", "skipped", "unsupported"}, statuses
     # references: their own tasks, each rendered once, the same number as in process
     tasks = remote.manifest["executor"]["tasks"]
-    refs_needed = len({r["reference_key"] for r in b.values() if r["reference_key"]})
+    refs_needed = len({r["reference_key"] for r in b.values()
+                       if isinstance(r["reference_key"], str)})
     assert tasks["reference_tasks"] == refs_needed == remote.references_rendered
     assert local.references_rendered == remote.references_rendered
     workers = remote.manifest["executor"]["workers"]
@@ -173,7 +179,7 @@ def test_a_worker_killed_mid_run_leaves_no_missing_or_duplicate_rows(tmp_path, c
     client.wait_for_workers(2, timeout=120)  # the nanny restarted it, for the next tests
 
 
-def test_the_client_killed_then_resumed_completes_the_run(tmp_path, cluster):
+def test_the_client_killed_then_resumed_completes_the_run(tmp_path, cluster, capsys):
     c, _ = cluster
     sweep = write_sweep(tmp_path, renderers='[[renderers]]\nname = "raycast"\n'
                         'params = { step = [1.0, 0.75, 0.5, 0.4] }', repeats=1,
@@ -206,9 +212,17 @@ def test_the_client_killed_then_resumed_completes_the_run(tmp_path, cluster):
     partial = read_results(out)
     assert 0 < len(partial) < 2 * 4 * 2 * 2
     assert json.loads((out / "manifest.json").read_text())["status"] == "running"
-    res = run_sweep(sweep, out, resume=True, reference_dir=tmp_path / "refs", progress=False,
+    capsys.readouterr()
+    res = run_sweep(sweep, out, resume=True, reference_dir=tmp_path / "refs",
+                    selection=Selection(),  # what the command line passes
                     executor="dask", scheduler=c.scheduler_address)
     assert res.already_done == len(partial) and res.manifest["status"] == "complete"
+    # stderr is no terminal here: one progress line per group the resumed run finished
+    lines = [x for x in capsys.readouterr().err.splitlines() if x.startswith("vrbench run: [")]
+    group = ["renderer", "params", "scenario"]
+    done_before = partial.groupby(group).size()
+    groups_left = 8 - int((done_before == 4).sum())  # 8 groups of 4 cases
+    assert len(lines) == groups_left and lines[-1].endswith("nothing left to run"), lines
     assert res.manifest["killed"]  # the killed client's run is recorded
     df = read_results(out)
     assert len(df) == 2 * 4 * 2 * 2 and len(df.drop_duplicates(list(CASE_KEY))) == len(df)
@@ -262,3 +276,24 @@ def test_a_worker_without_the_plugin_skips_and_without_the_data_fails_clearly(
     assert fuel["error"].str.contains("VRBENCH_DATA on the worker").all()
     shell = df[(df["renderer"] == "raycast") & (df["scenario"] == "test/shell")]
     assert set(shell["status"]) == {"ok"}
+
+
+def test_report_ratios_pair_rows_of_one_host_and_flag_shared_cores(tmp_path):
+    from vrbench.report import build_report
+    from vrbench.results import results_frame, write_manifest, write_results
+
+    rows = []
+    for host, slow in (("a", 1.0), ("b", 3.0)):
+        for renderer, t in (("raycast", 1.0), ("peer", 2.0)):
+            rows.append(dict(scenario="s", renderer=renderer, params="{}", view="v",
+                             magnification=1.0, width=16, height=16, status="ok",
+                             time_median_s=t * slow, worker_host=host))
+    write_results(tmp_path / "results.parquet", results_frame(rows))
+    write_manifest(tmp_path / "manifest.json", {
+        "report": {"baseline": "raycast", "renderers": ["raycast", "peer"]},
+        "executor": {"kind": "dask", "shared_hosts": {"b": ["tcp://1", "tcp://2"]}}})
+    report = build_report(tmp_path)
+    ratios = report.ratios
+    assert list(ratios["worker_host"]) == ["a", "b"]
+    assert list(ratios.iloc[:, -1]) == [0.5, 0.5]  # not 1/6 or 3/2 from mixing hosts
+    assert any("sharing one machine's cores" in n and "b" in n for n in report.notes)

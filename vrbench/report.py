@@ -171,6 +171,10 @@ def ratio_table(df: pd.DataFrame, baseline: str,
     peers = [r for r in (others if others is not None else dict.fromkeys(ok["renderer"]))
              if r != baseline]
     keys = ["scenario", "width", "height", "magnification"]
+    hosts = ok["worker_host"].dropna().unique() if "worker_host" in ok else []
+    if len(hosts) > 1:  # timed on several machines: a ratio pairs rows of one host only
+        ok = ok[ok["worker_host"].notna()]
+        keys = keys + ["worker_host"]
     mean = ok.groupby(keys + ["renderer", "label"])["time_median_s"].mean().reset_index()
     base = mean[mean["renderer"] == baseline]
     out = None
@@ -189,7 +193,8 @@ def ratio_table(df: pd.DataFrame, baseline: str,
         return pd.DataFrame()
     out["size"] = out["width"].astype(str) + "x" + out["height"].astype(str)
     out = out.sort_values(["scenario", "width", "magnification"])
-    cols = ["scenario", "size", "magnification"] + [c for c in out.columns if " / " in c]
+    cols = ["scenario", "size", "magnification"] + [k for k in keys if k == "worker_host"] \
+        + [c for c in out.columns if " / " in c]
     return out[cols].reset_index(drop=True)
 
 
@@ -236,6 +241,11 @@ def build_report(run_dir) -> Report:
         else:
             notes.append(f"no frame-time ratios: the baseline {baseline!r} has no finished "
                          "case in common with another renderer")
+    shared = ((manifest or {}).get("executor") or {}).get("shared_hosts") or {}
+    if shared:
+        notes.append(f"frame times from {', '.join(sorted(shared))} were measured by several "
+                     "workers sharing one machine's cores at once; they are not comparable "
+                     "with a quiet machine's")
     return Report(frame_time_table(df), error_table(df), ratios, failure_table(df), manifest,
                   not_run_table(df), baseline, notes)
 
