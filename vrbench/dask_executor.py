@@ -41,6 +41,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from vrbench.planning import RunError
+
 #: Seconds the client waits for a scheduler before giving up (``--scheduler``).
 CONNECT_TIMEOUT_S = 5.0
 #: Seconds a local cluster's workers may take to start.
@@ -50,8 +52,9 @@ DASK_HINT = ("the Dask executor needs dask.distributed: pip install 'vrbench[das
              "client and on every worker)")
 
 
-class DaskSetupError(RuntimeError):
-    """The cluster cannot be used (no dask, unreachable scheduler, no workers)."""
+class DaskSetupError(RunError):
+    """The cluster cannot be used (no dask, unreachable scheduler, no workers, the scheduler
+    lost during the run)."""
 
 
 # -- what travels to the workers -----------------------------------------------------------------
@@ -498,14 +501,15 @@ class DaskExecutor:
     # -- running ----------------------------------------------------------------------------
     def run(self, work: list[tuple[Any, list]], *, plan, entry_points, cache, out: Path,
             volume_for: Callable, limits, isolation: bool,
-            on_rows: Callable[[Any, list[dict[str, Any]]], None],
+            on_rows: Callable[[Any, list[dict[str, Any]], float | None], None],
             on_submit: Callable[[Any], None] | None = None,
             on_reference: Callable[[ReferenceResult], None] | None = None) -> dict[str, Any]:
         """Run the groups of ``work`` (``(group, todo)``) on the cluster.
 
         ``volume_for(group)`` is the runner's ``(volume, identity, error)``; ``cache`` the
         client's :class:`vrbench.reference_cache.ReferenceCache`. Each group's rows are passed
-        to ``on_rows(group, rows)`` as its task finishes, after its files were written under
+        to ``on_rows(group, rows, seconds)`` (the task's time on its worker, None when it did
+        not finish) as its task finishes, after its files were written under
         ``out``; a group whose task could not finish (its workers kept dying) gets ``failed``
         rows. Returns counts for the manifest (references rendered, cache hits and misses,
         per-task times).
@@ -583,6 +587,7 @@ class DaskExecutor:
                 on_submit(group)
 
         for fut in as_completed(list(futures), loop=client.loop):
+            seconds = None
             kind, what = futures.pop(fut)
             try:
                 value = fut.result()
@@ -621,7 +626,8 @@ class DaskExecutor:
                 stats["cache_rejected"].extend(value.result.cache_rejected)
                 stats["task_seconds"].append(("group", value.seconds))
                 self._remember(value.worker, mode=value.mode)
-            on_rows(group, rows)
+                seconds = value.seconds
+            on_rows(group, rows, seconds)
         self.refresh_workers()
         return stats
 

@@ -136,8 +136,13 @@ class RunProgress:
         if self._bar is not None:
             self._bar.advance(self._task)
 
-    def group_done(self, group, rows: list[dict[str, Any]]) -> None:
-        """Every pending case of ``group`` has its row (``rows``); prints the plain line."""
+    def group_done(self, group, rows: list[dict[str, Any]],
+                   seconds: float | None = None) -> None:
+        """Every pending case of ``group`` has its row (``rows``); prints the plain line.
+
+        ``seconds`` is the group's own time (a worker's task time); default: since
+        :meth:`group_started`, when that was called.
+        """
         self.groups_done += 1
         ran = sum(1 for r in rows if r.get("status") in RAN_STATUSES)
         # cases planned to run that did not (skipped on a worker without the plugin)
@@ -147,6 +152,8 @@ class RunProgress:
             return
         now = self.clock()
         began = self._group_started.pop(id(group), None)
+        if seconds is not None:
+            began = now - seconds
         failed = sum(1 for r in rows if r.get("status") == "failed")
         label = group_label(group, self._shown.get(group.renderer, []))
         line = (f"vrbench run: [{self.groups_done}/{self.groups_total} groups] "

@@ -475,9 +475,9 @@ def _run_locked(plan: Plan, sweep_file: Path, out: Path, *, quick, resume, overw
             on_case(row)
         save()
 
-    def group_done(group: Group, rows: list[dict[str, Any]]) -> None:
+    def group_done(group: Group, rows: list[dict[str, Any]], seconds=None) -> None:
         if not quiet:
-            bar.group_done(group, rows)
+            bar.group_done(group, rows, seconds)
         save(force=True)
 
     def run_here(group: Group, todo: list[Case]) -> None:
@@ -525,11 +525,11 @@ def _run_locked(plan: Plan, sweep_file: Path, out: Path, *, quick, resume, overw
                     else:
                         remote.append((group, todo))
 
-                def remote_rows(group, rows):
+                def remote_rows(group, rows, seconds=None):
                     for row in rows:
                         take(row)
                     done.update(_done_key(group, c) for c in todo_of[id(group)])
-                    group_done(group, rows)
+                    group_done(group, rows, seconds)
 
                 todo_of = {id(g): todo for g, todo in remote}
                 manifest["executor"] = dask.describe()
@@ -537,8 +537,7 @@ def _run_locked(plan: Plan, sweep_file: Path, out: Path, *, quick, resume, overw
                 dask_stats = dask.run(
                     remote, plan=slim_plan, entry_points=entry_points, cache=cache, out=out,
                     volume_for=volume_for, limits=limits, isolation=isolation,
-                    on_rows=remote_rows,
-                    on_submit=None if quiet else bar.group_started)
+                    on_rows=remote_rows)
                 counts.references_rendered += dask_stats["references_rendered"]
                 counts.cache_rejected.extend(dask_stats["cache_rejected"])
                 for entry in dask_stats["cache_rejected"]:

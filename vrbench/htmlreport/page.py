@@ -94,6 +94,14 @@ def manifest_html(manifest: dict) -> str:
         items.append(("reference checks", json.dumps(extra, sort_keys=True, default=str)))
     if manifest.get("report"):
         items.append(("report settings", json.dumps(manifest["report"], sort_keys=True)))
+    executor = manifest.get("executor") or {}
+    if executor.get("kind") == "dask":  # where the rows were timed (vrbench.dask_executor)
+        workers = "; ".join(f"{w.get('host')} pid {w.get('pid')} ({w.get('cpu')}, "
+                            f"{w.get('threads')} threads)" for w in executor.get("workers") or [])
+        items.append(("executor", f"dask, scheduler {executor.get('scheduler')}; workers: "
+                                  f"{workers}"))
+        if executor.get("shared_note"):
+            items.append(("shared cores", executor["shared_note"]))
     items.append(("versions", ", ".join(f"{k} {v}" for k, v in pk.items() if v)))
     return "<dl>" + "".join(f"<dt>{esc(k)}</dt><dd>{esc(v)}</dd>" for k, v in items) + "</dl>"
 
