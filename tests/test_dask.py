@@ -186,10 +186,11 @@ def test_the_client_killed_then_resumed_completes_the_run(tmp_path, cluster, cap
                         scenarios=("shell.toml", "blobs.toml"))
     out = tmp_path / "run"
     env = dict(os.environ, PYTHONPATH=os.pathsep.join(sys.path))
+    # the client starts its own local cluster (--workers), and all of it dies with it
     proc = subprocess.Popen(
         [sys.executable, "-m", "vrbench.cli", "run", str(sweep), "--out", str(out),
          "--reference-cache", str(tmp_path / "refs"), "--executor", "dask",
-         "--scheduler", c.scheduler_address], env=env, stdout=subprocess.DEVNULL,
+         "--workers", "2"], env=env, stdout=subprocess.DEVNULL,
         stderr=subprocess.PIPE, start_new_session=True)
     try:
         deadline = time.monotonic() + 240
@@ -209,6 +210,10 @@ def test_the_client_killed_then_resumed_completes_the_run(tmp_path, cluster, cap
     finally:
         if proc.poll() is None:
             proc.kill()
+        try:  # its cluster's processes, orphaned: they are of its session
+            os.killpg(proc.pid, signal.SIGKILL)
+        except ProcessLookupError:
+            pass
     partial = read_results(out)
     assert 0 < len(partial) < 2 * 4 * 2 * 2
     assert json.loads((out / "manifest.json").read_text())["status"] == "running"

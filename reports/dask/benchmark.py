@@ -99,6 +99,10 @@ def main() -> int:
     ap.add_argument("--datasets", default="fuel,marschner_lobb",
                     help="paper datasets whose references to render (default fuel,marschner_lobb)")
     ap.add_argument("--views", type=int, default=4, help="random views per dataset (of 24)")
+    ap.add_argument("--parts", default="quick,paper",
+                    help="which sweeps to time: quick, paper or both (default both)")
+    ap.add_argument("--modes", default="in_process,dask_2_workers",
+                    help="which executors to time (default both, in that order)")
     args = ap.parse_args()
     figures = {"load_before": load(), "cpu_count": os.cpu_count(),
                "command": " ".join(sys.argv)}
@@ -117,19 +121,25 @@ def main() -> int:
         quick = REPO / "scenarios" / "quick.toml"
         renderers = [r for r in args.quick_renderers.split(",") if r]
         paper = paper_reference_sweep(work, args.datasets.split(","), args.views)
+        parts, modes = args.parts.split(","), args.modes.split(",")
         for name, sweep, kw in (("quick", quick, {"renderers": renderers}),
                                 ("paper_references_256", paper, {})):
+            if name.split("_")[0] not in parts:
+                continue
             figures[name] = {"sweep": str(sweep), **{k: v for k, v in kw.items()}}
             for mode, extra in (("in_process", {}),
                                 ("dask_2_workers", {"executor": "dask",
                                                     "scheduler": address})):
+                if mode not in modes:
+                    continue
                 run = work / f"{name}-{mode}"
                 figures[name][mode] = timed_run(sweep, run, work / f"refs-{name}-{mode}",
                                                 **kw, **extra)
                 print(name, mode, figures[name][mode], flush=True)
-            a = figures[name]["in_process"]["wall_s"]
-            b = figures[name]["dask_2_workers"]["wall_s"]
-            figures[name]["speedup"] = round(a / b, 2) if b else None
+            if all(m in figures[name] for m in ("in_process", "dask_2_workers")):
+                a = figures[name]["in_process"]["wall_s"]
+                b = figures[name]["dask_2_workers"]["wall_s"]
+                figures[name]["speedup"] = round(a / b, 2) if b else None
         client.close()
         cluster.close()
     finally:
