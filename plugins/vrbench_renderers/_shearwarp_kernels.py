@@ -205,7 +205,7 @@ def correction_table(n, exponent, out):
         out[k] = transfer.correct_opacity(np.float32(k / (n - 1)), np.float32(exponent))
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy", inline="always")
 def _find(link, u):
     """First pixel at or after ``u`` that is not opaque (path-compressing skip links)."""
     r = u
@@ -218,13 +218,13 @@ def _find(link, u):
     return r
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy", inline="always")
 def _run_hidden(view, s, e, shift_a, vlo, vhi, v0, link):
     """Whether every intermediate pixel that voxels ``[s, e)`` of a scanline reach in rows
     ``vlo .. vhi`` (of the band starting at row ``v0``) is already opaque."""
     p, q = _pixel_span(view, s, e, shift_a)
     for v in range(vlo, vhi + 1):
-        lo = min(max(p, 0), link.shape[1] - 1)
+        lo = min(max(p, 0), link.shape[1] - 2)  # entry wi: the find sentinel
         if lo > q:
             continue
         if _find(link[v - v0], lo) <= q:
@@ -232,7 +232,18 @@ def _run_hidden(view, s, e, shift_a, vlo, vhi, v0, link):
     return True
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy", inline="always")
+def _decode_voxel(alpha, rgb, normal, diffuse, specular, q, row, i):
+    """Shade and premultiply compact voxel ``q`` into ``row[i]``."""
+    a = alpha[q]
+    t = normal[q]
+    row[i, 0] = a * (rgb[q, 0] * diffuse[t, 0] + specular[t, 0])
+    row[i, 1] = a * (rgb[q, 1] * diffuse[t, 1] + specular[t, 1])
+    row[i, 2] = a * (rgb[q, 2] * diffuse[t, 2] + specular[t, 2])
+    row[i, 3] = a
+
+
+@njit(cache=True, error_model="numpy", inline="always")
 def _decode_row(enc, view, w, j, row, counters, shift_a, shift_b, v0, v1, link):
     """Shade and premultiply the non-transparent voxels of scanline ``(w, j)`` into ``row``,
     leaving out the runs whose pixels in this band's rows ``v0 .. v1 - 1`` are all opaque."""
@@ -246,17 +257,74 @@ def _decode_row(enc, view, w, j, row, counters, shift_a, shift_b, v0, v1, link):
             continue
         q = enc.run_vox[r]
         for i in range(enc.runs[r, 0], enc.runs[r, 1]):
-            a = enc.alpha[q]
-            t = enc.normal[q]
-            row[i, 0] = a * (enc.rgb[q, 0] * view.diffuse[t, 0] + view.specular[t, 0])
-            row[i, 1] = a * (enc.rgb[q, 1] * view.diffuse[t, 1] + view.specular[t, 1])
-            row[i, 2] = a * (enc.rgb[q, 2] * view.diffuse[t, 2] + view.specular[t, 2])
-            row[i, 3] = a
+            _decode_voxel(enc.alpha, enc.rgb, enc.normal, view.diffuse, view.specular, q, row,
+                          i)
             q += 1
         counters[C_PROJECTED] += enc.runs[r, 1] - enc.runs[r, 0]
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy", inline="always")
+def _next_open(link, u):
+    """:func:`_find` with the common case (``u`` itself open) first."""
+    return u if link[u] == u else _find(link, u)
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _decode_row_unit(enc, view, w, j, row, counters, di, dj, v0, v1, links):
+    """:func:`_decode_row` for ``upsample`` 1, voxel-exact: with ``skip_opaque``, only the
+    voxels that an open (not opaque) pixel of this band reads are shaded. Voxel ``i`` of
+    scanline ``j`` is read by the pixels ``u = i - di - 1, i - di`` of rows
+    ``v = j - dj - 1, j - dj`` (the slice's shear is ``(di + fa, dj + fb)``). A row without
+    opaque pixels (the count in its last skip-link entry) needs every voxel."""
+    s = w * enc.nb + j
+    va = j - dj - 1
+    vb = j - dj
+    use_a = va >= v0 and va < v1
+    use_b = vb >= v0 and vb < v1
+    la = links[va - v0] if use_a else links[0]
+    lb = links[vb - v0] if use_b else links[0]
+    last_px = la.shape[0] - 3  # skip-link rows: wi links, the sentinel, the opaque count
+    some_opaque = view.skip_opaque and ((use_a and la[last_px + 2] > 0)
+                                        or (use_b and lb[last_px + 2] > 0))
+    alpha, rgb, normal = enc.alpha, enc.rgb, enc.normal
+    diffuse, specular = view.diffuse, view.specular
+    decoded = 0
+    far = last_px + 1
+    for r in range(enc.run_ptr[s], enc.run_ptr[s + 1]):
+        rs = enc.runs[r, 0]
+        re = enc.runs[r, 1]
+        q0 = enc.run_vox[r] - rs
+        if not some_opaque:
+            for i in range(rs, re):
+                _decode_voxel(alpha, rgb, normal, diffuse, specular, q0 + i, row, i)
+            decoded += re - rs
+            continue
+        p = max(rs - 1 - di, 0)
+        pq = min(re - 1 - di, last_px)
+        if p > pq:
+            continue
+        ua = _next_open(la, p) if use_a else far
+        ub = _next_open(lb, p) if use_b else far
+        done = rs - 1  # voxels up to here are decoded
+        while True:
+            u = min(ua, ub)
+            if u > pq:
+                break
+            i_lo = max(u + di, done + 1)
+            i_hi = min(u + di + 1, re - 1)
+            for i in range(i_lo, i_hi + 1):
+                _decode_voxel(alpha, rgb, normal, diffuse, specular, q0 + i, row, i)
+            if i_hi >= i_lo:
+                decoded += i_hi - i_lo + 1
+                done = i_hi
+            if ua == u:
+                ua = _next_open(la, u + 1)
+            if ub == u:
+                ub = _next_open(lb, u + 1)
+    counters[C_PROJECTED] += decoded
+
+
+@njit(cache=True, error_model="numpy", inline="always")
 def _clear_row(enc, w, j, row):
     s = w * enc.nb + j
     for r in range(enc.run_ptr[s], enc.run_ptr[s + 1]):
@@ -267,22 +335,49 @@ def _clear_row(enc, w, j, row):
             row[i, 3] = 0.0
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy", inline="always")
 def _quantise8(x):
     return np.float32(math.floor(x * np.float32(255.0) + np.float32(0.5)) / np.float32(255.0))
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy", inline="always")
+def _blend(img_row, u, sr, sg, sb, sa, corr, corr_on, quant8, max_opacity):
+    """Composite the resampled premultiplied sample ``(sr, sg, sb, sa)``, ``sa > 0``, behind
+    intermediate pixel ``u``, with the view's opacity correction; whether it is now opaque."""
+    inv = np.float32(1.0) / sa
+    if corr_on:
+        ncorr = corr.shape[0]
+        x = sa * np.float32(ncorr - 1)
+        k = min(int(x), ncorr - 2)
+        fk = x - np.float32(k)
+        ac = corr[k] + fk * (corr[k + 1] - corr[k])
+    else:
+        ac = sa
+    cr, cg, cb, ca = compositing.over_front_to_back(
+        img_row[u, 0], img_row[u, 1], img_row[u, 2], img_row[u, 3],
+        sr * inv, sg * inv, sb * inv, ac)
+    if quant8:
+        cr = _quantise8(cr)
+        cg = _quantise8(cg)
+        cb = _quantise8(cb)
+        ca = _quantise8(ca)
+    img_row[u, 0] = cr
+    img_row[u, 1] = cg
+    img_row[u, 2] = cb
+    img_row[u, 3] = ca
+    return compositing.terminated(ca, max_opacity)
+
+
+@njit(cache=True, error_model="numpy", inline="always")
 def _composite_span(view, p, q, shift_a, row0, row1, fb, img_row, link, counters):
     """Composite the resampled slice into the intermediate pixels ``p .. q`` of one row."""
     f0 = np.float32(0.0)
     f1 = np.float32(1.0)
     gb = f1 - fb
-    ncorr = view.corr.shape[0]
-    cscale = np.float32(ncorr - 1)
     u = _find(link, p) if view.skip_opaque else p
     if view.skip_opaque:
         counters[C_PIXELS_SKIPPED] += u - p
+    done = 0
     while u <= q:
         a_ = u * view.inv_up + shift_a
         i0 = int(a_)
@@ -301,40 +396,58 @@ def _composite_span(view, p, q, shift_a, row0, row1, fb, img_row, link, counters
                   + w11 * row1[i0 + 1, 1])
             sb = (w00 * row0[i0, 2] + w10 * row0[i0 + 1, 2] + w01 * row1[i0, 2]
                   + w11 * row1[i0 + 1, 2])
-            inv = f1 / sa
-            if view.corr_on:
-                x = sa * cscale
-                k = min(int(x), ncorr - 2)
-                fk = x - np.float32(k)
-                ac = view.corr[k] + fk * (view.corr[k + 1] - view.corr[k])
-            else:
-                ac = sa
-            cr, cg, cb, ca = compositing.over_front_to_back(
-                img_row[u, 0], img_row[u, 1], img_row[u, 2], img_row[u, 3],
-                sr * inv, sg * inv, sb * inv, ac)
-            if view.quant8:
-                cr = _quantise8(cr)
-                cg = _quantise8(cg)
-                cb = _quantise8(cb)
-                ca = _quantise8(ca)
-            img_row[u, 0] = cr
-            img_row[u, 1] = cg
-            img_row[u, 2] = cb
-            img_row[u, 3] = ca
-            counters[C_COMPOSITED] += 1
-            if compositing.terminated(ca, view.max_opacity):
+            done += 1
+            if _blend(img_row, u, sr, sg, sb, sa, view.corr, view.corr_on, view.quant8,
+                      view.max_opacity):
                 counters[C_OPAQUE] += 1
                 if view.skip_opaque:
                     link[u] = u + 1
-        if view.skip_opaque:
-            nxt = _find(link, u + 1)
-            counters[C_PIXELS_SKIPPED] += nxt - (u + 1)
+                    link[link.shape[0] - 1] += 1
+        u += 1
+        if view.skip_opaque and link[u] != u:
+            nxt = _find(link, u)
+            counters[C_PIXELS_SKIPPED] += nxt - u
             u = nxt
-        else:
-            u += 1
+    counters[C_COMPOSITED] += done
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy", inline="always")
+def _composite_span_unit(view, p, q, di, w00, w10, w01, w11, row0, row1, img_row, link,
+                         counters):
+    """:func:`_composite_span` for ``upsample`` 1: pixel ``u`` reads voxels ``u + di`` and
+    ``u + di + 1`` with the slice's constant bilinear weights."""
+    f0 = np.float32(0.0)
+    u = _find(link, p) if view.skip_opaque else p
+    if view.skip_opaque:
+        counters[C_PIXELS_SKIPPED] += u - p
+    done = 0
+    while u <= q:
+        i0 = u + di
+        sa = (w00 * row0[i0, 3] + w10 * row0[i0 + 1, 3] + w01 * row1[i0, 3]
+              + w11 * row1[i0 + 1, 3])
+        if sa > f0 and img_row[u, 3] < view.max_opacity:
+            sr = (w00 * row0[i0, 0] + w10 * row0[i0 + 1, 0] + w01 * row1[i0, 0]
+                  + w11 * row1[i0 + 1, 0])
+            sg = (w00 * row0[i0, 1] + w10 * row0[i0 + 1, 1] + w01 * row1[i0, 1]
+                  + w11 * row1[i0 + 1, 1])
+            sb = (w00 * row0[i0, 2] + w10 * row0[i0 + 1, 2] + w01 * row1[i0, 2]
+                  + w11 * row1[i0 + 1, 2])
+            done += 1
+            if _blend(img_row, u, sr, sg, sb, sa, view.corr, view.corr_on, view.quant8,
+                      view.max_opacity):
+                counters[C_OPAQUE] += 1
+                if view.skip_opaque:
+                    link[u] = u + 1
+                    link[link.shape[0] - 1] += 1
+        u += 1
+        if view.skip_opaque and link[u] != u:
+            nxt = _find(link, u)
+            counters[C_PIXELS_SKIPPED] += nxt - u
+            u = nxt
+    counters[C_COMPOSITED] += done
+
+
+@njit(cache=True, error_model="numpy", inline="always")
 def _pixel_span(view, s, e, shift_a):
     """Intermediate columns whose bilinear footprint in the slice touches voxels ``[s, e)``."""
     lo = int(math.ceil((s - 1 - shift_a) * view.up))
@@ -342,20 +455,100 @@ def _pixel_span(view, s, e, shift_a):
     return lo, hi
 
 
-@njit(cache=True)
+@njit(cache=True, error_model="numpy", inline="always")
+def _start_band(img, buf, link, v0, v1):
+    """Zero the band's intermediate rows and slice buffer, reset its skip links."""
+    for v in range(v0, v1):
+        for u in range(img.shape[1]):
+            img[v, u, 0] = 0.0
+            img[v, u, 1] = 0.0
+            img[v, u, 2] = 0.0
+            img[v, u, 3] = 0.0
+        for u in range(link.shape[1] - 1):
+            link[v - v0, u] = u
+        link[v - v0, link.shape[1] - 1] = 0
+    for r in range(buf.shape[0]):
+        for i in range(buf.shape[1]):
+            buf[r, i, 0] = 0.0
+            buf[r, i, 1] = 0.0
+            buf[r, i, 2] = 0.0
+            buf[r, i, 3] = 0.0
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _row_spans(enc, view, w, j0, with_j1, whole, ulo, uhi, img_row, lrow, cnt, unit, di,
+               w00, w10, w01, w11, shift_a, row0, row1, fb):
+    """Composite one intermediate row for slice ``w``: pixels ``ulo .. uhi`` where ``whole``,
+    else the pixel spans of the runs of scanlines ``j0`` (and ``j0 + 1`` where ``with_j1``),
+    merged where they overlap. A run ``[s, e)`` reaches pixels ``s - 1 - di .. e - 1 - di``
+    (``upsample`` 1, ``unit``) or :func:`_pixel_span`."""
+    s0 = w * enc.nb + j0
+    if whole:
+        r0 = 0
+        r0e = 0
+        cur_lo = ulo
+        cur_hi = uhi
+    else:
+        r0 = enc.run_ptr[s0]
+        r0e = enc.run_ptr[s0 + 1]
+        cur_lo = 0
+        cur_hi = -2
+    if with_j1 and not whole:
+        r1 = enc.run_ptr[s0 + 1]
+        r1e = enc.run_ptr[s0 + 2]
+    else:
+        r1 = 0
+        r1e = 0
+    finished = False
+    while not finished:
+        if r0 < r0e or r1 < r1e:
+            if r1 >= r1e or (r0 < r0e and enc.runs[r0, 0] <= enc.runs[r1, 0]):
+                rs = enc.runs[r0, 0]
+                re = enc.runs[r0, 1]
+                r0 += 1
+            else:
+                rs = enc.runs[r1, 0]
+                re = enc.runs[r1, 1]
+                r1 += 1
+            if unit:
+                p = rs - 1 - di
+                q = re - 1 - di
+            else:
+                p, q = _pixel_span(view, rs, re, shift_a)
+            if p <= cur_hi + 1:
+                cur_hi = max(cur_hi, q)
+                continue
+            lo_ = max(cur_lo, ulo)
+            hi_ = min(cur_hi, uhi)
+            cur_lo = p
+            cur_hi = q
+        else:
+            lo_ = max(cur_lo, ulo)
+            hi_ = min(cur_hi, uhi)
+            finished = True
+        if lo_ <= hi_:
+            if unit:
+                _composite_span_unit(view, lo_, hi_, di, w00, w10, w01, w11, row0, row1,
+                                     img_row, lrow, cnt)
+            else:
+                _composite_span(view, lo_, hi_, shift_a, row0, row1, fb, img_row, lrow, cnt)
+
+
+@njit(cache=True, error_model="numpy")
 def composite_band(bi, enc, view, img, bufs, links, counters):
-    """Composite every slice, front to back, into the intermediate rows of band ``bi``."""
+    """Composite every slice, front to back, into the intermediate rows of band ``bi`` (the
+    rows, the band's slice buffer and skip links are reset first)."""
     hi_rows, wi = img.shape[0], img.shape[1]
     v0 = bi * view.band
     v1 = min(v0 + view.band, hi_rows)
     buf = bufs[bi]
     link = links[bi]
     cnt = counters[bi]
-    for r in range(v1 - v0):
-        for u in range(wi + 1):
-            link[r, u] = u
+    _start_band(img, buf, link, v0, v1)
     zero_row = buf.shape[0] - 1
     na, nb, nc = enc.na, enc.nb, enc.nc
+    unit = view.up == 1.0
+    f1 = np.float32(1.0)
     for step in range(nc):
         w = step if view.ascending else nc - 1 - step
         shift_a = view.ua + view.si * w
@@ -364,66 +557,64 @@ def composite_band(bi, enc, view, img, bufs, links, counters):
         bmax = (v1 - 1) * view.inv_up + shift_b
         if bmax < 0.0 or bmin > nb - 1:
             continue
-        base = max(int(math.floor(bmin)), 0)  # buffer row 0 is scanline base
-        jhi_all = min(int(math.floor(bmax)) + 1, nb - 1)
+        # upsample 1: pixel (u, v) reads voxels (u + di (+1), v + dj (+1)), constant weights
+        di = int(math.floor(shift_a))
+        dj = int(math.floor(shift_b))
+        if unit:
+            base = max(v0 + dj, 0)  # buffer row 0 is scanline base
+            jhi_all = min(v1 + dj, nb - 1)
+        else:
+            base = max(int(math.floor(bmin)), 0)
+            jhi_all = min(int(math.floor(bmax)) + 1, nb - 1)
         jlo = max(base, enc.slice_rows[w, 0])
         jhi = min(jhi_all, enc.slice_rows[w, 1])
         if jlo > jhi:
             continue
+        fa_u = np.float32(shift_a - di)
+        fb_u = np.float32(shift_b - dj)
+        w00 = (f1 - fa_u) * (f1 - fb_u)
+        w10 = fa_u * (f1 - fb_u)
+        w01 = (f1 - fa_u) * fb_u
+        w11 = fa_u * fb_u
         for j in range(jlo, jhi + 1):
             if enc.run_ptr[w * nb + j + 1] > enc.run_ptr[w * nb + j]:
-                _decode_row(enc, view, w, j, buf[j - base], cnt, shift_a, shift_b, v0, v1, link)
-        ulo = max(int(math.ceil(-shift_a * view.up)), 0)
-        uhi = min(int(math.floor((na - 1 - shift_a) * view.up)), wi - 1)
+                if unit:
+                    _decode_row_unit(enc, view, w, j, buf[j - base], cnt, di, dj, v0, v1, link)
+                else:
+                    _decode_row(enc, view, w, j, buf[j - base], cnt, shift_a, shift_b, v0, v1,
+                                link)
+        if unit:
+            ulo = max(-di, 0)
+            uhi = min(na - 1 - di - (1 if fa_u > 0.0 else 0), wi - 1)
+        else:
+            ulo = max(int(math.ceil(-shift_a * view.up)), 0)
+            uhi = min(int(math.floor((na - 1 - shift_a) * view.up)), wi - 1)
         for v in range(v0, v1):
-            b = v * view.inv_up + shift_b
-            if b < 0.0 or b > nb - 1:
-                continue
-            j0 = min(int(b), nb - 1)
+            if unit:
+                j0 = v + dj
+                if j0 < 0 or j0 > nb - 1 or (j0 == nb - 1 and fb_u > 0.0):
+                    continue
+                fb = fb_u
+            else:
+                b = v * view.inv_up + shift_b
+                if b < 0.0 or b > nb - 1:
+                    continue
+                j0 = min(int(b), nb - 1)
+                fb = np.float32(b - j0)
             if view.skip_runs and (j0 + 1 < jlo or j0 > jhi):
                 continue  # neither contributing scanline has a run
-            fb = np.float32(b - j0)
             row0 = buf[j0 - base]
             has1 = j0 + 1 <= jhi_all
             row1 = buf[j0 + 1 - base] if has1 else buf[zero_row]
             img_row = img[v]
             lrow = link[v - v0]
-            if not view.skip_runs:
-                if ulo <= uhi:
-                    _composite_span(view, ulo, uhi, shift_a, row0, row1, fb, img_row, lrow, cnt)
-                continue
-            # merge the pixel spans of the runs of scanlines j0 and j0 + 1 (sorted by start)
-            s0 = w * nb + j0
-            r0 = enc.run_ptr[s0]
-            r0e = enc.run_ptr[s0 + 1]
-            if has1 and fb > 0.0:
-                r1 = enc.run_ptr[s0 + 1]
-                r1e = enc.run_ptr[s0 + 2]
-            else:
-                r1 = 0
-                r1e = 0
-            cur_lo = 0
-            cur_hi = -2
-            while r0 < r0e or r1 < r1e:
-                if r1 >= r1e or (r0 < r0e and enc.runs[r0, 0] <= enc.runs[r1, 0]):
-                    p, q = _pixel_span(view, enc.runs[r0, 0], enc.runs[r0, 1], shift_a)
-                    r0 += 1
-                else:
-                    p, q = _pixel_span(view, enc.runs[r1, 0], enc.runs[r1, 1], shift_a)
-                    r1 += 1
-                if p <= cur_hi + 1:
-                    cur_hi = max(cur_hi, q)
-                    continue
-                lo_ = max(cur_lo, ulo)
-                hi_ = min(cur_hi, uhi)
-                if lo_ <= hi_:
-                    _composite_span(view, lo_, hi_, shift_a, row0, row1, fb, img_row, lrow, cnt)
-                cur_lo = p
-                cur_hi = q
-            lo_ = max(cur_lo, ulo)
-            hi_ = min(cur_hi, uhi)
-            if lo_ <= hi_:
-                _composite_span(view, lo_, hi_, shift_a, row0, row1, fb, img_row, lrow, cnt)
+            with_j1 = has1 and fb > 0.0
+            if view.skip_runs:
+                s0 = w * nb + j0
+                if enc.run_ptr[s0 + (2 if with_j1 else 1)] == enc.run_ptr[s0]:
+                    continue  # neither scanline has a run
+            _row_spans(enc, view, w, j0, with_j1, not view.skip_runs, ulo, uhi, img_row, lrow,
+                       cnt, unit, di, w00, w10, w01, w11, shift_a, row0, row1, fb)
         for j in range(jlo, jhi + 1):
             if enc.run_ptr[w * nb + j + 1] > enc.run_ptr[w * nb + j]:
                 _clear_row(enc, w, j, buf[j - base])
@@ -431,19 +622,19 @@ def composite_band(bi, enc, view, img, bufs, links, counters):
 
 @njit(cache=True, parallel=True)
 def composite(enc, view, img, bufs, links, counters):
-    """Composite all slices into the intermediate image ``img`` (float32 ``(H, W, 4)``,
-    zeroed), one band of ``view.band`` rows per work item."""
+    """Composite all slices into the intermediate image ``img`` (float32 ``(H, W, 4)``, need
+    not be zeroed: each band zeroes its rows), one band of ``view.band`` rows per work item."""
     for bi in prange(bufs.shape[0]):
         composite_band(np.int64(bi), enc, view, img, bufs, links, counters)
 
 
 # ---------------------------------------------------------------------------------- warp
-@njit(cache=True)
+@njit(cache=True, error_model="numpy")
 def _warp_row(row, img, coef, out):
+    x_row = coef[1] * row + coef[2]
+    y_row = coef[4] * row + coef[5]
     for col in range(out.shape[1]):
-        x = coef[0] * col + coef[1] * row + coef[2]
-        y = coef[3] * col + coef[4] * row + coef[5]
-        r, g, b, a = sampling.bilinear_rgba(img, x, y)
+        r, g, b, a = sampling.bilinear_rgba(img, coef[0] * col + x_row, coef[3] * col + y_row)
         out[row, col, 0] = r
         out[row, col, 1] = g
         out[row, col, 2] = b

@@ -148,10 +148,28 @@ class ShearWarpPrepared:
     lut: Any
     non_transparent: int
 
+    scratch: Any = None
+
     @property
     def nbytes(self) -> int:
         """Bytes of the three encodings together."""
         return sum(e.nbytes for e in self.encodings)
+
+    def take_scratch(self, hi: int, wi: int, nbands: int, buf_rows: int, na: int):
+        """The per-frame work arrays (intermediate image, band slice buffers, skip links and
+        each row's count of opaque pixels),
+        reused from the last frame of the same sizes (the kernels reset them), else new. A
+        render takes them and gives them back, so concurrent renders never share them."""
+        shapes = ((hi, wi, 4), (nbands, buf_rows, na + 1, 4), (nbands, BAND, wi + 2))
+        held, self.scratch = self.scratch, None
+        if held is not None and tuple(a.shape for a in held) == shapes:
+            return held
+        return (np.empty(shapes[0], dtype=np.float32), np.empty(shapes[1], dtype=np.float32),
+                np.empty(shapes[2], dtype=np.int32))
+
+    def give_back_scratch(self, arrays) -> None:
+        """Keep the work arrays for the next frame."""
+        self.scratch = arrays
 
 
 def encode_axis(axis: int, data, alpha, normals, lut, min_alpha: float) -> AxisEncoding:
@@ -300,9 +318,7 @@ class ShearWarpRenderer(Renderer):
                           enc.normal, enc.slice_rows)
         nbands = -(-hi // BAND)
         buf_rows = int(math.floor((BAND - 1) / up)) + 4
-        img = np.zeros((hi, wi, 4), dtype=np.float32)
-        bufs = np.zeros((nbands, buf_rows, na + 1, 4), dtype=np.float32)
-        links = np.empty((nbands, BAND, wi + 1), dtype=np.int32)
+        img, bufs, links = prepared.take_scratch(hi, wi, nbands, buf_rows, na)
         counters = np.zeros((nbands, sk.COUNTER_STRIDE), dtype=np.int64)
         with parallel_chunksize(1):
             sk.composite(kenc, view, img, bufs, links, counters)
@@ -311,6 +327,7 @@ class ShearWarpRenderer(Renderer):
                                        width, height, Camera, world_to_index_transform)
         image = np.empty((height, width, 4), dtype=np.float32)
         sk.warp(img, coef, image)
+        prepared.give_back_scratch((img, bufs, links))
         total = counters.sum(axis=0)
         return RenderOutput(image=image, counters={
             "voxels_composited": float(total[sk.C_COMPOSITED]),
