@@ -629,11 +629,39 @@ def composite(enc, view, img, bufs, links, counters):
 
 
 # ---------------------------------------------------------------------------------- warp
+@njit(cache=True, error_model="numpy", inline="always")
+def _inside_columns(c, b, lo, hi, col_lo, col_hi):
+    """Narrow ``[col_lo, col_hi]`` to the columns with ``lo <= c * col + b <= hi`` (real
+    bounds, widened by one column so that rounding never drops a column)."""
+    if c == 0.0:
+        if b < lo or b > hi:
+            return 0.0, -1.0
+        return col_lo, col_hi
+    t0 = (lo - b) / c
+    t1 = (hi - b) / c
+    if t0 > t1:
+        t0, t1 = t1, t0
+    return max(col_lo, math.floor(t0) - 1.0), min(col_hi, math.ceil(t1) + 1.0)
+
+
 @njit(cache=True, error_model="numpy")
 def _warp_row(row, img, coef, out):
     x_row = coef[1] * row + coef[2]
     y_row = coef[4] * row + coef[5]
-    for col in range(out.shape[1]):
+    width = out.shape[1]
+    # only the columns whose sample point can reach the intermediate image are sampled
+    # (bilinear_rgba is zero at and beyond one pixel outside it)
+    lo, hi = _inside_columns(coef[0], x_row, -1.0, float(img.shape[1]), 0.0, width - 1.0)
+    lo, hi = _inside_columns(coef[3], y_row, -1.0, float(img.shape[0]), lo, hi)
+    c_lo = int(lo)
+    c_hi = int(hi)
+    for col in range(width):
+        if col < c_lo or col > c_hi:
+            out[row, col, 0] = 0.0
+            out[row, col, 1] = 0.0
+            out[row, col, 2] = 0.0
+            out[row, col, 3] = 0.0
+            continue
         r, g, b, a = sampling.bilinear_rgba(img, coef[0] * col + x_row, coef[3] * col + y_row)
         out[row, col, 0] = r
         out[row, col, 1] = g
