@@ -28,6 +28,7 @@ import json
 import os
 import platform
 import statistics
+import subprocess
 import sys
 import time
 from pathlib import Path
@@ -69,11 +70,18 @@ def _parse_args(argv):
     p.add_argument("--param", action="append", default=[], metavar="KEY=VALUE",
                    help="shearwarp parameter (repeatable; values are JSON)")
     p.add_argument("--no-reference", action="store_true")
+    p.add_argument("--reference-cache", type=Path, default=None, metavar="DIR",
+                   help="reference image cache (default: $VRBENCH_CACHE/references)")
+    p.add_argument("--cached-references-only", action="store_true",
+                   help="compare only the views whose reference is already in the cache "
+                        "(render none; the JSON says which views were compared)")
     p.add_argument("--out", type=Path, required=True)
     return p.parse_args(argv)
 
 
-def _reference_images(volume, scenario, cameras, size):
+def _reference_images(volume, scenario, cameras, size, cache_dir=None, cached_only=False):
+    """The reference images of ``cameras`` (``None`` for a view not cached, with
+    ``cached_only``), rendered and cached where missing."""
     from vrbench.plugins import default_renderer_registry
     from vrbench.reference_cache import (
         ReferenceCache,
@@ -85,7 +93,7 @@ def _reference_images(volume, scenario, cameras, size):
     cls = default_renderer_registry().get("reference")
     ref = cls()
     params = cls.make_params({})
-    cache = ReferenceCache()
+    cache = ReferenceCache(cache_dir)
     prepared = None
     images = []
     for cam in cameras:
@@ -96,6 +104,9 @@ def _reference_images(volume, scenario, cameras, size):
         hit = cache.get(key)
         if hit is not None:
             images.append(hit[0])
+            continue
+        if cached_only:
+            images.append(None)
             continue
         if prepared is None:
             prepared = ref.prepare(volume, scenario, params)
@@ -159,28 +170,34 @@ def run_scene(scene, args) -> dict:
     if not args.no_reference:
         n = args.error_views or len(cameras)
         t0 = time.perf_counter()
-        refs = _reference_images(volume, scenario, cameras[:n], args.size)
+        refs = _reference_images(volume, scenario, cameras[:n], args.size,
+                                 args.reference_cache, args.cached_references_only)
         rec["reference_s"] = time.perf_counter() - t0
-        for name in ("shearwarp-1t", "volpack"):
-            errs = [compare_images(img, r, background=scenario.background)
-                    for img, r in zip(timings[name].images[:n], refs, strict=True)]
+        compared = [v for v, r in enumerate(refs) if r is not None]
+        rec["error_views"] = compared
+        if not compared:
+            print("  no cached reference for these views: errors absent", flush=True)
+        for name in ("shearwarp-1t", "volpack") if compared else ():
+            errs = [compare_images(timings[name].images[v], refs[v],
+                                   background=scenario.background) for v in compared]
             entry = rec["renderers"][name]
             entry["errors_per_view"] = [{k: e[k] for k in ("rmse", "flip", "ssim")}
                                         for e in errs]
             entry["rmse"] = statistics.median(e["rmse"] for e in errs)
             entry["flip"] = statistics.median(e["flip"] for e in errs)
             print(f"  {name}: RMSE {entry['rmse']:.4f} FLIP {entry['flip']:.4f} "
-                  f"({n} views)", flush=True)
+                  f"({len(compared)} views)", flush=True)
     return rec
 
 
 def main(argv=None) -> int:
     args = _parse_args(argv)
     load = os.getloadavg()
+    uptime = subprocess.run(["uptime"], capture_output=True, text=True).stdout.strip()
     results = {"settings": {k: (str(v) if isinstance(v, Path) else v)
                             for k, v in vars(args).items()},
                "machine": {"platform": platform.platform(), "cpus": os.cpu_count(),
-                           "loadavg_start": load},
+                           "loadavg_start": load, "uptime_start": uptime},
                "scenes": []}
     print(f"load average at start: {load}", flush=True)
     for scene in args.scenes:
@@ -188,6 +205,8 @@ def main(argv=None) -> int:
         args.out.parent.mkdir(parents=True, exist_ok=True)
         args.out.write_text(json.dumps(results, indent=1))
     results["machine"]["loadavg_end"] = os.getloadavg()
+    results["machine"]["uptime_end"] = subprocess.run(["uptime"], capture_output=True,
+                                                      text=True).stdout.strip()
     args.out.write_text(json.dumps(results, indent=1))
     print(f"load average at end: {results['machine']['loadavg_end']}", flush=True)
     return 0
