@@ -198,6 +198,16 @@ def shade_table(res, shaded, vx, vy, vz, ambient, kd, ks, ns, int_ns, light_dirs
 
 
 @njit(cache=True)
+def view_tables(res, shaded, vx, vy, vz, ambient, kd, ks, ns, int_ns, light_dirs, half_vecs,
+                light_cols, diffuse, specular, corr_on, exponent, corr):
+    """:func:`shade_table` and, where ``corr_on``, :func:`correction_table` in one call."""
+    shade_table(res, shaded, vx, vy, vz, ambient, kd, ks, ns, int_ns, light_dirs, half_vecs,
+                light_cols, diffuse, specular)
+    if corr_on:
+        correction_table(corr.shape[0], exponent, corr)
+
+
+@njit(cache=True)
 def correction_table(n, exponent, out):
     """``out[k]`` = opacity correction of ``k / (n - 1)`` for a step of ``exponent`` unit
     distances (float32)."""
@@ -623,7 +633,9 @@ def composite_band(bi, enc, view, img, bufs, links, counters):
 @njit(cache=True, parallel=True)
 def composite(enc, view, img, bufs, links, counters):
     """Composite all slices into the intermediate image ``img`` (float32 ``(H, W, 4)``, need
-    not be zeroed: each band zeroes its rows), one band of ``view.band`` rows per work item."""
+    not be zeroed: each band zeroes its rows), one band of ``view.band`` rows per work item,
+    to be run under ``numba.parallel_chunksize(1)`` (bands differ widely in work; the chunk
+    size cannot be set in here without losing the on-disk cache)."""
     for bi in prange(bufs.shape[0]):
         composite_band(np.int64(bi), enc, view, img, bufs, links, counters)
 

@@ -301,14 +301,11 @@ class ShearWarpRenderer(Renderer):
         half_vectors(ldirs64, fwd[0], fwd[1], fwd[2], halves)
         v = np.asarray(camera.view_direction, dtype=np.float32)
         f32 = np.float32
-        sk.shade_table(res, int(sh.shaded), v[0], v[1], v[2], f32(sh.ka * sh.ambient),
-                       f32(sh.kd),
-                       f32(sh.ks), f32(sh.ns), integer_exponent(float(sh.ns)), ldirs, halves,
-                       lcols, diffuse, specular)
         corr = np.empty(CORRECTION_ENTRIES, dtype=np.float32)
         corr_on = int(exponent != 1.0)
-        if corr_on:
-            sk.correction_table(CORRECTION_ENTRIES, float(exponent), corr)
+        sk.view_tables(res, int(sh.shaded), v[0], v[1], v[2], f32(sh.ka * sh.ambient),
+                       f32(sh.kd), f32(sh.ks), f32(sh.ns), integer_exponent(float(sh.ns)),
+                       ldirs, halves, lcols, diffuse, specular, corr_on, float(exponent), corr)
 
         view = sk.View(float(si), float(sj), float(ua), float(vb), 1.0 / up, float(up),
                        int(rdir[c] > 0), BAND, diffuse, specular, corr, corr_on,
