@@ -16,9 +16,14 @@ encodings against the raw float32 volume, and with references (``--error-views``
 all views) RMSE and FLIP of each renderer against the ``reference`` renderer at its defaults
 (cached under ``$VRBENCH_CACHE/references``).
 
+``--cached-references-only`` compares only the views whose reference is already cached (the
+JSON's ``error_views`` lists them) and renders none, which keeps a full run to minutes.
+
 Usage::
 
     python benchmarks/shearwarp_vs_volpack.py --views 24 --out reports/shearwarp/bench.json
+    python benchmarks/shearwarp_vs_volpack.py --views 24 --cached-references-only \
+        --reference-cache /tmp/vrcache-swperf12/references --out reports/shearwarp/quiet.json
 """
 
 from __future__ import annotations
