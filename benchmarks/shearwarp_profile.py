@@ -56,13 +56,13 @@ def main(argv=None) -> int:
 
     import numba
     from _bench_support import load_volume
+    from vrbench_renderers import _shearwarp_kernels as sk
+    from vrbench_renderers.shearwarp import ShearWarpRenderer
 
     import vrbench.kernels.sampling as sampling
     from vrbench.camera import Camera
     from vrbench.scenario import load_scenario
     from vrbench.views import random_views
-    from vrbench_renderers import _shearwarp_kernels as sk
-    from vrbench_renderers.shearwarp import ShearWarpRenderer
 
     numba.set_num_threads(args.threads)
     sc = load_scenario(HERE.parent / "scenarios" / "paper2000" / f"{args.scene}.toml")
