@@ -55,8 +55,11 @@ def advise(run: RunData | str, *, metric: str, bound: float) -> pd.DataFrame:
         raise AdviseError(f"the bound on {metric} must be a non-negative number, got {bound!r}")
     run = load_run(run) if not isinstance(run, RunData) else run
     if metric not in run.df.columns or not run.df[metric].notna().any():
-        raise AdviseError(f"run {run.run_dir} has no {metric} values (was it run without "
-                          "references?); advice needs error metrics")
+        why = (run.timing_only or "was it run without references? see reference_error in its "
+               "results")
+        raise AdviseError(f"run {run.run_dir} has no {metric} values ({why}); advice needs "
+                          "error metrics: run the sweep with its reference (without "
+                          "--no-reference or `reference = false`)")
     cand = candidates(run, metric)
     order = {lab: i for i, lab in enumerate(run.labels)}
     out = []

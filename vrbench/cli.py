@@ -92,6 +92,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="run every case in this process, without time limits (for debugging)")
     s.add_argument("--reference-cache", metavar="DIR",
                    help="reference image cache (default: $VRBENCH_CACHE/references)")
+    s.add_argument("--no-reference", action="store_true",
+                   help="timing only: no reference images and no error metrics (as the "
+                        "sweep's `reference = false`), for sizes whose reference is too slow")
 
     s = sub.add_parser("report", help="tables (CSV, Markdown) and plots of a run directory")
     s.add_argument("run_dir", help="run directory written by vrbench run")

@@ -68,6 +68,9 @@ class Comparison:
     only_in_b: int = 0
     newly_failed: pd.DataFrame = field(default_factory=pd.DataFrame)  # ok in A, not in B
     notes: list[str] = field(default_factory=list)
+    #: Why a run has no error metrics, per run name ("A", "B"), when one has none: the error
+    #: changes of such a comparison are absent (NaN), never zero.
+    without_errors: dict[str, str] = field(default_factory=dict)
 
     def slower_than(self, ratio: float) -> pd.DataFrame:
         """Summary rows whose geometric-mean time ratio exceeds ``ratio``."""
@@ -76,7 +79,12 @@ class Comparison:
     def worse_than(self, delta: float, metric: str = "flip") -> pd.DataFrame:
         """Summary rows whose mean ``metric`` grew by more than ``delta``."""
         col = f"{metric}_change"
-        if col not in self.summary.columns:
+        if self.without_errors:
+            raise CompareError("cannot gate on error: " + "; ".join(
+                f"run {n} has no error metrics ({why})" for n, why in
+                self.without_errors.items()) + ". Gate on frame time only (--fail-above), or "
+                "compare runs that both have references")
+        if col not in self.summary.columns or not self.summary[col].notna().any():
             raise CompareError(f"no {metric} in the compared cases; error metrics compared: "
                                f"{', '.join(ERROR_METRICS)}")
         return self.summary[self.summary[col] > delta]
@@ -154,5 +162,11 @@ def compare_runs(run_a, run_b, *, cross_machine: bool = False) -> Comparison:
         raise CompareError(f"no case finished in both {Path(run_a)} and {Path(run_b)} (cases "
                            f"only in A: {comp.only_in_a}, only in B: {comp.only_in_b}); compare "
                            "runs of the same sweep")
+    for name, run in (("A", a), ("B", b)):
+        if len(run.ok) and not run.has_error_metrics():
+            why = run.timing_only or "no finished case has a reference image"
+            comp.without_errors[name] = why
+            notes.append(f"run {name} has no error metrics ({why}): frame times compared, "
+                         "error changes absent")
     comp.notes = notes
     return comp

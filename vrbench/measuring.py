@@ -19,7 +19,7 @@ from typing import Any
 import numpy as np
 
 from vrbench.camera import Camera
-from vrbench.case_images import case_image_stem, slug, write_case_image
+from vrbench.case_images import group_image_stem, slug, write_case_image
 from vrbench.results import COUNTER_PREFIX, CaseStatus, canonical_json, empty_row
 from vrbench.timing import time_frames, time_prepare, warm_up
 from vrbench.volume import volume_write_error
@@ -236,7 +236,7 @@ def measure_group(group, todo: list, plan, registry, volume_for, refs, out: Path
                     "prepare_s": prepare_s, "compile_s": compile_s,
                     "repeats": row["repeats"], "counters": counters,
                     "reference_key": row["reference_key"], "sweep_hash": plan.sweep_hash}
-            stem = case_image_stem(group.scenario.name, group.renderer, group.params, case)
+            stem = group_image_stem(group, case)
             row["image"] = write_case_image(out, stem, image, meta,
                                             group.scenario.background).as_posix()
             row["status"] = CaseStatus.OK.value

@@ -7,6 +7,10 @@ finds, without loading any volume or importing any kernel, the groups that canno
 a renderer that is not installed (``Renderer.unavailable_reason``, the group's ``unavailable``)
 and a scene beyond the renderer's declared capabilities (``Renderer.unsupported_reasons``, the
 group's ``unsupported``). Those cases are recorded as ``skipped`` and ``unsupported``.
+
+A *timing-only* plan (the sweep's ``reference = false``, or ``vrbench run --no-reference``)
+has no reference renderer (``Plan.reference_renderer`` is None) and says why in
+``Plan.reference_off``; its cases are timed and get no error metrics.
 """
 
 from __future__ import annotations
@@ -19,7 +23,9 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import pandas as pd
 
+from vrbench.case_images import hashed_image_folder, image_folder
 from vrbench.results import canonical_json
 
 
@@ -54,6 +60,9 @@ class Group:
     unsupported: tuple[str, ...] = ()
     #: The renderer's install hint when it is not installed here, else None.
     unavailable: str | None = None
+    #: The folder under ``images/<scenario>/`` its images go to
+    #: (:func:`vrbench.case_images.image_folder`); empty: derived from the parameters.
+    image_folder: str = ""
 
     def key(self, case: Case) -> tuple:
         """The results-table key of ``case``."""
@@ -69,10 +78,14 @@ class Plan:
     sweep_file: Path
     sweep_hash: str
     groups: list[Group]
-    reference_renderer: str
+    reference_renderer: str | None  #: None in a timing-only plan
     reference_params: dict[str, Any]
     quick: bool
     baseline: str | None = None  #: the report's baseline renderer (``[report] baseline``)
+    #: Why the plan has no reference (a timing-only run), else None.
+    reference_off: str | None = None
+    #: The reference parameters the sweep sets (the rest are defaults): its preview folder name.
+    reference_named: tuple[str, ...] = ()
 
     @property
     def n_cases(self) -> int:
@@ -145,7 +158,8 @@ def _params_json_dict(params_model) -> dict[str, Any]:
 
 
 def plan_sweep(sweep, sweep_file, *, registry, quick: bool = False,
-               renderers: Sequence[str] | None = None, selection: Selection | None = None) -> Plan:
+               renderers: Sequence[str] | None = None, selection: Selection | None = None,
+               reference: bool = True) -> Plan:
     """Expand a sweep into groups and cases, rejecting anything wrong before work starts.
 
     Parameters
@@ -163,6 +177,9 @@ def plan_sweep(sweep, sweep_file, *, registry, quick: bool = False,
         Run only these of the sweep's renderers.
     selection : Selection, optional
         Run only some of the sweep's views, magnifications and image sizes.
+    reference : bool
+        False: a timing-only plan (``vrbench run --no-reference``), as is every plan of a
+        sweep with ``reference = false``; its reference renderer is not looked up.
 
     Raises
     ------
@@ -179,8 +196,10 @@ def plan_sweep(sweep, sweep_file, *, registry, quick: bool = False,
     sweep_file = Path(sweep_file)
     sweep_names = [r.name for r in sweep.renderers]
     check_renderer_names(sweep_names, registry, what=f"sweep {sweep_file}")
-    check_renderer_names([sweep.reference.renderer], registry,
-                         what=f"the reference of sweep {sweep_file}")
+    reference_off = timing_only_reason(sweep, reference)
+    if reference_off is None:
+        check_renderer_names([sweep.reference.renderer], registry,
+                             what=f"the reference of sweep {sweep_file}")
     selected = sweep_names
     if renderers:
         check_renderer_names(renderers, registry, what="--renderers")
@@ -193,8 +212,11 @@ def plan_sweep(sweep, sweep_file, *, registry, quick: bool = False,
 
     ref_params: dict[str, Any] = dict(sweep.reference.params or {})
     try:
-        ref_cls = registry.get(sweep.reference.renderer)
-        ref_params = _params_json_dict(ref_cls.make_params(ref_params))
+        if reference_off is None:
+            ref_cls = registry.get(sweep.reference.renderer)
+            ref_params = _params_json_dict(ref_cls.make_params(ref_params))
+        else:
+            ref_params = {}
     except PluginError:
         pass  # recorded per case as a reference error
     except Exception as exc:
@@ -235,15 +257,72 @@ def plan_sweep(sweep, sweep_file, *, registry, quick: bool = False,
                                    f"renderer {spec.name!r}: {exc}") from None
             else:
                 params = json.loads(canonical_json(point))
+            folder = image_folder(spec.name, params, named=spec.params)
             for path, scen in scenarios:
                 unsupported = () if cls is None else renderer_unsupported(cls, scen)
                 groups.append(Group(spec.name, params, canonical_json(params), path, scen,
-                                    list(cases), repeats, unsupported, unavailable))
+                                    list(cases), repeats, unsupported, unavailable, folder))
+    _unique_image_folders(groups)
     # one volume at a time: order groups by scenario (stable within a scenario)
     order = {p: i for i, (p, _) in enumerate(scenarios)}
     groups.sort(key=lambda g: order[g.scenario_file])
-    return Plan(sweep, sweep_file, sweep_hash(sweep), groups, sweep.reference.renderer,
-                ref_params, quick, sweep_baseline(sweep))
+    return Plan(sweep, sweep_file, sweep_hash(sweep), groups,
+                sweep.reference.renderer if reference_off is None else None,
+                ref_params, quick, sweep_baseline(sweep), reference_off,
+                tuple(sweep.reference.params or ()))
+
+
+def _unique_image_folders(groups: list[Group]) -> None:
+    """Give every (renderer, parameter point) its own image folder: points whose readable
+    names clash (two sweep entries of one renderer naming different parameters) get the
+    hash-named folder instead."""
+    points: dict[str, set[str]] = {}
+    for g in groups:
+        points.setdefault(g.image_folder, set()).add(f"{g.renderer}\0{g.params_json}")
+    for g in groups:
+        if len(points[g.image_folder]) > 1:
+            g.image_folder = hashed_image_folder(g.renderer, g.params)
+
+
+def adopt_image_folders(groups: list[Group], rows: pd.DataFrame) -> int:
+    """Point each group at the image folder its finished cases already use (a resumed run).
+
+    A run directory written before readable folder names (or under other naming rules)
+    keeps one folder per (renderer, parameter point) when it is resumed: the folder is read
+    from the ``image`` column of its rows. Returns how many groups changed folder.
+    """
+    if rows is None or not len(rows) or "image" not in rows.columns:
+        return 0
+    used: dict[tuple[str, str, str], str] = {}
+    for scen, renderer, params, image in zip(rows["scenario"], rows["renderer"],
+                                             rows["params"], rows["image"], strict=True):
+        if isinstance(image, str) and image:
+            used.setdefault((str(scen), str(renderer), str(params)), Path(image).parent.name)
+    changed = 0
+    for g in groups:
+        folder = used.get((g.scenario.name, g.renderer, g.params_json))
+        if folder and folder != g.image_folder:
+            g.image_folder = folder
+            changed += 1
+    return changed
+
+
+#: Start of every timing-only reason (:func:`timing_only_reason`), so a reader of a results
+#: table can tell references that were turned off from references that failed.
+TIMING_ONLY = "timing-only run"
+
+
+def timing_only_reason(sweep, reference: bool = True) -> str | None:
+    """Why a run of ``sweep`` has no references (its ``reference = false``, or
+    ``reference=False`` from ``--no-reference``), or None when it has them."""
+    spec = getattr(sweep, "reference", None)
+    if spec is not None and not getattr(spec, "enabled", True):
+        return (f"{TIMING_ONLY} (the sweep says `reference = false`): frame times only, no "
+                "reference images and no error metrics")
+    if not reference:
+        return (f"{TIMING_ONLY} (vrbench run --no-reference): frame times only, no reference "
+                "images and no error metrics")
+    return None
 
 
 def sweep_baseline(sweep) -> str | None:

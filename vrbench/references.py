@@ -3,6 +3,11 @@
 Each case is compared with the sweep's reference renderer's image of the same camera and
 size, from :mod:`vrbench.reference_cache` when present there, else rendered (once per key) and
 stored. The reference renderer is prepared once per scenario.
+
+A timing-only plan (``Plan.reference_renderer`` None) has no references:
+:meth:`RunReferences.get` raises :class:`ReferencesOff` with the plan's reason before looking
+anything up, so the case is timed and its ``reference_error`` says why it has no error
+metrics.
 """
 
 from __future__ import annotations
@@ -24,6 +29,10 @@ from vrbench.timing import timed
 from vrbench.volume import volume_write_error
 
 
+class ReferencesOff(RuntimeError):
+    """The run is timing-only: it has no reference images (the message says why)."""
+
+
 class RunReferences:
     """Reference images for the cases of one :class:`vrbench.planning.Plan`."""
 
@@ -35,9 +44,13 @@ class RunReferences:
     def get(self, group, volume, vol_id, case, camera) -> tuple[np.ndarray, str]:
         """``(image, cache key)`` of the reference of ``case`` seen by ``camera``.
 
-        Raises whatever stops the reference: an unknown or broken renderer, one not installed
-        here, a scene beyond its capabilities, or an error while rendering.
+        Raises whatever stops the reference: :class:`ReferencesOff` in a timing-only run, an
+        unknown or broken renderer, one not installed here, a scene beyond its capabilities,
+        or an error while rendering.
         """
+        if self.plan.reference_renderer is None:
+            raise ReferencesOff(getattr(self.plan, "reference_off", None)
+                                or "this run has no reference renderer")
         from vrbench.measuring import check_output, colour_gain
         from vrbench.planning import renderer_unavailable, renderer_unsupported
 
@@ -75,7 +88,8 @@ class RunReferences:
                 "width": case.width, "height": case.height, "render_s": seconds,
                 "camera": camera.describe(), "cache_version": REFERENCE_CACHE_VERSION}
         self.cache.put(key, image, info, key_inputs=inputs)
-        stem = reference_image_stem(group.scenario.name, name, params, case)
+        stem = reference_image_stem(group.scenario.name, name, params, case,
+                                    named=getattr(self.plan, "reference_named", None))
         write_case_image(self.out, stem, image,
                          dict(info, view_matrix=camera.view_matrix().ravel().tolist(),
                               reference=True), group.scenario.background)

@@ -8,7 +8,9 @@
 ``errors``
     Mean RMSE, PSNR, SSIM and FLIP against the reference per scenario x renderer. An infinite
     PSNR (an image identical to its reference) is left out of the PSNR mean and counted in
-    ``psnr_identical``; the PSNR is ``inf`` only when every case is identical.
+    ``psnr_identical``; the PSNR is ``inf`` only when every case is identical. Empty, with
+    a note saying why, when no case has an error metric (a timing-only run,
+    :func:`timing_only_reason`, or references that all failed).
 ``ratios``
     Frame-time ratio ``baseline / other`` per scenario, image size and magnification, for every
     other renderer of the run: below 1 means the baseline is faster. The baseline is the
@@ -128,6 +130,48 @@ def error_table(df: pd.DataFrame) -> pd.DataFrame:
     return t.rename_axis(index=["scenario", "renderer"]).reset_index()
 
 
+def has_error_metrics(df: pd.DataFrame) -> bool:
+    """Whether any finished case of the table has an error metric against a reference."""
+    ok = _ok(df)
+    return any(m in ok.columns and ok[m].notna().any() for m in ERROR_METRICS)
+
+
+def timing_only_reason(df: pd.DataFrame, manifest: dict | None = None) -> str | None:
+    """Why a run has no error metrics by design (a timing-only run), or None.
+
+    The manifest's ``reference.off`` (written by ``vrbench run --no-reference`` or a sweep
+    with ``reference = false``), else the reason every finished case's ``reference_error``
+    gives when they all say the references were off. A run whose references *failed* is not
+    timing-only: its ``reference_error`` says what failed.
+    """
+    off = ((manifest or {}).get("reference") or {}).get("off")
+    if off:
+        return str(off)
+    ok = _ok(df)
+    if not len(ok) or "reference_error" not in ok.columns:
+        return None
+    errors = ok["reference_error"].dropna().astype(str)
+    marker = "ReferencesOff: "
+    if len(errors) == len(ok) and errors.str.startswith(marker).all():
+        return errors.iloc[0][len(marker):]
+    return None
+
+
+def no_error_metrics_note(df: pd.DataFrame, manifest: dict | None = None) -> str | None:
+    """The report's note when no finished case has error metrics, else None."""
+    if not len(_ok(df)) or has_error_metrics(df):
+        return None
+    reason = timing_only_reason(df, manifest)
+    if reason:
+        return reason
+    first = None
+    if "reference_error" in df.columns:
+        errs = _ok(df)["reference_error"].dropna()
+        first = str(errs.iloc[0]) if len(errs) else None
+    return ("no error metrics: no finished case has a reference image"
+            + (f" (first reference error: {first})" if first else ""))
+
+
 def finite_psnr_mean(psnr: pd.Series) -> float:
     """Mean of the finite PSNRs; ``inf`` when every value is ``+inf`` (identical images), NaN
     when there are none. Infinite values (identical images) never enter a mean."""
@@ -236,7 +280,12 @@ def build_report(run_dir) -> Report:
         else:
             notes.append(f"no frame-time ratios: the baseline {baseline!r} has no finished "
                          "case in common with another renderer")
-    return Report(frame_time_table(df), error_table(df), ratios, failure_table(df), manifest,
+    errors = error_table(df)
+    note = no_error_metrics_note(df, manifest)
+    if note is not None:
+        errors = pd.DataFrame()  # a table of empty cells says nothing the note does not
+        notes.insert(0, note)
+    return Report(frame_time_table(df), errors, ratios, failure_table(df), manifest,
                   not_run_table(df), baseline, notes)
 
 
@@ -343,6 +392,10 @@ def write_report(run_dir, report: Report | None = None) -> list[Path]:
                      f"`{str((m.get('git') or {}).get('commit'))[:10]}`, "
                      f"{mach.get('cpu_model')} ({mach.get('cpu_count')} CPUs), numba threads "
                      f"{(m.get('numba') or {}).get('num_threads')}.\n")
+    for stem in TITLES:  # a table of an earlier report that is empty now must not linger
+        if stem not in report.tables():
+            for suffix in (".csv", ".md"):
+                (run_dir / f"{stem}{suffix}").unlink(missing_ok=True)
     for stem, table in report.tables().items():
         csv = run_dir / f"{stem}.csv"
         table.to_csv(csv, index=False)
@@ -353,7 +406,9 @@ def write_report(run_dir, report: Report | None = None) -> list[Path]:
     for note in report.notes:
         parts.append(f"Note: {note}.\n")
     plot = speed_error_plot(read_results(run_dir), run_dir / PLOT_FILE)
-    if plot is not None:
+    if plot is None:
+        (run_dir / PLOT_FILE).unlink(missing_ok=True)
+    else:
         written.append(plot)
         parts.append(f"![speed vs error]({PLOT_FILE})\n")
     summary = run_dir / "report.md"

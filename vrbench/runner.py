@@ -36,6 +36,7 @@ from vrbench.planning import (
     Plan,
     RunError,
     Selection,
+    adopt_image_folders,
     check_renderer_names,
     plan_sweep,
 )
@@ -163,7 +164,8 @@ def build_manifest(plan: Plan, *, renderers: Sequence[str] | None, cache: Refere
         "selection": selection.describe() if selection else None,
         "reference": {"renderer": plan.reference_renderer, "params": plan.reference_params,
                       "tolerance": reference_tolerance(registry, plan.reference_renderer),
-                      "cache": cache.stats()},
+                      "cache": cache.stats(),
+                      **({"off": plan.reference_off} if plan.reference_off else {})},
         "report": {"baseline": plan.baseline, "renderers": sweep_renderers},
         "machine": machine_info(),
         "packages": package_versions(list(CORE_PACKAGES) + distribution_packages(
@@ -183,7 +185,7 @@ def run_sweep(sweep_file, out, *, quick: bool = False, resume: bool = False,
               data_dir=None, reference_dir=None, registry=None, progress: bool | None = None,
               console=None, on_case: Callable[[dict[str, Any]], None] | None = None,
               isolation: bool = True, case_timeout: float | None = None,
-              group_timeout: float | None = None) -> RunResult:
+              group_timeout: float | None = None, reference: bool = True) -> RunResult:
     """Run a sweep into the run directory ``out``.
 
     Parameters
@@ -225,6 +227,9 @@ def run_sweep(sweep_file, out, *, quick: bool = False, resume: bool = False,
     case_timeout, group_timeout : float, optional
         Time limits in seconds (default: the sweep's ``case_timeout_s`` and
         ``group_timeout_s``, else :data:`vrbench.workers.DEFAULT_CASE_TIMEOUT_S` and none).
+    reference : bool
+        False: a timing-only run (``--no-reference``): no reference images, no error metrics
+        (as for a sweep with ``reference = false``).
 
     Returns
     -------
@@ -255,7 +260,7 @@ def run_sweep(sweep_file, out, *, quick: bool = False, resume: bool = False,
     data_dir = default_data_dir(data_dir)
     sweep = load_sweep(sweep_file)
     plan = plan_sweep(sweep, sweep_file, registry=registry, quick=quick, renderers=renderers,
-                      selection=selection)
+                      selection=selection, reference=reference)
     limits = _time_limits(sweep, case_timeout, group_timeout)
 
     lock = RunLock(out)
@@ -346,6 +351,7 @@ def _run_locked(plan: Plan, sweep_file: Path, out: Path, *, quick, resume, overw
                 done_rows = read_results(results_path)
             except ResultsError as exc:
                 raise RunError(str(exc)) from None
+            adopt_image_folders(plan.groups, done_rows)  # keep each group's image folder
         previous.setdefault("resumed", []).append(_now())
     elif results_path.exists() or manifest_path.exists():
         if not overwrite:

@@ -25,6 +25,11 @@ A sweep is separate from the scenarios it names: scenarios say *what* a scene is
     [report]
     baseline = "raycast"    # frame-time ratios are baseline / every other renderer
 
+A *timing-only* sweep says ``reference = false`` (or ``[reference]`` with ``enabled = false``):
+its cases get no reference image and no error metrics, only frame times (for large images,
+whose references cost minutes a frame). ``vrbench run --no-reference`` does the same for one
+run of any sweep.
+
 Scenario paths: :func:`load_sweep` remembers the sweep file, and :meth:`Sweep.scenario_paths`
 returns the scenario files as absolute paths (resolved against the sweep file's folder, or a
 ``base_dir`` you pass). The stored ``scenarios`` field keeps the text as written, so
@@ -48,9 +53,11 @@ from pydantic import (
     ConfigDict,
     Field,
     PrivateAttr,
+    SerializerFunctionWrapHandler,
     ValidationError,
     ValidationInfo,
     field_validator,
+    model_serializer,
 )
 
 from vrbench.scenario import ScenarioError, format_validation_error, read_toml
@@ -97,6 +104,18 @@ class ReferenceSpec(_Model):
     params: dict[str, Scalar] = Field(
         default_factory=dict, description="Fixed renderer parameters (no grids: there is one "
         "reference image per scenario, view, magnification and size).")
+    enabled: bool = Field(
+        True, description="False: a timing-only sweep, with no reference images and no error "
+        "metrics (`reference = false` in the sweep file says the same).")
+
+    @model_serializer(mode="wrap")
+    def _leave_out_enabled_when_true(self, handler: SerializerFunctionWrapHandler):
+        # ``enabled = true`` is the default and is left out, so that the hash and the run
+        # identity of every sweep written before the field existed stay what they were
+        data = handler(self)
+        if isinstance(data, dict) and data.get("enabled") is True:
+            data.pop("enabled")
+        return data
 
 
 class RendererSpec(_Model):
@@ -170,8 +189,9 @@ class Sweep(_Model):
         "[1, 16384].")
     repeats: int = Field(3, ge=1, le=MAX_REPEATS, description="Timed renders per configuration "
                          "(1 to 1000); the first, compiling call is never timed.")
-    reference: ReferenceSpec = Field(default_factory=ReferenceSpec,
-                                     description="The reference renderer.")
+    reference: ReferenceSpec = Field(
+        default_factory=ReferenceSpec, description="The reference renderer; `false` for a "
+        "timing-only sweep (no reference images, no error metrics).")
     case_timeout_s: float | None = Field(
         None, gt=0, allow_inf_nan=False, description="Time limit in seconds of each case (and "
         "of each group's prepare and warm-up) when cases run in worker processes; a case past "
@@ -187,6 +207,17 @@ class Sweep(_Model):
                                description="How the report compares renderers.")
 
     _source: Path | None = PrivateAttr(default=None)
+
+    @field_validator("reference", mode="before")
+    @classmethod
+    def _false_is_timing_only(cls, v):
+        if v is False:
+            return {"enabled": False}
+        if v is True:
+            raise ValueError("`reference = true` is not a reference renderer; leave it out for "
+                             "the default reference, give a [reference] table, or write "
+                             "`reference = false` for a timing-only sweep")
+        return v
 
     @field_validator("scenarios")
     @classmethod
@@ -229,6 +260,11 @@ class Sweep(_Model):
     def baseline(self) -> str:
         """The report's baseline renderer: ``report.baseline``, else the first renderer."""
         return self.report.baseline or self.renderers[0].name
+
+    @property
+    def timing_only(self) -> bool:
+        """Whether the sweep turns references off (``reference = false``)."""
+        return not self.reference.enabled
 
     @property
     def source(self) -> Path | None:

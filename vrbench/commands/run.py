@@ -36,7 +36,8 @@ def main(args) -> int:
                            reference_dir=getattr(args, "reference_cache", None),
                            isolation=not getattr(args, "no_isolation", False),
                            case_timeout=getattr(args, "case_timeout", None),
-                           group_timeout=getattr(args, "group_timeout", None))
+                           group_timeout=getattr(args, "group_timeout", None),
+                           reference=not getattr(args, "no_reference", False))
     except (RunError, ScenarioError, PluginError, ResultsError) as exc:
         print(f"vrbench run: {exc}", file=sys.stderr)
         return 2

@@ -43,9 +43,14 @@ def header_section(run: RunData, out: Outputs) -> str:
         fl = out.table(fails, "case_failures", "Cases that did not finish")
         parts.append(table_html(fails, {"CSV": fl["csv"], "Markdown": fl["md"]},
                                 caption="Cases that did not finish (first message)"))
-    if not run.has_error_metrics():
-        parts.append(_note("This run has no error metrics (no reference images): the report "
-                           "shows frame times only."))
+    if run.timing_only:
+        reason = run.timing_only
+        parts.append(_note(f"{reason[:1].upper()}{reason[1:]}. This page shows frame times "
+                           "only."))
+    elif not run.has_error_metrics():
+        parts.append(_note("This run has no error metrics (no case has a reference image; "
+                           "see reference_error in the results): the report shows frame "
+                           "times only."))
     return "".join(parts)
 
 
@@ -54,6 +59,8 @@ def tables_section(run: RunData, out: Outputs) -> str:
     parts = ["<h3>Table 3: frame time (seconds)</h3>",
              _tidy_and_pivots(run, out, tables.frame_time_table(run), "table3_frame_time",
                               "Table 3: median frame time (s), mean over views")]
+    if run.timing_only:
+        parts.append(_note("No error tables (FLIP, SSIM, RMSE): timing-only run."))
     for metric, tidy in tables.error_tables(run).items():
         parts.append(f"<h3>{esc(METRIC_TITLES[metric])}</h3>")
         parts.append(_tidy_and_pivots(run, out, tidy, f"error_{metric}",
@@ -102,7 +109,8 @@ def figures_section(run: RunData, out: Outputs) -> str:
 def tradeoff_section(run: RunData, out: Outputs) -> str:
     """Speed against accuracy per scenario, the Pareto table, the summary chart."""
     if not run.has_error_metrics():
-        return _note("No error metrics in this run: speed against accuracy needs references.")
+        return _note(("Timing-only run" if run.timing_only else "No error metrics in this run")
+                     + ": speed against accuracy needs references.")
     size, mag = run.headline()
     pts = tradeoff.points(run, size, mag)
     links = out.table(pts, "speed_accuracy_points", "Speed and accuracy per scenario and "
@@ -141,22 +149,28 @@ def sheet_section(run: RunData, out: Outputs) -> str:
     if sheet.view is None:
         return _note("No finished case to show.")
     links = out.table(sheet.table(), "image_sheet", "Image sheet cells")
+    if run.timing_only:
+        what = ("Per cell: the image (click for full size). No reference column and no "
+                "difference or FLIP maps: timing-only run. ")
+    else:
+        what = ("Per cell: the image (click for full size), test − reference in linear "
+                "luminance (blue: darker than the reference, red: brighter; one scale per "
+                "row), and the FLIP error map (0–1). Maps are computed from the 8-bit "
+                "previews. ")
     parts = [f"<p>View <b>{esc(sheet.view)}</b> at {head[0][0]}x{head[0][1]}, magnification "
-             f"{head[1]:g}. Per cell: the image (click for full size), test − reference in "
-             "linear luminance (blue: darker than the reference, red: brighter; one scale per "
-             "row), and the FLIP error map (0–1). Maps are computed from the 8-bit previews. "
-             f"<a href='{links['csv']}'>cells CSV</a></p>"]
+             f"{head[1]:g}. {what}<a href='{links['csv']}'>cells CSV</a></p>"]
     if sheet.missing:
         parts.append(_note(f"{sheet.missing} of {sheet.total} case images are not in the run "
                            "directory (the results were copied without their images?); their "
                            "cells are placeholders."))
-    head_row = "<th>scenario</th><th>reference</th>" + "".join(
-        f"<th>{esc(lab)}</th>" for lab in sheet.labels)
+    with_ref = not run.timing_only
+    head_row = ("<th>scenario</th>" + ("<th>reference</th>" if with_ref else "")
+                + "".join(f"<th>{esc(lab)}</th>" for lab in sheet.labels))
     rows = []
     for scen in sheet.scenarios:
         ref = sheet.references.get(scen)
         ref_html = _img(ref, "reference " + scen, "no reference preview in the run directory")
-        cells = [f"<td>{esc(scen)}</td>", f"<td>{ref_html}</td>"]
+        cells = [f"<td>{esc(scen)}</td>"] + ([f"<td>{ref_html}</td>"] if with_ref else [])
         for lab in sheet.labels:
             c = sheet.cells.get((scen, lab))
             if c is None:

@@ -16,7 +16,7 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from vrbench.report import renderer_labels
+from vrbench.report import renderer_labels, timing_only_reason
 from vrbench.results import COUNTER_PREFIX, read_manifest, read_results
 
 STATUS_ORDER = ("ok", "failed", "skipped", "unsupported")
@@ -121,6 +121,11 @@ class RunData:
         ok = self.ok
         return ok[(ok["width"] == size[0]) & (ok["height"] == size[1])
                   & np.isclose(ok["magnification"].astype(float), magnification)]
+
+    @property
+    def timing_only(self) -> str | None:
+        """Why the run has no error metrics by design (a timing-only run), else None."""
+        return timing_only_reason(self.df, self.manifest)
 
     def has_error_metrics(self) -> bool:
         """Whether any finished case has error metrics against a reference."""

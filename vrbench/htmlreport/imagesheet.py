@@ -153,6 +153,7 @@ def build_image_sheet(run: RunData, out: Outputs, size, magnification,
     sheet.scenarios = [s for s in run.scenarios if s in set(sub["scenario"])]
     sheet.labels = [lab for lab in run.labels if lab in set(sub["label"])]
     rel = Path("..")  # the report folder is RUN/report
+    timing_only = run.timing_only is not None  # no references: images without maps
     pending = []
     for scen in sheet.scenarios:
         for lab in sheet.labels:
@@ -174,7 +175,7 @@ def build_image_sheet(run: RunData, out: Outputs, size, magnification,
             if ref is not None:
                 cell.reference = (rel / ref.relative_to(run.run_dir)).as_posix()
                 sheet.references.setdefault(scen, cell.reference)
-            elif cell.note is None:
+            elif cell.note is None and not timing_only:
                 cell.note = "no reference preview in the run directory (reference cache hit?)"
             sheet.cells[(scen, lab)] = cell
             if cell.image and ref is not None:

@@ -87,9 +87,10 @@ def manifest_html(manifest: dict) -> str:
         ("threads", f"numba {nb.get('num_threads')} threads, layer {nb.get('threading_layer')}"),
         ("commit", f"{git.get('commit')}" + (" (uncommitted changes)" if git.get("dirty")
                                              else "")),
-        ("reference", f"{ref.get('renderer')} {json.dumps(ref.get('params'), sort_keys=True)}"),
+        ("reference", f"none: {ref['off']}" if ref.get("off") else
+                      f"{ref.get('renderer')} {json.dumps(ref.get('params'), sort_keys=True)}"),
     ]
-    extra = {k: v for k, v in ref.items() if k not in ("renderer", "params")}
+    extra = {k: v for k, v in ref.items() if k not in ("renderer", "params", "off")}
     if extra:
         items.append(("reference checks", json.dumps(extra, sort_keys=True, default=str)))
     if manifest.get("report"):
