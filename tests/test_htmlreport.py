@@ -107,10 +107,12 @@ def test_page_links_only_existing_relative_files(real_run):
         assert csv.with_suffix(".md").is_file()
     text = index.read_text()
     assert "tiny-report" in text and "Cases by status" in text
-    # the image sheet: a thumbnail per renderer, linked into the run's images, with both maps
-    thumbs = [t for t in links.images if t.startswith("../images/")]
-    assert len(thumbs) == 3  # reference + 2 renderer labels, one scenario
+    # the image sheet: a thumbnail per renderer, copied into the report (which so needs
+    # nothing of the run's images/), with both maps
+    assert not [t for t in links.images + links.links if t.startswith("../")]
     maps = [t for t in links.images if t.startswith("images/")]
+    thumbs = [t for t in maps if not t.endswith(("_diff.png", "_flip.png"))]
+    assert len(thumbs) == 3  # reference + 2 renderer labels, one scenario
     assert sum(t.endswith("_diff.png") for t in maps) == 2
     assert sum(t.endswith("_flip.png") for t in maps) == 2
 

@@ -6,6 +6,10 @@ its FLIP error map. Both maps are computed from the 8-bit sRGB previews the runn
 (``images/.../<case>.png`` beside each EXR, and the reference's under ``_reference-*``
 folders), i.e. from what the viewer sees. Cases whose previews are missing (results copied
 without their images) get a placeholder and the page says how many.
+
+The previews the sheet shows are copied into the report's own ``images/`` folder, so the
+report folder is complete without the run's ``images/`` (a published report keeps the one
+view's previews, not every case's).
 """
 
 from __future__ import annotations
@@ -27,7 +31,7 @@ class SheetCell:
 
     scenario: str
     label: str
-    image: str | None = None          # the case preview (a link into the run directory)
+    image: str | None = None          # the case preview (copied into the report)
     reference: str | None = None      # the reference preview
     diff: str | None = None           # signed difference map (with colour bar)
     flip_map: str | None = None       # FLIP error map (with colour bar)
@@ -81,6 +85,18 @@ def reference_preview(run_dir: Path, image: str | None) -> Path | None:
         return None
     hits = sorted(png.parent.parent.glob(f"_reference-*/{png.name}"))
     return hits[0] if hits else None
+
+
+def _copy_preview(out: Outputs, png: Path, stem: str) -> str:
+    """Copy a preview into the report's ``images/``; its path relative to the report."""
+    import shutil
+
+    target = out.image_path(f"{stem}.png")
+    if not target.is_file() or target.read_bytes() != png.read_bytes():
+        shutil.copyfile(png, target)
+    if target not in out.written:
+        out.written.append(target)
+    return f"images/{target.name}"
 
 
 def _read_srgb(path: Path) -> np.ndarray:
@@ -152,7 +168,6 @@ def build_image_sheet(run: RunData, out: Outputs, size, magnification,
     sub = sub[sub["view"] == view]
     sheet.scenarios = [s for s in run.scenarios if s in set(sub["scenario"])]
     sheet.labels = [lab for lab in run.labels if lab in set(sub["label"])]
-    rel = Path("..")  # the report folder is RUN/report
     timing_only = run.timing_only is not None  # no references: images without maps
     pending = []
     for scen in sheet.scenarios:
@@ -171,9 +186,10 @@ def build_image_sheet(run: RunData, out: Outputs, size, magnification,
                              "the run directory" if png is not None
                              else "the case recorded no image")
             else:
-                cell.image = (rel / png.relative_to(run.run_dir)).as_posix()
+                cell.image = _copy_preview(out, png, f"{_slug(scen)}__{_slug(lab)}__{_slug(view)}")
             if ref is not None:
-                cell.reference = (rel / ref.relative_to(run.run_dir)).as_posix()
+                cell.reference = _copy_preview(out, ref,
+                                               f"{_slug(scen)}__reference__{_slug(view)}")
                 sheet.references.setdefault(scen, cell.reference)
             elif cell.note is None and not timing_only:
                 cell.note = "no reference preview in the run directory (reference cache hit?)"
