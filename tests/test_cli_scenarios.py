@@ -121,7 +121,7 @@ def test_scenarios_lists_paper_files(repo_root, capsys):
     assert rows["paper2000/skull"]["dataset"] == "cthead"
     assert rows["paper2000/shockwave"]["mode"] == "unshaded"
     assert rows["paper2000/aneurism"]["mode"] == "shaded"
-    assert [s["name"] for s in listing["sweeps"]] == ["paper2000"]
+    assert sorted(s["name"] for s in listing["sweeps"]) == ["paper2000", "paper2000-figure2"]
     main(["scenarios", "--root", str(repo_root / "scenarios" / "paper2000")])
     text = capsys.readouterr().out
     assert "paper2000/fuel" in text and "DESCRIPTION" in text
