@@ -11,8 +11,9 @@ scales what was measured:
 
 - frames: ``repeats`` x the mean median frame time of the group at the size and magnification
   measured; a size not measured is extrapolated from the group's fitted log-log slope of frame
-  time against pixel count (``figure2``), or taken from ``figure2``'s measurement at that size
-  and magnification 1 times the group's magnification ratio (``main``); a magnification not
+  time against pixel count in ``figure2``, or for ``main`` taken from ``figure2``'s
+  measurement at that size and magnification 1 times the group's magnification ratio when
+  ``figure2`` has it; a magnification not
   measured takes the cost of the largest one measured (zooming in past the volume's extent
   changes the cost per pixel little);
 - per case: the run's wall time not spent on frames, set-up or references, divided by its
@@ -39,12 +40,17 @@ import pandas as pd
 
 FULL = {"main": {"views": 24, "sizes": [256], "magnifications": [1.0, 2.0, 4.0, 8.0]},
         "figure2": {"views": 24, "sizes": [64, 128, 256, 512, 1024], "magnifications": [1.0]}}
+#: Scenarios of the full sweep; a (renderer, parameter point) measured on fewer counts as the
+#: mean of those it was measured on (a reduced run that was stopped early).
+SCENARIOS = 6
 
 
-def _wall_s(manifest: dict) -> float:
+def _wall_s(manifest: dict, results: Path) -> float:
+    """From the run's start to its end (a run still going: to its last saved results)."""
     t0 = datetime.fromisoformat(manifest["started"])
-    t1 = datetime.fromisoformat(manifest["finished"])
-    return (t1 - t0).total_seconds()
+    if manifest.get("finished"):
+        return (datetime.fromisoformat(manifest["finished"]) - t0).total_seconds()
+    return results.stat().st_mtime - t0.timestamp()
 
 
 def _reference_seconds(df: pd.DataFrame, cache: Path) -> pd.DataFrame:
@@ -95,7 +101,7 @@ def estimate(run_dir: Path, which: str, cache: Path, figure2_model=None) -> dict
     repeats = int(ok["repeats"].max())
     model = _frame_model(ok)
     refs = _reference_seconds(df, cache)
-    wall = _wall_s(manifest)
+    wall = _wall_s(manifest, run_dir / "results.parquet")
     views = ok["view"].nunique()
     frames_s = float((ok["time_median_s"] * ok["repeats"]).sum())
     setup_s = float(sum(v[2] for v in model.values()))
@@ -103,16 +109,19 @@ def estimate(run_dir: Path, which: str, cache: Path, figure2_model=None) -> dict
     per_case = max(0.0, (wall - frames_s - setup_s - refs_s) / max(len(df), 1))
     full = FULL[which]
     cases = frames = 0.0
+    measured_on = pd.Series([k[:2] for k in model]).value_counts().to_dict()
     for key, (means, slope, _) in model.items():
+        weight = SCENARIOS / measured_on[key[:2]]
         for size in full["sizes"]:
             for mag in full["magnifications"]:
-                fallback = None
+                fallback, use_slope = None, slope
                 if figure2_model is not None and key in figure2_model and not any(
                         w == size for w, _ in means):
-                    f2 = figure2_model[key][0]
+                    f2, use_slope, _ = figure2_model[key]  # figure2 measured more sizes
                     fallback = f2.get((size, 1.0))
-                frames += full["views"] * repeats * _frame(means, slope, size, mag, fallback)
-                cases += full["views"]
+                frames += weight * full["views"] * repeats * _frame(means, use_slope, size, mag,
+                                                                     fallback)
+                cases += weight * full["views"]
     ref_full = 0.0
     if len(refs):
         for _scen, g in refs.groupby("scenario"):
@@ -122,13 +131,16 @@ def estimate(run_dir: Path, which: str, cache: Path, figure2_model=None) -> dict
                 r = g[g["magnification"] == m_use]
                 ref_full += full["views"] * float((r["render_s"] * 256 * 256 / r["pixels"])
                                                   .mean())
-    total = frames + cases * per_case + setup_s + ref_full
+        ref_full *= SCENARIOS / refs["scenario"].nunique()
+    setup_full = float(sum(v[2] * SCENARIOS / measured_on[k[:2]] for k, v in model.items()))
+    total = frames + cases * per_case + setup_full + ref_full
     return {"run": which, "reduced_cases": len(df), "reduced_views": views,
             "reduced_wall_s": wall, "per_case_overhead_s": per_case, "full_cases": int(cases),
             "full_frames_s": frames, "full_overhead_s": cases * per_case,
-            "full_setup_s": setup_s, "full_references": int(
-                full["views"] * len(full["magnifications"]) * refs["scenario"].nunique())
-            if len(refs) else 0, "full_references_s": ref_full, "full_total_s": total,
+            "full_setup_s": setup_full, "full_references": int(
+                full["views"] * len(full["magnifications"]) * SCENARIOS) if len(refs) else 0,
+            "scenarios_measured": int(ok["scenario"].nunique()),
+            "full_references_s": ref_full, "full_total_s": total,
             "model": model}
 
 
@@ -142,7 +154,8 @@ def main(argv=None) -> int:
     main_ = estimate(args.smoke / "main", "main", args.reference_cache, f2["model"])
     for e in (main_, f2):
         print(f"{e['run']}: reduced run {e['reduced_cases']} cases on {e['reduced_views']} "
-              f"view(s) in {e['reduced_wall_s'] / 60:.1f} min (per-case overhead "
+              f"view(s) and {e['scenarios_measured']} scenario(s) in "
+              f"{e['reduced_wall_s'] / 60:.1f} min (per-case overhead "
               f"{e['per_case_overhead_s']:.2f} s); full run {e['full_cases']} cases: frames "
               f"{e['full_frames_s'] / 3600:.1f} h + per-case overhead "
               f"{e['full_overhead_s'] / 3600:.1f} h + set-up {e['full_setup_s'] / 60:.1f} min + "
