@@ -185,7 +185,8 @@ def test_load_errors_name_the_file(tmp_path):
 
 def test_paper_scenarios_validate(repo_root):
     files = sorted((repo_root / "scenarios" / "paper2000").glob("*.toml"))
-    scenarios = [load_scenario(f) for f in files if f.name != "sweep.toml"]
+    sweeps = ("sweep.toml", "figure2_sizes.toml")  # the sweep files beside the scenarios
+    scenarios = [load_scenario(f) for f in files if f.name not in sweeps]
     assert len(scenarios) == 6
     names = {s.name for s in scenarios}
     assert names == {f"paper2000/{n}" for n in
