@@ -102,6 +102,9 @@ def build_parser() -> argparse.ArgumentParser:
                    "processes (default: one per core)")
     s.add_argument("--threads-per-worker", type=int, metavar="T",
                    help="with --workers: rendering threads of each worker (default 1)")
+    s.add_argument("--no-reference", action="store_true",
+                   help="timing only: no reference images and no error metrics (as the "
+                        "sweep's `reference = false`), for sizes whose reference is too slow")
 
     s = sub.add_parser("report", help="tables (CSV, Markdown) and plots of a run directory")
     s.add_argument("run_dir", help="run directory written by vrbench run")

@@ -527,6 +527,8 @@ class DaskExecutor:
                  "task_seconds": [], "reference_failures": 0}
         ref_cls = None
         try:
+            if getattr(plan, "reference_off", None) is not None:
+                raise LookupError(plan.reference_off)  # timing-only: no reference tasks
             from vrbench.plugins import RendererRegistry, default_renderer_registry
 
             registry = (RendererRegistry(entry_points) if entry_points is not None

@@ -36,6 +36,7 @@ from vrbench.planning import (
     Plan,
     RunError,
     Selection,
+    adopt_image_folders,
     check_renderer_names,
     plan_sweep,
 )
@@ -163,7 +164,8 @@ def build_manifest(plan: Plan, *, renderers: Sequence[str] | None, cache: Refere
         "selection": selection.describe() if selection else None,
         "reference": {"renderer": plan.reference_renderer, "params": plan.reference_params,
                       "tolerance": reference_tolerance(registry, plan.reference_renderer),
-                      "cache": cache.stats()},
+                      "cache": cache.stats(),
+                      **({"off": plan.reference_off} if plan.reference_off else {})},
         "report": {"baseline": plan.baseline, "renderers": sweep_renderers},
         "machine": machine_info(),
         "packages": package_versions(list(CORE_PACKAGES) + distribution_packages(
@@ -185,7 +187,7 @@ def run_sweep(sweep_file, out, *, quick: bool = False, resume: bool = False,
               isolation: bool = True, case_timeout: float | None = None,
               group_timeout: float | None = None, executor: str = "local",
               scheduler: str | None = None, workers: int | None = None,
-              threads_per_worker: int | None = None) -> RunResult:
+              threads_per_worker: int | None = None, reference: bool = True) -> RunResult:
     """Run a sweep into the run directory ``out``.
 
     Parameters
@@ -238,6 +240,9 @@ def run_sweep(sweep_file, out, *, quick: bool = False, resume: bool = False,
         With ``executor="dask"`` and no ``scheduler``: a local cluster of ``workers``
         processes (default: one per core), each rendering with ``threads_per_worker``
         threads (default 1).
+    reference : bool
+        False: a timing-only run (``--no-reference``): no reference images, no error metrics
+        (as for a sweep with ``reference = false``).
 
     Returns
     -------
@@ -269,7 +274,7 @@ def run_sweep(sweep_file, out, *, quick: bool = False, resume: bool = False,
     data_dir = default_data_dir(data_dir)
     sweep = load_sweep(sweep_file)
     plan = plan_sweep(sweep, sweep_file, registry=registry, quick=quick, renderers=renderers,
-                      selection=selection)
+                      selection=selection, reference=reference)
     limits = _time_limits(sweep, case_timeout, group_timeout)
     if executor not in ("local", "dask"):
         raise RunError(f"unknown executor {executor!r}; choose local or dask")
@@ -384,6 +389,7 @@ def _run_locked(plan: Plan, sweep_file: Path, out: Path, *, quick, resume, overw
                 done_rows = read_results(results_path)
             except ResultsError as exc:
                 raise RunError(str(exc)) from None
+            adopt_image_folders(plan.groups, done_rows)  # keep each group's image folder
         previous.setdefault("resumed", []).append(_now())
     elif results_path.exists() or manifest_path.exists():
         if not overwrite:

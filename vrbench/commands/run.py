@@ -37,6 +37,7 @@ def main(args) -> int:
                            isolation=not getattr(args, "no_isolation", False),
                            case_timeout=getattr(args, "case_timeout", None),
                            group_timeout=getattr(args, "group_timeout", None),
+                           reference=not getattr(args, "no_reference", False),
                            **_executor_options(args))
     except (RunError, ScenarioError, PluginError, ResultsError) as exc:
         print(f"vrbench run: {exc}", file=sys.stderr)
