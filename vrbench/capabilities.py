@@ -89,6 +89,39 @@ class Precision(StrEnum):
     EIGHT_BIT = "8-bit"          #: an 8-bit-per-channel image or opacity table
 
 
+class SamplingUnit(StrEnum):
+    """How a renderer's sampling parameter relates to the sample distance in voxels."""
+
+    VOXELS = "voxels"        #: the value is the distance between samples, in voxels
+    PER_VOXEL = "per-voxel"  #: the value is samples per voxel: the distance is 1 / value
+
+
+class SamplingParameter(BaseModel):
+    """The renderer parameter that sets its sampling distance (ray step, slice spacing, slab
+    width, intermediate-image resolution), so that a stability sweep can vary every renderer's
+    sampling on one axis, in voxels, without knowing renderers by name."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+    name: str = Field(min_length=1, description="The parameter's name in the renderer's Params.")
+    unit: SamplingUnit = Field(SamplingUnit.VOXELS, description="'voxels': the value is the "
+                               "sample distance in voxels; 'per-voxel': samples per voxel.")
+    integer: bool = Field(False, description="Whether the parameter takes integers only.")
+
+    def spacing(self, value: float) -> float:
+        """The sample distance in voxels of parameter value ``value``."""
+        value = float(value)
+        return value if self.unit is SamplingUnit.VOXELS else 1.0 / value
+
+    def value(self, spacing: float) -> float | int | None:
+        """The parameter value of sample distance ``spacing`` voxels; None when an integer
+        parameter cannot express it exactly."""
+        v = float(spacing) if self.unit is SamplingUnit.VOXELS else 1.0 / float(spacing)
+        if self.integer:
+            return int(round(v)) if abs(v - round(v)) < 1e-9 and round(v) >= 1 else None
+        return v
+
+
 def _all(enum) -> frozenset:
     return frozenset(enum)
 
@@ -127,6 +160,9 @@ class Capabilities(BaseModel):
     colour_transfer: bool = Field(
         True, description="Whether the colour transfer function may vary with the data value "
         "(False: only a constant colour is honoured).")
+    sampling: SamplingParameter | None = Field(
+        None, description="The parameter that sets the sampling distance (used by the "
+        "stability sweeps and their failure maps); None: the renderer has none.")
 
     def unsupported_reasons(self, scenario: Scenario, *,
                             spacing: Sequence[float] | None = None,

@@ -6,6 +6,15 @@ Sweeps store their views explicitly; :func:`random_views` is how the stored ones
     python -m vrbench.views --count 24 --seed 2000 --with-named
 
 prints the ``[[views]]`` TOML tables of ``scenarios/paper2000/sweep.toml``.
+
+:func:`path_views` makes views along great-circle arcs through waypoints, for stability sweeps
+and animations (``scenarios/stability/``)::
+
+    python -m vrbench.views --path axis-x edge-45 diagonal --step-deg 1 --prefix path
+    python -m vrbench.views --path az=30 az=60 --frames 61 --prefix frame
+
+A waypoint is a named view (:data:`NAMED_VIEWS`), ``az=DEG`` or ``az=DEG,el=DEG`` (azimuth
+from +x towards +y, elevation towards +z, degrees) or a vector ``x,y,z``.
 """
 
 from __future__ import annotations
@@ -72,6 +81,111 @@ def views_toml(count: int = DEFAULT_COUNT, seed: int = DEFAULT_SEED, *,
            + (" --with-named" if with_named else "")]
     for name, d in rows:
         out.append(f'\n[[views]]\nname = "{name}"\ndirection = ['
+                   + ", ".join(f"{float(x):.15f}" for x in d) + "]")
+    return "\n".join(out) + "\n"
+
+
+def parse_waypoint(text: str) -> tuple[float, float, float]:
+    """A path waypoint as a unit vector: a named view, ``az=DEG[,el=DEG]`` or ``x,y,z``.
+
+    Raises ``ValueError`` naming the accepted forms when ``text`` is none of them.
+    """
+    text = text.strip()
+    if text in NAMED_VIEWS:
+        return NAMED_VIEWS[text]
+    if text.startswith("az="):
+        fields: dict[str, str] = {}
+        for part in text.split(","):
+            key, _, value = part.partition("=")
+            if key not in ("az", "el") or key in fields or not value:
+                raise ValueError(f"waypoint {text!r}: write az=DEG or az=DEG,el=DEG")
+            fields[key] = value
+        try:
+            az = math.radians(float(fields["az"]))
+            el = math.radians(float(fields.get("el", 0.0)))
+        except ValueError:
+            raise ValueError(f"waypoint {text!r}: az and el must be numbers of degrees") from None
+        if not (math.isfinite(az) and math.isfinite(el)):
+            raise ValueError(f"waypoint {text!r}: az and el must be finite")
+        return (math.cos(el) * math.cos(az), math.cos(el) * math.sin(az), math.sin(el))
+    vec = _parse_vector(text)
+    if vec is None:
+        raise ValueError(f"waypoint {text!r}: give a named view ({', '.join(NAMED_VIEWS)}), "
+                         "az=DEG[,el=DEG] or a vector x,y,z")
+    return vec
+
+
+def _slerp(a: np.ndarray, b: np.ndarray, t: float) -> np.ndarray:
+    omega = math.acos(float(np.clip(a @ b, -1.0, 1.0)))
+    if omega < 1e-12:
+        return a.copy()
+    v = (math.sin((1 - t) * omega) * a + math.sin(t * omega) * b) / math.sin(omega)
+    return v / np.linalg.norm(v)
+
+
+def path_views(waypoints: list[tuple[float, float, float]], *, step_deg: float | None = None,
+               frames: int | None = None) -> np.ndarray:
+    """Directions along the great-circle arcs between consecutive waypoints, shape ``(n, 3)``.
+
+    Give exactly one of
+
+    ``step_deg``
+        Each arc is cut into ``ceil(arc / step_deg)`` equal steps (so a 45 degree arc at 1
+        degree gives exactly 1 degree steps); every waypoint is a view.
+    ``frames``
+        ``frames`` views equally spaced along the whole path by arc length, first and last
+        waypoint included (an animation of ``frames`` frames).
+
+    Raises ``ValueError`` for fewer than two waypoints, antipodal consecutive waypoints (no
+    unique arc), or a step or frame count out of range.
+    """
+    if len(waypoints) < 2:
+        raise ValueError("a path needs at least two waypoints")
+    if (step_deg is None) == (frames is None):
+        raise ValueError("give either step_deg or frames")
+    pts = [np.asarray(w, dtype=np.float64) / np.linalg.norm(w) for w in waypoints]
+    arcs = []
+    for a, b in zip(pts[:-1], pts[1:], strict=True):
+        cos = float(np.clip(a @ b, -1.0, 1.0))
+        if cos < -1.0 + 1e-12:
+            raise ValueError("consecutive waypoints are opposite: the arc between them is not "
+                             "unique; add a waypoint between them")
+        arcs.append(math.degrees(math.acos(cos)))
+    out: list[np.ndarray] = [pts[0]]
+    if step_deg is not None:
+        if not (math.isfinite(step_deg) and step_deg > 0):
+            raise ValueError(f"step_deg must be a positive number of degrees, got {step_deg}")
+        for a, b, arc in zip(pts[:-1], pts[1:], arcs, strict=True):
+            n = max(1, math.ceil(arc / step_deg - 1e-9))
+            out += [_slerp(a, b, k / n) for k in range(1, n + 1)]
+        return np.array(out)
+    if frames < 2:
+        raise ValueError(f"frames must be at least 2, got {frames}")
+    total = sum(arcs)
+    edges = np.concatenate([[0.0], np.cumsum(arcs)])
+    out = []
+    for k in range(frames):
+        s = total * k / (frames - 1)
+        leg = min(int(np.searchsorted(edges, s, side="right")) - 1, len(arcs) - 1)
+        t = 0.0 if arcs[leg] == 0 else (s - edges[leg]) / arcs[leg]
+        out.append(_slerp(pts[leg], pts[leg + 1], min(max(t, 0.0), 1.0)))
+    return np.array(out)
+
+
+def path_view_name(prefix: str, index: int) -> str:
+    """The name of view ``index`` of a generated path: ``PREFIX-000``, ``PREFIX-001``, ..."""
+    return f"{prefix}-{index:03d}"
+
+
+def path_views_toml(waypoints: list[str], *, step_deg: float | None = None,
+                    frames: int | None = None, prefix: str = "path") -> str:
+    """The ``[[views]]`` TOML tables of :func:`path_views` through the waypoints' texts."""
+    dirs = path_views([parse_waypoint(w) for w in waypoints], step_deg=step_deg, frames=frames)
+    how = f"--step-deg {step_deg:g}" if step_deg is not None else f"--frames {frames}"
+    out = [f"# generated by: python -m vrbench.views --path {' '.join(waypoints)} {how} "
+           f"--prefix {prefix}"]
+    for i, d in enumerate(dirs):
+        out.append(f'\n[[views]]\nname = "{path_view_name(prefix, i)}"\ndirection = ['
                    + ", ".join(f"{float(x):.15f}" for x in d) + "]")
     return "\n".join(out) + "\n"
 
@@ -150,7 +264,23 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--seed", type=int, default=DEFAULT_SEED, help="seed of numpy's default_rng")
     p.add_argument("--with-named", action="store_true",
                    help="append the named special views (axis-x, ..., edge-45.5)")
+    p.add_argument("--path", nargs="+", metavar="WAYPOINT",
+                   help="instead of random views: great-circle arcs through these waypoints "
+                   "(named view, az=DEG[,el=DEG] or x,y,z)")
+    p.add_argument("--step-deg", type=float, help="--path: largest step between views, degrees")
+    p.add_argument("--frames", type=int, help="--path: this many views equally spaced by arc")
+    p.add_argument("--prefix", default="path", help="--path: view names PREFIX-000, ...")
     args = p.parse_args(argv)
+    if args.path:
+        try:
+            text = path_views_toml(args.path, step_deg=args.step_deg, frames=args.frames,
+                                   prefix=args.prefix)
+        except ValueError as exc:
+            p.error(str(exc))
+        sys.stdout.write(text)
+        return 0
+    if args.step_deg is not None or args.frames is not None:
+        p.error("--step-deg and --frames go with --path")
     sys.stdout.write(views_toml(args.count, args.seed, with_named=args.with_named))
     return 0
 

@@ -201,7 +201,8 @@ class RaycastRenderer(Renderer):
                             acceleration="early ray termination + min-max blocks with "
                             "distance leaping + empty cells + per-view depth bounds",
                             precision="float32")
-    capabilities = Capabilities(gradients={GradientKind.CENTRAL_DIFFERENCE})
+    capabilities = Capabilities(gradients={GradientKind.CENTRAL_DIFFERENCE},
+                                sampling={"name": "step"})
     Params = RaycastParams
 
     def prepare(self, volume, scenario, params) -> RaycastPrepared:

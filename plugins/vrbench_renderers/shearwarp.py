@@ -206,7 +206,8 @@ class ShearWarpRenderer(Renderer):
                             "over opaque intermediate pixels",
                             precision="float32")
     capabilities = Capabilities(projections={Projection.ORTHOGRAPHIC},
-                                gradients={GradientKind.CENTRAL_DIFFERENCE})
+                                gradients={GradientKind.CENTRAL_DIFFERENCE},
+                                sampling={"name": "upsample", "unit": "per-voxel", "integer": True})
     Params = ShearWarpParams
 
     def prepare(self, volume, scenario, params) -> ShearWarpPrepared:

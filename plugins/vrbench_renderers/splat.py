@@ -197,7 +197,8 @@ class SplatRenderer(Renderer):
                             kernel="gaussian r=2", acceleration="relevant voxel list + early "
                             "splat elimination (occlusion map)", precision="float32")
     capabilities = Capabilities(projections={Projection.ORTHOGRAPHIC},
-                                gradients={GradientKind.CENTRAL_DIFFERENCE})
+                                gradients={GradientKind.CENTRAL_DIFFERENCE},
+                                sampling={"name": "slab_width"})
     Params = SplatParams
 
     def prepare(self, volume, scenario, params) -> SplatPrepared:

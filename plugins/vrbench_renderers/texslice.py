@@ -127,7 +127,8 @@ class TexsliceRenderer(Renderer):
                             opacity_weighted=False, kernel="trilinear",
                             acceleration="none (brute force, as the graphics hardware)",
                             precision="8-bit")
-    capabilities = Capabilities(gradients={GradientKind.CENTRAL_DIFFERENCE})
+    capabilities = Capabilities(gradients={GradientKind.CENTRAL_DIFFERENCE},
+                                sampling={"name": "slice_spacing"})
     Params = TexsliceParams
 
     def prepare(self, volume, scenario, params) -> TexslicePrepared:

@@ -115,7 +115,8 @@ class VTKFixedPointRenderer(Renderer):
         algorithm="raycasting", classification="post", opacity_weighted=True,
         kernel="trilinear", acceleration="early ray termination + space leaping",
         precision="fixed-point")
-    capabilities = Capabilities(gradients={GradientKind.CENTRAL_DIFFERENCE})
+    capabilities = Capabilities(gradients={GradientKind.CENTRAL_DIFFERENCE},
+                                sampling={"name": "sample_distance"})
     Params = VTKFixedPointParams
 
     @classmethod
