@@ -8,6 +8,7 @@ from vrbench.htmlreport import costmodel, figures, imagesheet, tables, tradeoff,
 from vrbench.htmlreport.data import RunData, load_run
 from vrbench.htmlreport.outputs import Outputs
 from vrbench.htmlreport.page import esc, figure_html, manifest_html, page, table_html
+from vrbench.htmlreport.stability import stability_section
 
 REPORT_DIR = "report"
 INDEX = "index.html"
@@ -234,6 +235,7 @@ SECTIONS = (
     ("sheet", "Image sheet", sheet_section),
     ("views", "View-sphere maps", viewsphere_section),
     ("counters", "Counters and cost model", counters_section),
+    ("stability", "Where methods fail", stability_section),
 )
 
 
