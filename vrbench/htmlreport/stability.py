@@ -93,14 +93,14 @@ def curves_html(run: RunData, cases: pd.DataFrame, out: Outputs) -> str:
     parts = []
     angle_axis = stability.has_angle_axis(cases)
     if angle_axis:
-        c = _benign(cases, keep=())
+        c = _benign(cases, keep=("spacing",))
         fig = _curve_figure(c, "off_axis_deg", "label", "angle to the nearest volume axis "
                             "(deg): 0 axis-on, 45 edge-on, 54.7 corner-on", "Error against the "
                             "view angle (dotted: 45 deg, the principal-axis switch)", mark=45.0)
         parts.append(figure_html(out.figure(fig, "stability_view_angle"), "error vs view angle",
                                  "RMSE against the view's angle to its nearest axis."))
     if cases["magnification"].nunique() >= 2:
-        c = _benign(cases, keep=("magnification",))
+        c = _benign(cases, keep=("magnification", "spacing"))
         fig = _curve_figure(c, "magnification", "label", "magnification", "Error against "
                             "magnification (mean over views, band: range over views)", logx=True)
         parts.append(figure_html(out.figure(fig, "stability_magnification"),
