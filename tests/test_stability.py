@@ -209,6 +209,9 @@ SMALL = {
 @pytest.fixture(scope="module")
 def small_runs(tmp_path_factory):
     from vrbench.htmlreport import write_html_report
+    from vrbench.htmlreport.data import load_run
+    from vrbench.htmlreport.outputs import Outputs
+    from vrbench.htmlreport.stability import stability_section
     from vrbench.runner import run_sweep
 
     tmp = tmp_path_factory.mktemp("stability")
@@ -219,8 +222,13 @@ def small_runs(tmp_path_factory):
         sweep = small_sweep(tmp, name, **opts)
         res = run_sweep(sweep, tmp / f"run-{name}", reference_dir=tmp / "refs", progress=False,
                         isolation=False, renderers=renderers)
-        write_html_report(tmp / f"run-{name}")
-        runs[name] = (tmp / f"run-{name}", res.results)
+        run_dir = tmp / f"run-{name}"
+        if name == "animation":  # the whole report once: the section is hooked into it
+            write_html_report(run_dir)
+        else:  # the stability section alone (the rest of the report is tested elsewhere)
+            html = stability_section(load_run(run_dir), Outputs(run_dir / "report"))
+            (run_dir / "report" / "index.html").write_text("<h2>Where methods fail</h2>" + html)
+        runs[name] = (run_dir, res.results)
     return runs
 
 

@@ -299,7 +299,7 @@ def temporal_metrics(run_dir, df: pd.DataFrame | None = None, *, cache_dir=None
 # -- failure maps -------------------------------------------------------------------------------
 #: Fewest distinct off-axis angles, and smallest span of them in degrees, for a run's views to
 #: count as a view-angle axis (else each view is compared with itself at the benign condition).
-ANGLE_AXIS_MIN_VIEWS = 5
+ANGLE_AXIS_MIN_VIEWS = 6
 ANGLE_AXIS_MIN_SPAN_DEG = 20.0
 
 
