@@ -195,7 +195,7 @@ def test_without_an_angle_axis_each_view_is_its_own_benign_condition():
 #: The small versions: views, magnifications and (where a sweep has many parameter points) the
 #: renderers kept; every sweep keeps Marschner-Lobb only and 16x16 images.
 SMALL = {
-    "view_angle": {"views": [f"path-{i:03d}" for i in (0, 30, 45, 81)]},
+    "view_angle": {"views": [f"path-{i:03d}" for i in (0, 15, 30, 45, 60, 81)]},
     "magnification": {"views": ["random-00"], "magnifications": [1.0, 16.0],
                       "renderers": ["raycast", "shearwarp"]},
     "sampling": {"views": ["random-00"], "renderers": ["raycast", "shearwarp"]},
