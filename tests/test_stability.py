@@ -220,7 +220,9 @@ def small_runs(tmp_path_factory):
         opts = dict(opts)
         renderers = opts.pop("renderers", None)
         sweep = small_sweep(tmp, name, **opts)
-        res = run_sweep(sweep, tmp / f"run-{name}", reference_dir=tmp / "refs", progress=False,
+        # a reference dir per run: every reference is previewed in its run (frame-030 is path-045)
+        res = run_sweep(sweep, tmp / f"run-{name}", reference_dir=tmp / f"refs-{name}",
+                        progress=False,
                         isolation=False, renderers=renderers)
         run_dir = tmp / f"run-{name}"
         if name == "animation":  # the whole report once: the section is hooked into it
