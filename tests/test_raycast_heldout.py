@@ -3,10 +3,12 @@ shipped scenario uses, so that speed measured on them is not speed tuned on the 
 
 from __future__ import annotations
 
+import tomllib
 from pathlib import Path
 
 import pytest
 
+from vrbench.commands.scenarios import is_sweep
 from vrbench.scenario import load_scenario
 
 SCENARIOS = Path(__file__).resolve().parents[1] / "scenarios"
@@ -17,7 +19,7 @@ def _other_scenarios():
     """Every shipped scenario file outside ``heldout`` (sweep files excepted)."""
     out = []
     for path in sorted(SCENARIOS.rglob("*.toml")):
-        if path.parent.name == "heldout" or path.stem == "sweep" or path.name == "quick.toml":
+        if path.parent.name == "heldout" or is_sweep(tomllib.loads(path.read_text())):
             continue
         out.append(path)
     return out

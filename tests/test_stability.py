@@ -280,7 +280,10 @@ def test_temporal_metric_is_zero_for_the_reference_itself_and_sees_a_swapped_fra
                                   width=row["width"], height=row["height"]))
         stem = reference_image_stem(row["scenario"], row["reference_renderer"],
                                     json.loads(row["reference_params"]), case)
-        return stem.with_suffix(".exr").as_posix()
+        # the folder's name depends on which reference parameters the sweep sets: find it
+        found = sorted((run_dir / stem.parent.parent).glob(f"_reference-*/{stem.name}.exr"))
+        assert len(found) == 1, found
+        return found[0].relative_to(run_dir).as_posix()
 
     seq["image"] = [ref_exr(r) for _, r in seq.iterrows()]
     assert all((run_dir / p).is_file() for p in seq["image"])

@@ -329,7 +329,9 @@ def stability_cases(df: pd.DataFrame, registry=None) -> pd.DataFrame:
     ok = ok[ok[FAILURE_METRIC].notna()].copy() if FAILURE_METRIC in ok.columns else ok.iloc[:0]
     if not len(ok):
         return ok.assign(off_axis_deg=[], spacing=[], family=[], method=[])
-    ok["off_axis_deg"] = [off_axis_deg(json.loads(d)) for d in ok["view_direction"]]
+    # rows without a recorded direction (older or hand-made results) have no angle
+    ok["off_axis_deg"] = [off_axis_deg(json.loads(d)) if isinstance(d, str) else math.nan
+                          for d in ok["view_direction"]]
     spacing, family, method = [], [], {}
     for name, sub in ok.groupby("renderer", sort=False):
         cls, fam = _renderer_info(registry, name)

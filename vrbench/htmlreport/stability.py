@@ -225,6 +225,10 @@ def failure_map_figure(failures: pd.DataFrame, factor: float):
     mappable = None
     for ax, (scen, method, s, part) in zip(axes.ravel(), panels, strict=False):
         g = part.groupby(["off_axis_deg", "magnification"])["ratio"].median().reset_index()
+        g = g[np.isfinite(g["off_axis_deg"]) & (g["magnification"] > 0)]
+        if not len(g):  # no case of this panel records its view direction
+            ax.set_visible(False)
+            continue
         mappable = ax.scatter(g["off_axis_deg"], g["magnification"], c=g["ratio"], cmap="RdYlGn_r",
                               norm=norm, marker="s", s=60, edgecolors="0.3", linewidths=0.3)
         bad = g[g["ratio"] > factor]
@@ -261,6 +265,12 @@ def failure_html(cases: pd.DataFrame, out: Outputs,
         "width", "height", METRIC, "benign_rmse", "ratio", "fails")]), "failure_cases",
         "Every case against its benign condition")
     rl = out.table(regions, "failure_regions", "Where each method fails")
+    placed = failures[np.isfinite(failures["off_axis_deg"])]
+    map_html = (figure_html(out.figure(failure_map_figure(placed, factor), "failure_map"),
+                            "failure map", "Ratio to the benign error per (view angle, "
+                            "magnification), per method and sampling distance.")
+                if len(placed) else
+                _note("No case records its view direction: no failure map."))
     axes_note = ("the views form an angle axis: the benign view is the one closest to an axis"
                  if stability.has_angle_axis(cases) else
                  "the views do not form an angle axis: each view is compared with itself")
@@ -272,9 +282,7 @@ def failure_html(cases: pd.DataFrame, out: Outputs,
             "along that axis where the median ratio over the views exceeds the tolerance, the "
             "other axes benign (empty: never, or the axis did not vary). The paper's claim is "
             "that of the method's algorithm family (its traits).</p>"
-            + figure_html(out.figure(failure_map_figure(failures, factor), "failure_map"),
-                          "failure map", "Ratio to the benign error per (view angle, "
-                          "magnification), per method and sampling distance.")
+            + map_html
             + table_html(regions, {**_links(rl), "every case CSV": cl["csv"]},
                          caption="Where each method fails, next to the paper's claim"))
 
