@@ -1,6 +1,6 @@
 """raycast against VTK's fixed-point raycaster on the paper scenes and held-out scenes (issue 18).
 
-Scenes: every scenario of ``scenarios/paper2000`` (the sweep file excepted) and of
+Scenes: every scenario of ``scenarios/paper2000`` (sweep files excepted) and of
 ``scenarios/heldout`` (volumes no other scenario uses); ``--scenes`` picks some by file stem.
 Per scene and magnification (``--mags``, default 1 and 2) the two renderers are prepared once
 and take turns view by view (``_bench_support.time_renderers``: per view each renderer gets an
@@ -34,9 +34,12 @@ import platform
 import statistics
 import sys
 import time
+import tomllib
 from pathlib import Path
 
 import numpy as np
+
+from vrbench.commands.scenarios import is_sweep
 
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
@@ -48,7 +51,8 @@ RENDERERS = ("raycast", "vtk-fixedpoint")
 
 def scenario_files(stems: list[str] | None) -> list[Path]:
     """The scenario files of the paper and held-out folders, optionally only ``stems``."""
-    files = [p for d in SCENARIO_DIRS for p in sorted(d.glob("*.toml")) if p.stem != "sweep"]
+    files = [p for d in SCENARIO_DIRS for p in sorted(d.glob("*.toml"))
+             if not is_sweep(tomllib.loads(p.read_text()))]
     if stems:
         known = {p.stem: p for p in files}
         missing = [s for s in stems if s not in known]
