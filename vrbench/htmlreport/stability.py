@@ -94,11 +94,13 @@ def curves_html(run: RunData, cases: pd.DataFrame, out: Outputs) -> str:
     angle_axis = stability.has_angle_axis(cases)
     if angle_axis:
         c = _benign(cases, keep=("spacing",))
-        fig = _curve_figure(c, "off_axis_deg", "label", "angle to the nearest volume axis "
-                            "(deg): 0 axis-on, 45 edge-on, 54.7 corner-on", "Error against the "
-                            "view angle (dotted: 45 deg, the principal-axis switch)", mark=45.0)
+        # a short axis label: with several panels a long one runs into its neighbour's
+        fig = _curve_figure(c, "off_axis_deg", "label", "angle to nearest axis (deg)",
+                            "Error against the view angle (dotted: 45 deg, the principal-axis "
+                            "switch)", mark=45.0)
         parts.append(figure_html(out.figure(fig, "stability_view_angle"), "error vs view angle",
-                                 "RMSE against the view's angle to its nearest axis."))
+                                 "RMSE against the view's angle to its nearest volume axis: "
+                                 "0 deg axis-on, 45 deg edge-on, 54.7 deg corner-on."))
     if cases["magnification"].nunique() >= 2:
         c = _benign(cases, keep=("magnification", "spacing"))
         fig = _curve_figure(c, "magnification", "label", "magnification", "Error against "
