@@ -17,6 +17,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import pytest
+from shell_scene import SCENARIO
 
 from vrbench.cli import main
 from vrbench.htmlreport import write_html_report
@@ -24,18 +25,6 @@ from vrbench.htmlreport.data import case_status, load_run, report_baseline
 from vrbench.htmlreport.tradeoff import pareto_mask
 from vrbench.results import read_results, write_manifest, write_results
 from vrbench.runner import run_sweep
-
-SCENARIO = """\
-schema_version = 1
-name = "test/shell"
-[data]
-dataset = "sphere_shell"
-params = { resolution = 16 }
-[classification]
-domain = [0.0, 1.0]
-opacity = [[0.1, 0.0], [1.0, 0.3]]
-color = [[0.0, 0.2, 0.5, 1.0], [1.0, 1.0, 0.8, 0.2]]
-"""
 
 SWEEP = """\
 schema_version = 1

@@ -15,6 +15,7 @@ import shutil
 from pathlib import Path
 
 import pytest
+from shell_scene import SCENARIO
 
 from vrbench.case_images import MAX_PARAMS_NAME, image_folder, params_slug
 from vrbench.htmlreport.data import load_run
@@ -63,18 +64,6 @@ def test_clashing_readable_names_fall_back_to_hashes():
         b.params)
     assert c.image_folder == "r-x=3"
 
-
-SCENARIO = """\
-schema_version = 1
-name = "test/shell"
-[data]
-dataset = "sphere_shell"
-params = { resolution = 16 }
-[classification]
-domain = [0.0, 1.0]
-opacity = [[0.1, 0.0], [1.0, 0.3]]
-color = [[0.0, 0.2, 0.5, 1.0], [1.0, 1.0, 0.8, 0.2]]
-"""
 
 SWEEP = """\
 schema_version = 1

@@ -14,6 +14,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from shell_scene import SCENARIO
 
 from vrbench.advise import AdviseError, advise
 from vrbench.cli import main
@@ -23,18 +24,6 @@ from vrbench.results import read_results
 from vrbench.runner import RunError, run_sweep
 from vrbench.scenario import ScenarioError
 from vrbench.sweep import sweep_from_dict, sweep_hash
-
-SCENARIO = """\
-schema_version = 1
-name = "test/shell"
-[data]
-dataset = "sphere_shell"
-params = { resolution = 16 }
-[classification]
-domain = [0.0, 1.0]
-opacity = [[0.1, 0.0], [1.0, 0.3]]
-color = [[0.0, 0.2, 0.5, 1.0], [1.0, 1.0, 0.8, 0.2]]
-"""
 
 SWEEP = """\
 schema_version = 1
