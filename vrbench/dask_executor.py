@@ -526,17 +526,16 @@ class DaskExecutor:
                  "cache_hits": 0, "cache_misses": 0, "cache_rejected": [],
                  "task_seconds": [], "reference_failures": 0}
         ref_cls = None
-        try:
-            if getattr(plan, "reference_off", None) is not None:
-                raise LookupError(plan.reference_off)  # timing-only: no reference tasks
-            from vrbench.plugins import RendererRegistry, default_renderer_registry
+        if plan.reference_off is None:  # a timing-only run has no reference tasks
+            try:
+                from vrbench.plugins import RendererRegistry, default_renderer_registry
 
-            registry = (RendererRegistry(entry_points) if entry_points is not None
-                        else default_renderer_registry())
-            ref_cls = registry.get(plan.reference_renderer)
-            ref_version = renderer_version(ref_cls)
-        except Exception:  # noqa: BLE001 - each group then renders or fails the reference
-            ref_cls = None
+                registry = (RendererRegistry(entry_points) if entry_points is not None
+                            else default_renderer_registry())
+                ref_cls = registry.get(plan.reference_renderer)
+                ref_version = renderer_version(ref_cls)
+            except Exception:  # noqa: BLE001 - each group then renders or fails the reference
+                ref_cls = None
         ref_futures: dict[str, Any] = {}
         ref_images: dict[str, Any] = {}
         futures = {}
