@@ -169,7 +169,8 @@ def test_failure_regions_find_the_onset_along_each_axis():
                 rows.append(("sw", f"v{i}", float(a), m, s,
                              0.01 * (2 if bad_a else 1) * (3 if bad_m else 1)))
                 rows.append(("flat", f"v{i}", float(a), m, s, 0.01))
-    regions = stability.failure_regions(stability.failure_cases(_cases(rows)))
+    regions = stability.failure_regions(stability.failure_cases(_cases(rows),
+                                                                tolerance="own-benign"))
     sw = regions.set_index("method").loc["sw"]
     assert sw["fails_from_off_axis_deg"] == 30 and sw["fails_from_magnification"] == 4
     assert pd.isna(sw["fails_from_spacing"])
@@ -183,12 +184,63 @@ def test_failure_regions_find_the_onset_along_each_axis():
 def test_without_an_angle_axis_each_view_is_its_own_benign_condition():
     rows = [("m", "a", 10.0, 1.0, 1.0, 0.01), ("m", "a", 10.0, 8.0, 1.0, 0.011),
             ("m", "b", 30.0, 1.0, 1.0, 0.05), ("m", "b", 30.0, 8.0, 1.0, 0.2)]
-    fails = stability.failure_cases(_cases(rows))
+    fails = stability.failure_cases(_cases(rows), tolerance="own-benign")
     assert not stability.has_angle_axis(fails)
     assert list(fails["ratio"].round(3)) == [1.0, 1.1, 1.0, 4.0]
     region = stability.failure_regions(fails).iloc[0]
-    # the median over the two views at magnification 8 is 2.55 > 1.5
+    # one of the two views at magnification 8 fails (ratio 4.0 > 1.5): half of them
     assert region["fails_from_magnification"] == 8 and region["failing"] == 1
+
+
+def _shared_error_rows():
+    """Two methods whose error grows with magnification alike (a reference the grid cannot
+    reach); ``sw`` is also 2x worse from 30 degrees off-axis."""
+    rows = []
+    for i, a in enumerate(range(0, 50, 5)):
+        for m in (1.0, 4.0, 16.0):
+            shared = 0.02 * m ** 0.5
+            rows.append(("ray", f"v{i}", float(a), m, 1.0, shared))
+            rows.append(("sw", f"v{i}", float(a), m, 1.0, shared * (2 if a >= 30 else 1.1)))
+    return rows
+
+
+def test_best_method_tolerance_cancels_error_every_method_shares():
+    cases = _cases(_shared_error_rows())
+    own = stability.failure_regions(stability.failure_cases(cases, tolerance="own-benign"))
+    own = own.set_index("method")
+    assert own.loc["ray", "fails_from_magnification"] == 4  # the old rule flags the shared rise
+    best = stability.failure_cases(cases)  # best-method is the default
+    assert best.attrs["tolerance"] == "best-method"
+    reg = stability.failure_regions(best).set_index("method")
+    assert reg.loc["ray", "failing"] == 0 and pd.isna(reg.loc["ray", "fails_from_magnification"])
+    assert reg.loc["sw", "fails_from_off_axis_deg"] == 30
+    assert pd.isna(reg.loc["sw", "fails_from_magnification"])
+    assert reg.loc["sw", "worst_against"] == "ray"
+    assert set(best.loc[best["method"] == "sw", "baseline_method"]) == {"ray"}
+    assert np.allclose(best.loc[best["method"] == "ray", "ratio"], 1.0)
+
+
+def test_best_method_pools_by_sampling_distance_and_floor():
+    rows = [("a", "v", 0.0, 1.0, 1.0, 0.010), ("b", "v", 0.0, 1.0, 1.0, 0.030),
+            ("a", "v", 0.0, 1.0, 2.0, 0.040), ("b", "v", 0.0, 1.0, 2.0, 0.050),
+            ("c", "v", 0.0, 1.0, np.nan, 0.012),   # no sampling distance: in every pool
+            ("a", "w", 0.0, 1.0, 1.0, 0.0010), ("b", "w", 0.0, 1.0, 1.0, 0.0040)]
+    f = stability.failure_cases(_cases(rows)).set_index(["method", "view", "spacing"])
+    assert f.loc[("b", "v", 1.0), "baseline_method"] == "a"
+    assert f.loc[("b", "v", 1.0), "ratio"] == pytest.approx(3.0)
+    # at spacing 2 the best is c (no sampling distance, 0.012), not a at spacing 1
+    assert f.loc[("a", "v", 2.0), "baseline_method"] == "c"
+    assert f.loc[("c", "v", np.nan), "ratio"] == pytest.approx(1.2)
+    # 4x the best, but an RMSE of 0.004 is under the floor (0.005): no failure
+    assert f.loc[("b", "w", 1.0), "ratio"] == pytest.approx(4.0)
+    assert not f.loc[("b", "w", 1.0), "fails"]
+    assert stability.failure_cases(_cases(rows), floor=0.0).set_index(
+        ["method", "view", "spacing"]).loc[("b", "w", 1.0), "fails"]
+    with pytest.raises(ValueError, match="unknown failure tolerance"):
+        stability.failure_cases(_cases(rows), tolerance="best")
+    with pytest.raises(ValueError, match="floor"):
+        stability.failure_cases(_cases(rows), floor=-1)
+    assert "0.005" in stability.tolerance_text()
 
 
 # -- end to end ---------------------------------------------------------------------------------

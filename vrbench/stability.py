@@ -25,10 +25,22 @@ Temporal metric (:func:`temporal_metrics`)
     pair at a time (two test and two reference images in memory).
 Failure maps (:func:`failure_cases`, :func:`failure_regions`)
     A *method* is a renderer with its parameters except the sampling one (so the sampling
-    distance is an axis, not a label). A case fails where its RMSE exceeds
-    :data:`FAILURE_FACTOR` times the method's own RMSE at its most benign condition in the same
-    scenario: the smallest off-axis angle, magnification and sampling distance it ran. A
-    method's region is where it fails, per axis, with the paper's claim for its algorithm
+    distance is an axis, not a label). Two tolerances (:data:`TOLERANCES`), both with an
+    absolute floor (:data:`FAILURE_FLOOR`: a case whose RMSE is at or below it never fails):
+
+    ``best-method`` (the default)
+        A case fails where its RMSE exceeds :data:`FAILURE_FACTOR` times the smallest RMSE
+        among the run's methods at the same condition: scenario, view, magnification, image
+        size and sampling distance (a case without a sampling distance is compared with every
+        method at its view and magnification, and is in every sampling distance's pool). Error
+        every method shares (a reference the grid cannot reach) cancels; a method fails where
+        it is worse than the best of the methods that ran.
+    ``own-benign``
+        A case fails where its RMSE exceeds the factor times its method's own RMSE at its most
+        benign condition in the same scenario: the smallest off-axis angle, magnification and
+        sampling distance it ran.
+
+    A method's region is where it fails, per axis, with the paper's claim for its algorithm
     family (:data:`PAPER_CLAIMS`) next to it.
 """
 
@@ -48,8 +60,15 @@ import pandas as pd
 
 #: View names of animation frames: ``frame-000``, ``frame-001``, ...
 ANIMATION_VIEW = re.compile(r"^frame-(\d+)$")
-#: A case fails where its RMSE exceeds this many times its method's benign-condition RMSE.
+#: A case fails where its RMSE exceeds this many times its baseline RMSE (the tolerance's).
 FAILURE_FACTOR = 1.5
+#: An RMSE (linear RGB in [0, 1]) at or below this never fails, whatever its ratio: about 1.3
+#: levels of an 8-bit channel, so that tiny errors of a nearly exact case are not failures.
+FAILURE_FLOOR = 0.005
+#: The failure tolerances: the baseline a case's RMSE is divided by (module docstring).
+TOLERANCES = ("best-method", "own-benign")
+#: The tolerance the report and the command line use unless told otherwise.
+DEFAULT_TOLERANCE = "best-method"
 #: The error metric of the failure maps.
 FAILURE_METRIC = "rmse"
 #: Rec. 709 luminance weights of linear RGB.
@@ -363,20 +382,32 @@ def has_angle_axis(cases: pd.DataFrame) -> bool:
     return len(angles) >= ANGLE_AXIS_MIN_VIEWS and float(np.ptp(angles)) >= ANGLE_AXIS_MIN_SPAN_DEG
 
 
-def failure_cases(cases: pd.DataFrame, factor: float = FAILURE_FACTOR) -> pd.DataFrame:
-    """Every case of :func:`stability_cases` with its benign error, ``ratio`` and ``fails``.
+def tolerance_text(tolerance: str = DEFAULT_TOLERANCE, factor: float = FAILURE_FACTOR,
+                   floor: float = FAILURE_FLOOR) -> str:
+    """One sentence stating the failure tolerance, for reports."""
+    _check_tolerance(tolerance, factor, floor)
+    base = ("the smallest RMSE among the run's methods at the same scenario, view, "
+            "magnification, image size and sampling distance (cases without a sampling "
+            "distance: among all methods at that view and magnification)"
+            if tolerance == "best-method" else
+            "the method's own RMSE at its most benign condition in the same scenario "
+            "(smallest magnification and sampling distance; with an angle axis the view "
+            "nearest an axis, otherwise the same view)")
+    return (f"a case fails where its RMSE exceeds {factor:g}x {base}, and its RMSE is above "
+            f"the absolute floor {floor:g} (linear RGB)")
 
-    The benign condition of a case is its method's smallest magnification and smallest
-    sampling distance in the same scenario and image size, at the view closest to an axis when
-    the views form an angle axis (:func:`has_angle_axis`), else at the case's own view.
-    ``ratio`` is the case's RMSE over the benign RMSE; ``fails`` is ``ratio > factor``. A case
-    whose benign condition did not finish, or has zero error, gets NaN and fails nothing.
-    """
+
+def _check_tolerance(tolerance: str, factor: float, floor: float) -> None:
+    if tolerance not in TOLERANCES:
+        raise ValueError(f"unknown failure tolerance {tolerance!r}; choose one of "
+                         f"{', '.join(TOLERANCES)}")
     if not (math.isfinite(factor) and factor > 0):
         raise ValueError(f"the failure factor must be a positive number, got {factor!r}")
-    out = cases.copy()
-    if not len(out):
-        return out.assign(benign_rmse=[], ratio=[], fails=[])
+    if not (math.isfinite(floor) and floor >= 0):
+        raise ValueError(f"the failure floor must be a number >= 0, got {floor!r}")
+
+
+def _own_benign(out: pd.DataFrame) -> tuple[np.ndarray, np.ndarray]:
     angle_axis = has_angle_axis(out)
     benign = np.full(len(out), np.nan)
     group_cols = ["scenario", "method", "width", "height"]
@@ -393,33 +424,78 @@ def failure_cases(cases: pd.DataFrame, factor: float = FAILURE_FACTOR) -> pd.Dat
             per_view = at.groupby("view")[FAILURE_METRIC].median()
             values = sub["view"].map(per_view).to_numpy(dtype=float)
         benign[out.index.get_indexer(sub.index)] = values
-    out["benign_rmse"] = benign
+    return benign, out["method"].to_numpy(dtype=object)
+
+
+def _best_method(out: pd.DataFrame) -> tuple[np.ndarray, np.ndarray]:
+    best = np.full(len(out), np.nan)
+    who = np.full(len(out), None, dtype=object)
+    err = out[FAILURE_METRIC].to_numpy(dtype=float)
+    methods = out["method"].to_numpy(dtype=object)
+    spacing = out["spacing"].to_numpy(dtype=float)
+    pos = {ix: i for i, ix in enumerate(out.index)}
+    for _, sub in out.groupby(["scenario", "view", "magnification", "width", "height"],
+                              sort=False):
+        idx = np.array([pos[ix] for ix in sub.index])
+        sp = spacing[idx]
+        for i in idx:
+            pool = idx if math.isnan(spacing[i]) else \
+                idx[np.isnan(sp) | np.isclose(sp, spacing[i])]
+            j = pool[np.nanargmin(err[pool])]
+            best[i], who[i] = err[j], methods[j]
+    return best, who
+
+
+def failure_cases(cases: pd.DataFrame, factor: float = FAILURE_FACTOR, *,
+                  tolerance: str = DEFAULT_TOLERANCE,
+                  floor: float = FAILURE_FLOOR) -> pd.DataFrame:
+    """Every case of :func:`stability_cases` with its baseline error, ``ratio`` and ``fails``.
+
+    ``baseline_rmse`` is the RMSE the tolerance compares with (``best-method``: the smallest
+    among the methods at the case's condition, ``baseline_method`` the method that has it;
+    ``own-benign``: the method's own at its benign condition, see the module docstring).
+    ``ratio`` is the case's RMSE over the baseline; ``fails`` is ``ratio > factor`` and RMSE
+    above ``floor``. A case whose baseline did not finish, or is zero, gets NaN and fails
+    nothing.
+    """
+    _check_tolerance(tolerance, factor, floor)
+    out = cases.copy()
+    if not len(out):
+        return out.assign(baseline_rmse=[], baseline_method=[], ratio=[], fails=[])
+    baseline, who = (_best_method if tolerance == "best-method" else _own_benign)(out)
+    out["baseline_rmse"] = baseline
+    out["baseline_method"] = who
+    err = out[FAILURE_METRIC].to_numpy(dtype=float)
     with np.errstate(divide="ignore", invalid="ignore"):
-        ratio = out[FAILURE_METRIC].to_numpy(dtype=float) / benign
+        ratio = err / baseline
     ratio[~np.isfinite(ratio)] = np.nan
     out["ratio"] = ratio
-    out["fails"] = np.nan_to_num(ratio, nan=0.0) > factor
+    out["fails"] = (np.nan_to_num(ratio, nan=0.0) > factor) & (err > floor)
+    out.attrs.update(tolerance=tolerance, factor=factor, floor=floor)
     return out
 
 
 def _onset(sub: pd.DataFrame, axis: str) -> float | None:
-    """The smallest value of ``axis`` at which the median ratio over the other views exceeds
-    the factor (with the other axes at their benign values), or None."""
+    """The smallest value of ``axis`` at which at least half of the cases (the other views,
+    the other axes at their benign values) fail, or None."""
     if sub[axis].nunique() < 2:
         return None
-    med = sub.groupby(axis)["ratio"].median()
-    failing = med.index[(med > sub.attrs.get("factor", FAILURE_FACTOR)).to_numpy()]
+    share = sub.groupby(axis)["fails"].mean()
+    failing = share.index[(share >= 0.5).to_numpy()]
     return float(min(failing)) if len(failing) else None
 
 
-def failure_regions(failures: pd.DataFrame, factor: float = FAILURE_FACTOR) -> pd.DataFrame:
+def failure_regions(failures: pd.DataFrame, factor: float | None = None) -> pd.DataFrame:
     """One row per (scenario, method): where it fails, per axis, and the paper's claim.
 
-    ``fails_from_off_axis_deg``, ``fails_from_magnification``, ``fails_from_spacing``: the
-    smallest value along that axis where the median ratio (over the views) exceeds ``factor``
-    with the other two axes at their benign values (NaN: it never does, or the axis did not
-    vary); ``failing`` and ``cases``: how many cases fail of how many; ``worst_ratio`` and
-    where it is; ``paper_claim``: :data:`PAPER_CLAIMS` of the method's family.
+    ``failures`` is :func:`failure_cases`' result (its ``fails`` column decides; ``factor`` is
+    accepted for older callers and ignored). ``fails_from_off_axis_deg``,
+    ``fails_from_magnification``, ``fails_from_spacing``: the smallest value along that axis
+    where at least half of the cases (over the views) fail with the other two axes at their
+    smallest values (NaN: it never does, or the axis did not vary); ``failing`` and
+    ``cases``: how many cases fail of how many; ``worst_ratio``, where it is and (best-method
+    tolerance) against which method; ``paper_claim``: :data:`PAPER_CLAIMS` of the method's
+    family.
     """
     rows = []
     if not len(failures):
@@ -433,14 +509,12 @@ def failure_regions(failures: pd.DataFrame, factor: float = FAILURE_FACTOR) -> p
         onsets = {}
         for axis, mask in (("off_axis_deg", at_m & at_s), ("magnification", at_a & at_s),
                            ("spacing", at_a & at_m)):
-            part = sub[mask]
-            part.attrs["factor"] = factor
             onsets[axis] = None if (axis == "off_axis_deg" and not angle_axis) else \
-                _onset(part, axis)
+                _onset(sub[mask], axis)
         worst = sub.loc[sub["ratio"].idxmax()] if sub["ratio"].notna().any() else None
         rows.append({
             "scenario": scen, "method": method, "family": sub["family"].iloc[0],
-            "benign_rmse": float(sub["benign_rmse"].min()),
+            "min_rmse": float(sub[FAILURE_METRIC].min()),
             "fails_from_off_axis_deg": onsets["off_axis_deg"],
             "fails_from_magnification": onsets["magnification"],
             "fails_from_spacing": onsets["spacing"],
@@ -449,6 +523,7 @@ def failure_regions(failures: pd.DataFrame, factor: float = FAILURE_FACTOR) -> p
             "worst_at": None if worst is None else
             (f"{worst['off_axis_deg']:.1f} deg, m={worst['magnification']:g}"
              + ("" if math.isnan(worst["spacing"]) else f", s={worst['spacing']:g}")),
+            "worst_against": None if worst is None else worst["baseline_method"],
             "paper_claim": PAPER_CLAIMS.get(sub["family"].iloc[0], "(no claim for this family)"),
         })
     return pd.DataFrame(rows)
@@ -469,8 +544,14 @@ def main(argv: list[str] | None = None) -> int:
     f = sub.add_parser("regions", help="print where each method of a run fails")
     f.add_argument("run_dir")
     f.add_argument("--factor", type=float, default=FAILURE_FACTOR,
-                   help=f"failure tolerance: RMSE over the benign RMSE (default "
+                   help=f"failure tolerance: RMSE over the baseline RMSE (default "
                    f"{FAILURE_FACTOR:g})")
+    f.add_argument("--tolerance", choices=TOLERANCES, default=DEFAULT_TOLERANCE,
+                   help="the baseline: the best method at the same condition, or the method's "
+                   f"own most benign condition (default {DEFAULT_TOLERANCE})")
+    f.add_argument("--floor", type=float, default=FAILURE_FLOOR,
+                   help=f"an RMSE at or below this never fails (default {FAILURE_FLOOR:g})")
+    f.add_argument("--markdown", action="store_true", help="print a Markdown table")
     args = p.parse_args(argv)
     if args.command == "sampling-tables":
         if any(not (math.isfinite(s) and s > 0) for s in args.spacings):
@@ -490,9 +571,22 @@ def main(argv: list[str] | None = None) -> int:
         print(summary.drop(columns=["params"]).to_string(index=False) if len(summary)
               else "no animation (views named frame-NNN) in this run")
         return 0
-    regions = failure_regions(failure_cases(stability_cases(df), args.factor), args.factor)
-    print(regions.drop(columns=["paper_claim"]).to_string(index=False) if len(regions)
-          else "no finished case with an RMSE in this run")
+    try:
+        failures = failure_cases(stability_cases(df), args.factor, tolerance=args.tolerance,
+                                 floor=args.floor)
+    except ValueError as exc:
+        p.error(str(exc))
+    regions = failure_regions(failures)
+    if not len(regions):
+        print("no finished case with an RMSE in this run")
+        return 0
+    print(f"Tolerance: {tolerance_text(args.tolerance, args.factor, args.floor)}.")
+    if args.markdown:
+        from vrbench.report import to_markdown
+
+        print(to_markdown(regions.drop(columns=["paper_claim"])))
+    else:
+        print(regions.drop(columns=["paper_claim"]).to_string(index=False))
     return 0
 
 

@@ -1,9 +1,13 @@
 """Print the numbers of reports/stability/README.md from the stability run directories.
 
     python reports/stability/summarize.py RUNS_ROOT
+    python reports/stability/summarize.py --failure-maps reports/stability
 
 RUNS_ROOT holds view_angle/, magnification/, sampling/, precision/, animation/ and
-failure_map/ (each a `vrbench run` directory); missing ones are skipped.
+failure_map/ (each a `vrbench run` directory); missing ones are skipped. With
+``--failure-maps`` it (re)writes, in every sub-folder of the given one that holds a
+``results.parquet``, ``failure_map.png`` and ``failure_regions.md`` by the best-method
+tolerance and ``failure_regions_own_benign.md`` by the old own-benign one (no images needed).
 """
 
 from __future__ import annotations
@@ -79,7 +83,32 @@ def failure_map(run_dir: Path) -> None:
     print(md(regions.drop(columns=["paper_claim"])))
 
 
+def write_failure_maps(root: Path) -> None:
+    """failure_map.png and the regions tables of every run folder under ``root``."""
+    from vrbench.htmlreport.outputs import pyplot
+    from vrbench.htmlreport.stability import failure_map_figure
+
+    for folder in sorted(p.parent for p in root.glob("*/results.parquet")):
+        cases = _cases(folder)
+        for tol, name in (("best-method", "failure_regions.md"),
+                          ("own-benign", "failure_regions_own_benign.md")):
+            f = stability.failure_cases(cases, tolerance=tol)
+            regions = stability.failure_regions(f)
+            (folder / name).write_text(
+                f"## Where each method fails ({tol})\n\nTolerance: "
+                f"{stability.tolerance_text(tol)}.\n\n{md(regions)}\n")
+            if tol == "best-method" and f["off_axis_deg"].notna().any():
+                fig = failure_map_figure(f[f["off_axis_deg"].notna()], stability.FAILURE_FACTOR,
+                                         tol)
+                fig.savefig(folder / "failure_map.png", dpi=110)
+                pyplot().close(fig)
+        print(f"{folder}: {len(cases)} cases")
+
+
 def main() -> None:
+    if sys.argv[1] == "--failure-maps":
+        write_failure_maps(Path(sys.argv[2]))
+        return
     root = Path(sys.argv[1])
     for name, fn in (("view_angle", view_angle), ("magnification", magnification),
                      ("sampling", sampling), ("precision", precision),

@@ -31,6 +31,9 @@ from vrbench.htmlreport.outputs import Outputs, pyplot
 from vrbench.htmlreport.page import esc, figure_html, table_html
 
 METRIC = stability.FAILURE_METRIC
+#: What each tolerance divides a case's error by, for axis labels and titles.
+BASELINE_NAME = {"best-method": "the best method's at the condition",
+                 "own-benign": "the method's benign-condition error"}
 
 
 def _note(text: str) -> str:
@@ -206,9 +209,10 @@ def temporal_html(run: RunData, out: Outputs) -> str:
     return "".join(parts)
 
 
-def failure_map_figure(failures: pd.DataFrame, factor: float):
-    """Per (scenario, method) and sampling distance: ratio over the benign error on the
-    (view angle, magnification) plane; failing cases crossed."""
+def failure_map_figure(failures: pd.DataFrame, factor: float,
+                       tolerance: str = stability.DEFAULT_TOLERANCE):
+    """Per (scenario, method) and sampling distance: ratio over the baseline error (the
+    tolerance's) on the (view angle, magnification) plane; failing cases crossed."""
     from matplotlib.colors import TwoSlopeNorm
 
     plt = pyplot()
@@ -223,17 +227,20 @@ def failure_map_figure(failures: pd.DataFrame, factor: float):
     fig, axes = plt.subplots(rows, cols, figsize=(3.3 * cols + 1.0, 2.7 * rows), squeeze=False)
     vmax = max(2 * factor, float(np.nanmax(failures["ratio"])) if failures["ratio"].notna().any()
                else 2 * factor)
-    norm = TwoSlopeNorm(vmin=0.0, vcenter=factor, vmax=vmax)
+    # a best-method ratio is 1 or more by construction
+    norm = TwoSlopeNorm(vmin=1.0 if tolerance == "best-method" else 0.0, vcenter=factor,
+                        vmax=vmax)
     mappable = None
     for ax, (scen, method, s, part) in zip(axes.ravel(), panels, strict=False):
-        g = part.groupby(["off_axis_deg", "magnification"])["ratio"].median().reset_index()
+        g = (part.groupby(["off_axis_deg", "magnification"])
+             .agg(ratio=("ratio", "median"), fails=("fails", "mean")).reset_index())
         g = g[np.isfinite(g["off_axis_deg"]) & (g["magnification"] > 0)]
         if not len(g):  # no case of this panel records its view direction
             ax.set_visible(False)
             continue
         mappable = ax.scatter(g["off_axis_deg"], g["magnification"], c=g["ratio"], cmap="RdYlGn_r",
                               norm=norm, marker="s", s=60, edgecolors="0.3", linewidths=0.3)
-        bad = g[g["ratio"] > factor]
+        bad = g[g["fails"] >= 0.5]
         ax.scatter(bad["off_axis_deg"], bad["magnification"], marker="x", c="k", s=18, lw=0.8)
         ax.set_yscale("log", base=2)
         ax.yaxis.set_major_formatter(FuncFormatter(lambda v, _: f"{v:g}"))
@@ -249,41 +256,40 @@ def failure_map_figure(failures: pd.DataFrame, factor: float):
     fig.tight_layout(rect=(0, 0, 0.9, 0.95))
     if mappable is not None:
         cax = fig.add_axes((0.92, 0.15, 0.015, 0.7))
-        fig.colorbar(mappable, cax=cax, label=f"{METRIC} / benign {METRIC}")
-    fig.suptitle(f"Failure map: {METRIC} over the method's benign-condition {METRIC} "
-                 f"(x: above the tolerance {factor:g})", fontsize=10)
+        fig.colorbar(mappable, cax=cax, label=f"{METRIC} / {BASELINE_NAME[tolerance]}")
+    fig.suptitle(f"Failure map: {METRIC} over {BASELINE_NAME[tolerance]} (x: fails, above "
+                 f"{factor:g}x and the floor)", fontsize=10)
     return fig
 
 
 def failure_html(cases: pd.DataFrame, out: Outputs,
-                 factor: float = stability.FAILURE_FACTOR) -> str:
+                 factor: float = stability.FAILURE_FACTOR,
+                 tolerance: str = stability.DEFAULT_TOLERANCE,
+                 floor: float = stability.FAILURE_FLOOR) -> str:
     """The failure map, the table of regions with the paper's claims, and every case."""
-    failures = stability.failure_cases(cases, factor)
-    regions = stability.failure_regions(failures, factor)
+    failures = stability.failure_cases(cases, factor, tolerance=tolerance, floor=floor)
+    regions = stability.failure_regions(failures)
     if not len(regions):
         return _note("No case has an error against a reference: no failure map.")
     cl = out.table(failures.drop(columns=[c for c in failures.columns if c not in (
         "scenario", "method", "family", "view", "off_axis_deg", "magnification", "spacing",
-        "width", "height", METRIC, "benign_rmse", "ratio", "fails")]), "failure_cases",
-        "Every case against its benign condition")
+        "width", "height", METRIC, "baseline_rmse", "baseline_method", "ratio", "fails")]),
+        "failure_cases", f"Every case against {BASELINE_NAME[tolerance]}")
     rl = out.table(regions, "failure_regions", "Where each method fails")
     placed = failures[np.isfinite(failures["off_axis_deg"])]
-    map_html = (figure_html(out.figure(failure_map_figure(placed, factor), "failure_map"),
-                            "failure map", "Ratio to the benign error per (view angle, "
-                            "magnification), per method and sampling distance.")
+    map_html = (figure_html(out.figure(failure_map_figure(placed, factor, tolerance),
+                                       "failure_map"),
+                            "failure map", f"Ratio to {BASELINE_NAME[tolerance]} per (view "
+                            "angle, magnification), per method and sampling distance.")
                 if len(placed) else
                 _note("No case records its view direction: no failure map."))
-    axes_note = ("the views form an angle axis: the benign view is the one closest to an axis"
-                 if stability.has_angle_axis(cases) else
-                 "the views do not form an angle axis: each view is compared with itself")
     return ("<h3>Failure map</h3>"
-            f"<p>Tolerance: a case <b>fails</b> where its {METRIC.upper()} against the "
-            f"reference exceeds <b>{factor:g}×</b> its method's {METRIC.upper()} at the "
-            "method's most benign condition in the same scenario (smallest magnification, "
-            f"smallest sampling distance; {esc(axes_note)}). fails_from_*: the smallest value "
-            "along that axis where the median ratio over the views exceeds the tolerance, the "
-            "other axes benign (empty: never, or the axis did not vary). The paper's claim is "
-            "that of the method's algorithm family (its traits).</p>"
+            f"<p>Tolerance ({esc(tolerance)}): "
+            f"{esc(stability.tolerance_text(tolerance, factor, floor))}. fails_from_*: the "
+            "smallest value along that axis where at least half of the cases (over the views) "
+            "fail, the other axes at their smallest values (empty: never, or the axis did not "
+            "vary); worst_against: the method the worst case was compared with. The paper's "
+            "claim is that of the method's algorithm family (its traits).</p>"
             + map_html
             + table_html(regions, {**_links(rl), "every case CSV": cl["csv"]},
                          caption="Where each method fails, next to the paper's claim"))
