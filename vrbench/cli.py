@@ -84,6 +84,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="start again in a run directory that already holds results")
     s.add_argument("--retry-failed", action="store_true",
                    help="with --resume: run the failed cases again too")
+    s.add_argument("--rerun-changed", action="store_true",
+                   help="with --resume: re-run (replacing them) the cases whose renderer's "
+                   "parameters or version changed since they ran")
     s.add_argument("--case-timeout", type=float, metavar="SECONDS",
                    help="time limit of each case (default: the sweep's case_timeout_s, else 600)")
     s.add_argument("--group-timeout", type=float, metavar="SECONDS",

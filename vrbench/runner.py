@@ -181,7 +181,8 @@ def build_manifest(plan: Plan, *, renderers: Sequence[str] | None, cache: Refere
 
 def run_sweep(sweep_file, out, *, quick: bool = False, resume: bool = False,
               overwrite: bool = False, retry_failed: bool = False,
-              renderers: Sequence[str] | None = None, selection: Selection | None = None,
+              rerun_changed: bool = False, renderers: Sequence[str] | None = None,
+              selection: Selection | None = None,
               data_dir=None, reference_dir=None, registry=None, progress: bool | None = None,
               console=None, on_case: Callable[[dict[str, Any]], None] | None = None,
               isolation: bool = True, case_timeout: float | None = None,
@@ -207,6 +208,10 @@ def run_sweep(sweep_file, out, *, quick: bool = False, resume: bool = False,
         Start afresh in an ``out`` that already holds results (they are deleted).
     retry_failed : bool
         With ``resume``: run the ``failed`` cases again too.
+    rerun_changed : bool
+        With ``resume``: drop the rows whose renderer's resolved parameters (defaults
+        included) or distribution version changed since they ran, and run their cases again
+        (:mod:`vrbench.stale`). Without it such a resume is refused, naming the changes.
     renderers : sequence of str, optional
         Only these of the sweep's renderers.
     selection : Selection, optional
@@ -268,6 +273,9 @@ def run_sweep(sweep_file, out, *, quick: bool = False, resume: bool = False,
     if retry_failed and not resume:
         raise RunError("--retry-failed goes with --resume (it re-runs the failed cases of an "
                        "existing run); add --resume")
+    if rerun_changed and not resume:
+        raise RunError("--rerun-changed goes with --resume (it re-runs the cases of an "
+                       "existing run whose renderer changed); add --resume")
     if out.exists() and not out.is_dir():
         raise RunError(f"--out {out} is a file, not a directory; choose a directory")
     registry = registry if registry is not None else default_renderer_registry()
@@ -306,7 +314,8 @@ def run_sweep(sweep_file, out, *, quick: bool = False, resume: bool = False,
         raise RunError(f"--out {out}: cannot create or lock the run directory ({exc})") from None
     try:
         return _run_locked(plan, sweep_file, out, quick=quick, resume=resume,
-                           overwrite=overwrite, retry_failed=retry_failed, renderers=renderers,
+                           overwrite=overwrite, retry_failed=retry_failed,
+                           rerun_changed=rerun_changed, renderers=renderers,
                            selection=selection, data_dir=data_dir, reference_dir=reference_dir,
                            registry=registry, progress=progress, console=console,
                            on_case=on_case, isolation=isolation, limits=limits,
@@ -366,7 +375,8 @@ def _check_resumable(out: Path, previous: dict[str, Any], identity: dict[str, An
 
 
 def _run_locked(plan: Plan, sweep_file: Path, out: Path, *, quick, resume, overwrite,
-                retry_failed, renderers, selection, data_dir, reference_dir, registry, progress,
+                retry_failed, rerun_changed, renderers, selection, data_dir, reference_dir,
+                registry, progress,
                 console, on_case, isolation, limits, load_volume, dask=None) -> RunResult:
     """:func:`run_sweep` once ``out`` is locked."""
     import time
@@ -389,6 +399,7 @@ def _run_locked(plan: Plan, sweep_file: Path, out: Path, *, quick, resume, overw
                 done_rows = read_results(results_path)
             except ResultsError as exc:
                 raise RunError(str(exc)) from None
+            done_rows = _drop_stale(done_rows, plan, previous, registry, out, rerun_changed)
             adopt_image_folders(plan.groups, done_rows)  # keep each group's image folder
         previous.setdefault("resumed", []).append(_now())
     elif results_path.exists() or manifest_path.exists():
@@ -612,6 +623,25 @@ def _failed_row(group: Group, case: Case, plan: Plan, error: str) -> dict[str, A
     row = base_row(group, case, plan)
     row.update(status=CaseStatus.FAILED.value, error=error)
     return row
+
+
+def _drop_stale(rows: pd.DataFrame, plan: Plan, previous: dict[str, Any], registry, out: Path,
+                rerun_changed: bool) -> pd.DataFrame:
+    """``rows`` without those whose renderer changed since they ran (:mod:`vrbench.stale`);
+    refused, naming the changes, when any of them ran and ``rerun_changed`` is off."""
+    from vrbench.stale import find_stale_rows
+
+    stale = find_stale_rows(rows, plan, previous, registry)
+    if stale.ran and not rerun_changed:
+        raise RunError(
+            f"{out}: {stale.ran} finished case(s) ran with a renderer configuration the sweep "
+            f"no longer resolves to ({stale.describe()}); resuming would mix the two in one "
+            "table. Pass --rerun-changed to drop those rows and run their cases again with the "
+            "current renderers, or start a new run (another --out, or --overwrite)")
+    if stale and rerun_changed:
+        previous.setdefault("rerun_changed", []).append(
+            {"at": _now(), "rows_dropped": int(stale.mask.sum()), "changes": stale.changes})
+    return rows[~stale.mask]
 
 
 def _done_key(group: Group, case: Case) -> tuple:

@@ -32,6 +32,7 @@ def main(args) -> int:
         result = run_sweep(args.sweep, args.out, quick=args.quick, resume=args.resume,
                            overwrite=getattr(args, "overwrite", False),
                            retry_failed=getattr(args, "retry_failed", False),
+                           rerun_changed=getattr(args, "rerun_changed", False),
                            renderers=renderers, selection=selection, data_dir=args.data_dir,
                            reference_dir=getattr(args, "reference_cache", None),
                            isolation=not getattr(args, "no_isolation", False),

@@ -1,0 +1,108 @@
+"""Rows of an earlier run that the sweep no longer resolves to (for ``vrbench run --resume``).
+
+A results row records its renderer's parameters as resolved when it ran, defaults included.
+When a plugin's defaults change between the start of a run and its resume, the sweep resolves
+to new parameter points: the old rows no longer match any planned case, and a resume that kept
+them would mix two configurations of one renderer in one table. Likewise when the renderer's
+distribution has another version than the run's manifest recorded. :func:`find_stale_rows`
+finds such rows and says, per renderer, what changed; the runner refuses to resume, or with
+``rerun_changed`` drops those rows and runs their cases again.
+"""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass, field
+from typing import Any
+
+import pandas as pd
+
+from vrbench.results import RAN_STATUSES
+
+
+@dataclass
+class StaleRows:
+    """What :func:`find_stale_rows` found: a mask over the rows and the changes per renderer."""
+
+    mask: pd.Series  #: True for a row to drop (its renderer's configuration changed)
+    changes: dict[str, list[str]] = field(default_factory=dict)  #: renderer -> what changed
+    ran: int = 0  #: how many of the masked rows had run (``ok`` or ``failed``)
+
+    def __bool__(self) -> bool:
+        return bool(self.mask.any())
+
+    def describe(self) -> str:
+        """One line per renderer: its changes."""
+        return "; ".join(f"{name}: {', '.join(what)}" for name, what in self.changes.items())
+
+
+def _value_sets(params_json: set[str]) -> dict[str, set[str]]:
+    out: dict[str, set[str]] = {}
+    for p in params_json:
+        for k, v in json.loads(p).items():
+            out.setdefault(k, set()).add(json.dumps(v, sort_keys=True))
+    return out
+
+
+def _param_changes(old: set[str], new: set[str]) -> list[str]:
+    """Which parameters differ between two sets of resolved parameter points."""
+    before, now = _value_sets(old), _value_sets(new)
+    out = []
+    for k in sorted(set(before) | set(now)):
+        if k not in now:
+            out.append(f"parameter {k} is gone (was {', '.join(sorted(before[k]))})")
+        elif k not in before:
+            out.append(f"new parameter {k} = {', '.join(sorted(now[k]))}")
+        elif before[k] != now[k]:
+            was = sorted(before[k] - now[k]) or sorted(before[k])
+            is_now = sorted(now[k] - before[k]) or sorted(now[k])
+            out.append(f"{k} {', '.join(was)} -> {', '.join(is_now)}")
+    return out or ["its resolved parameters differ"]
+
+
+def _distribution(registry, name: str) -> tuple[str | None, str | None]:
+    try:
+        record = registry.record(name)
+    except Exception:  # not installed, or colliding: planning reports it
+        return None, None
+    return record.distribution, record.version
+
+
+def find_stale_rows(rows: pd.DataFrame, plan, previous: dict[str, Any],
+                    registry) -> StaleRows:
+    """The rows of ``rows`` (an earlier run's table) whose renderer's resolved parameters or
+    distribution version no longer match what ``plan`` resolves to.
+
+    A row is stale when its renderer is in the plan (and installed here) and either its
+    ``params`` are none of the renderer's planned parameter points, or the renderer's
+    distribution version differs from the one in ``previous["packages"]`` (the earlier run's
+    manifest; rows of a run that recorded none are not judged by version).
+    """
+    mask = pd.Series(False, index=rows.index)
+    found = StaleRows(mask)
+    if not len(rows):
+        return found
+    planned: dict[str, set[str]] = {}
+    for g in plan.groups:
+        if g.unavailable is None:
+            planned.setdefault(g.renderer, set()).add(g.params_json)
+    packages = previous.get("packages") or {}
+    for name, sub in rows.groupby("renderer", sort=False):
+        if name not in planned:
+            continue
+        what: list[str] = []
+        dist, version = _distribution(registry, str(name))
+        old_version = packages.get(dist) if dist else None
+        if dist and dist in packages and old_version != version:
+            what.append(f"distribution {dist} {old_version} -> {version}")
+            bad = pd.Series(True, index=sub.index)
+        else:
+            bad = ~sub["params"].astype(str).isin(planned[name])
+            if bad.any():
+                what += _param_changes(set(sub.loc[bad, "params"].astype(str)), planned[name])
+        if bad.any():
+            mask.loc[bad[bad].index] = True
+            found.changes[str(name)] = what
+    found.ran = int(rows.loc[mask, "status"].isin(RAN_STATUSES).sum()) \
+        if "status" in rows.columns else int(mask.sum())
+    return found
