@@ -116,11 +116,13 @@ def curves_html(run: RunData, cases: pd.DataFrame, out: Outputs) -> str:
         keep = {k for k, n in varied.items() if n >= 2}
         c = _benign(spaced, keep=("spacing",))
         c = c[[(s, m) in keep for s, m in zip(c["scenario"], c["method"], strict=True)]]
-        fig = _curve_figure(c, "spacing", "method", "sampling distance (voxels; each "
-                            "renderer's declared sampling parameter)", "Error against the "
-                            "sampling distance (mean over views)", logx=True, mark=1.0)
+        # a short axis label: with several panels a long one runs into its neighbour's
+        fig = _curve_figure(c, "spacing", "method", "sampling distance (voxels)", "Error "
+                            "against the sampling distance (mean over views)", logx=True,
+                            mark=1.0)
         parts.append(figure_html(out.figure(fig, "stability_sampling"), "error vs sampling",
-                                 "RMSE against the sampling distance in voxels."))
+                                 "RMSE against the sampling distance in voxels (each "
+                                 "renderer's declared sampling parameter)."))
     if not parts:
         parts.append(_parameter_bars(cases, out))
     table = (cases.groupby(["scenario", "label", "magnification", "spacing"], dropna=False)
