@@ -292,6 +292,8 @@ def test_small_stability_sweeps_run_end_to_end(small_runs):
         assert df["rmse"].notna().all(), name
         page = (run_dir / "report" / "index.html").read_text()
         assert "Where methods fail" in page and "Failure map" in page, name
+        # the tolerance is stated: the best-method rule and its absolute floor
+        assert "Tolerance (best-method)" in page and "floor 0.005" in page, name
         regions = pd.read_csv(run_dir / "report" / "tables" / "failure_regions.csv")
         assert regions["paper_claim"].notna().all() and len(regions), name
     figures = {n: {p.name for p in (d / "report" / "figures").glob("*.png")}
