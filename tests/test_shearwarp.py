@@ -108,10 +108,14 @@ def shearwarp_oracle(vol, sc, cam, width, height, *, min_voxel_opacity=0.002,
         normal = np.where((idx > 0)[..., None], _octahedral_normal(np.maximum(idx, 1),
                                                                    normal_resolution), 0.0)
         colour = _phong(colour, normal, cam, shading_arrays(sc, cam))
-    premult = np.concatenate([colour * alpha[..., None], alpha[..., None]], axis=-1)
     spacing = np.asarray(vol.spacing, dtype=np.float64)
     r = cam.forward / spacing
     c = principal_axis(r)
+    # VolPack's order: every voxel's opacity is corrected for the slice distance, then the
+    # corrected, opacity-weighted voxels are interpolated and composited
+    exponent = spacing[c] / abs(cam.forward[c]) / lut.unit_distance
+    alpha = 1 - (1 - alpha) ** exponent
+    premult = np.concatenate([colour * alpha[..., None], alpha[..., None]], axis=-1)
     a_ax, b_ax = AXES[c]
     order = {0: (2, 0, 1), 1: (1, 0, 2), 2: (0, 1, 2)}[c]
     vox = np.transpose(premult, order + (3,))  # (nc, nb, na, 4)
@@ -120,7 +124,6 @@ def shearwarp_oracle(vol, sc, cam, width, height, *, min_voxel_opacity=0.002,
     ua, vb = min(0.0, -si * (nc - 1)), min(0.0, -sj * (nc - 1))
     wi = int(np.floor(((na - 1) + abs(si) * (nc - 1)) * upsample + 1e-9)) + 2
     hi = int(np.floor(((nb - 1) + abs(sj) * (nc - 1)) * upsample + 1e-9)) + 2
-    exponent = spacing[c] / abs(cam.forward[c]) / lut.unit_distance
     img = np.zeros((hi, wi, 4))
     vv, uu = np.mgrid[0:hi, 0:wi].astype(np.float64)
     padded = np.zeros((nc, nb + 1, na + 1, 4))
@@ -138,10 +141,7 @@ def shearwarp_oracle(vol, sc, cam, width, height, *, min_voxel_opacity=0.002,
         s = np.where(ok[..., None], s, 0.0)
         sa = s[..., 3]
         live = (sa > 0) & (img[..., 3] < max_ray_opacity)
-        ac = 1 - (1 - sa) ** exponent
-        scale = np.where(sa > 0, ac / np.where(sa > 0, sa, 1.0), 0.0)
-        wgt = (1 - img[..., 3]) * scale
-        img = np.where(live[..., None], img + wgt[..., None] * s, img)
+        img = np.where(live[..., None], img + (1 - img[..., 3])[..., None] * s, img)
     # warp: the ray through each pixel centre meets the base plane c = 0
     scale_w, offset = world_to_index_transform(vol.shape, vol.spacing)
     out = np.zeros((height, width, 4))

@@ -243,9 +243,24 @@ def _run_hidden(view, s, e, shift_a, vlo, vhi, v0, link):
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def _decode_voxel(alpha, rgb, normal, diffuse, specular, q, row, i):
-    """Shade and premultiply compact voxel ``q`` into ``row[i]``."""
-    a = alpha[q]
+def _corrected(a, corr, corr_on):
+    """Opacity ``a`` (per unit distance) corrected for the view's slice distance, from the
+    table (linear interpolation), or ``a`` itself where ``corr_on`` is 0."""
+    if not corr_on:
+        return a
+    ncorr = corr.shape[0]
+    x = a * np.float32(ncorr - 1)
+    k = min(int(x), ncorr - 2)
+    fk = x - np.float32(k)
+    return corr[k] + fk * (corr[k + 1] - corr[k])
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _decode_voxel(alpha, rgb, normal, diffuse, specular, corr, corr_on, q, row, i):
+    """Shade compact voxel ``q``, correct its opacity for the slice distance and store it
+    opacity-weighted in ``row[i]`` (VolPack's order: each voxel is corrected, then the
+    corrected, opacity-weighted voxels are interpolated)."""
+    a = _corrected(alpha[q], corr, corr_on)
     t = normal[q]
     row[i, 0] = a * (rgb[q, 0] * diffuse[t, 0] + specular[t, 0])
     row[i, 1] = a * (rgb[q, 1] * diffuse[t, 1] + specular[t, 1])
@@ -267,8 +282,8 @@ def _decode_row(enc, view, w, j, row, counters, shift_a, shift_b, v0, v1, link):
             continue
         q = enc.run_vox[r]
         for i in range(enc.runs[r, 0], enc.runs[r, 1]):
-            _decode_voxel(enc.alpha, enc.rgb, enc.normal, view.diffuse, view.specular, q, row,
-                          i)
+            _decode_voxel(enc.alpha, enc.rgb, enc.normal, view.diffuse, view.specular,
+                          view.corr, view.corr_on, q, row, i)
             q += 1
         counters[C_PROJECTED] += enc.runs[r, 1] - enc.runs[r, 0]
 
@@ -298,6 +313,7 @@ def _decode_row_unit(enc, view, w, j, row, counters, di, dj, v0, v1, links):
                                         or (use_b and lb[last_px + 2] > 0))
     alpha, rgb, normal = enc.alpha, enc.rgb, enc.normal
     diffuse, specular = view.diffuse, view.specular
+    corr, corr_on = view.corr, view.corr_on
     decoded = 0
     far = last_px + 1
     for r in range(enc.run_ptr[s], enc.run_ptr[s + 1]):
@@ -306,7 +322,8 @@ def _decode_row_unit(enc, view, w, j, row, counters, di, dj, v0, v1, links):
         q0 = enc.run_vox[r] - rs
         if not some_opaque:
             for i in range(rs, re):
-                _decode_voxel(alpha, rgb, normal, diffuse, specular, q0 + i, row, i)
+                _decode_voxel(alpha, rgb, normal, diffuse, specular, corr, corr_on, q0 + i,
+                              row, i)
             decoded += re - rs
             continue
         p = max(rs - 1 - di, 0)
@@ -323,7 +340,8 @@ def _decode_row_unit(enc, view, w, j, row, counters, di, dj, v0, v1, links):
             i_lo = max(u + di, done + 1)
             i_hi = min(u + di + 1, re - 1)
             for i in range(i_lo, i_hi + 1):
-                _decode_voxel(alpha, rgb, normal, diffuse, specular, q0 + i, row, i)
+                _decode_voxel(alpha, rgb, normal, diffuse, specular, corr, corr_on, q0 + i,
+                              row, i)
             if i_hi >= i_lo:
                 decoded += i_hi - i_lo + 1
                 done = i_hi
@@ -351,21 +369,14 @@ def _quantise8(x):
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def _blend(img_row, u, sr, sg, sb, sa, corr, corr_on, quant8, max_opacity):
-    """Composite the resampled premultiplied sample ``(sr, sg, sb, sa)``, ``sa > 0``, behind
-    intermediate pixel ``u``, with the view's opacity correction; whether it is now opaque."""
+def _blend(img_row, u, sr, sg, sb, sa, quant8, max_opacity):
+    """Composite the resampled sample ``(sr, sg, sb, sa)`` (opacity-weighted, opacity already
+    corrected for the slice distance), ``sa > 0``, behind intermediate pixel ``u``; whether
+    the pixel is now opaque."""
     inv = np.float32(1.0) / sa
-    if corr_on:
-        ncorr = corr.shape[0]
-        x = sa * np.float32(ncorr - 1)
-        k = min(int(x), ncorr - 2)
-        fk = x - np.float32(k)
-        ac = corr[k] + fk * (corr[k + 1] - corr[k])
-    else:
-        ac = sa
     cr, cg, cb, ca = compositing.over_front_to_back(
-        img_row[u, 0], img_row[u, 1], img_row[u, 2], img_row[u, 3],
-        sr * inv, sg * inv, sb * inv, ac)
+        img_row[u, 0], img_row[u, 1], img_row[u, 2], img_row[u, 3], sr * inv, sg * inv,
+        sb * inv, sa)
     if quant8:
         cr = _quantise8(cr)
         cg = _quantise8(cg)
@@ -407,8 +418,7 @@ def _composite_span(view, p, q, shift_a, row0, row1, fb, img_row, link, counters
             sb = (w00 * row0[i0, 2] + w10 * row0[i0 + 1, 2] + w01 * row1[i0, 2]
                   + w11 * row1[i0 + 1, 2])
             done += 1
-            if _blend(img_row, u, sr, sg, sb, sa, view.corr, view.corr_on, view.quant8,
-                      view.max_opacity):
+            if _blend(img_row, u, sr, sg, sb, sa, view.quant8, view.max_opacity):
                 counters[C_OPAQUE] += 1
                 if view.skip_opaque:
                     link[u] = u + 1
@@ -443,8 +453,7 @@ def _composite_span_unit(view, p, q, di, w00, w10, w01, w11, row0, row1, img_row
             sb = (w00 * row0[i0, 2] + w10 * row0[i0 + 1, 2] + w01 * row1[i0, 2]
                   + w11 * row1[i0 + 1, 2])
             done += 1
-            if _blend(img_row, u, sr, sg, sb, sa, view.corr, view.corr_on, view.quant8,
-                      view.max_opacity):
+            if _blend(img_row, u, sr, sg, sb, sa, view.quant8, view.max_opacity):
                 counters[C_OPAQUE] += 1
                 if view.skip_opaque:
                     link[u] = u + 1

@@ -27,10 +27,12 @@ Rendering (per view; nothing is re-classified)
     bilinear interpolation of the four opacity-weighted, shaded voxels around its point
     (pre-classified: colours are interpolated, not data). A sample outside the slice's
     voxel-centre rectangle contributes nothing (nothing is extrapolated beyond the volume's
-    box). Its opacity is corrected for the distance between slices along the ray,
+    box). Each voxel's opacity is corrected for the distance between slices along the ray,
     ``spacing_c / |forward_c|`` (1 voxel axis-on, up to sqrt(3) corner-on), relative to the
     transfer function's unit distance (``1 - (1 - a)^exponent`` from a 4096-entry table,
-    linearly interpolated), and it is composited with *over*.
+    linearly interpolated) *before* it is interpolated, as VolPack does (correcting the
+    interpolated opacity instead gives more opacity wherever the four voxels differ: the
+    correction is concave); the sample is composited with *over*.
     *Skipping* (neither changes the image; the tests check it bit for bit). Transparent voxel
     runs are not visited: only the intermediate pixels whose bilinear footprint touches a
     non-transparent run of the two contributing scanlines are (``skip_transparent``). Pixels
