@@ -55,7 +55,6 @@ class View(NamedTuple):
     diffuse: np.ndarray    # float32 (T, 3): ambient + diffuse factor per normal index
     specular: np.ndarray   # float32 (T, 3): specular term per normal index
     corr: np.ndarray       # float32 (M,): opacity correction table over alpha in [0, 1]
-    corr_on: int           # 0: exponent 1, no correction
     max_opacity: np.float32
     skip_runs: int
     skip_opaque: int
@@ -199,12 +198,11 @@ def shade_table(res, shaded, vx, vy, vz, ambient, kd, ks, ns, int_ns, light_dirs
 
 @njit(cache=True)
 def view_tables(res, shaded, vx, vy, vz, ambient, kd, ks, ns, int_ns, light_dirs, half_vecs,
-                light_cols, diffuse, specular, corr_on, exponent, corr):
-    """:func:`shade_table` and, where ``corr_on``, :func:`correction_table` in one call."""
+                light_cols, diffuse, specular, exponent, corr):
+    """:func:`shade_table` and :func:`correction_table` in one call."""
     shade_table(res, shaded, vx, vy, vz, ambient, kd, ks, ns, int_ns, light_dirs, half_vecs,
                 light_cols, diffuse, specular)
-    if corr_on:
-        correction_table(corr.shape[0], exponent, corr)
+    correction_table(corr.shape[0], exponent, corr)
 
 
 @njit(cache=True)
@@ -243,24 +241,15 @@ def _run_hidden(view, s, e, shift_a, vlo, vhi, v0, link):
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def _corrected(a, corr, corr_on):
-    """Opacity ``a`` (per unit distance) corrected for the view's slice distance, from the
-    table (linear interpolation), or ``a`` itself where ``corr_on`` is 0."""
-    if not corr_on:
-        return a
-    ncorr = corr.shape[0]
-    x = a * np.float32(ncorr - 1)
-    k = min(int(x), ncorr - 2)
-    fk = x - np.float32(k)
-    return corr[k] + fk * (corr[k + 1] - corr[k])
-
-
-@njit(cache=True, error_model="numpy", inline="always")
-def _decode_voxel(alpha, rgb, normal, diffuse, specular, corr, corr_on, q, row, i):
-    """Shade compact voxel ``q``, correct its opacity for the slice distance and store it
-    opacity-weighted in ``row[i]`` (VolPack's order: each voxel is corrected, then the
-    corrected, opacity-weighted voxels are interpolated)."""
-    a = _corrected(alpha[q], corr, corr_on)
+def _decode_voxel(alpha, rgb, normal, diffuse, specular, corr, q, row, i):
+    """Shade compact voxel ``q``, correct its opacity for the slice distance (the table
+    ``corr``, linearly interpolated; always applied: a branch here makes numba keep
+    reference counting in the voxel loop) and store it opacity-weighted in ``row[i]``
+    (VolPack's order: each voxel is corrected, then the corrected, opacity-weighted voxels
+    are interpolated)."""
+    x = alpha[q] * np.float32(corr.shape[0] - 1)
+    k = min(int(x), corr.shape[0] - 2)
+    a = corr[k] + (x - np.float32(k)) * (corr[k + 1] - corr[k])
     t = normal[q]
     row[i, 0] = a * (rgb[q, 0] * diffuse[t, 0] + specular[t, 0])
     row[i, 1] = a * (rgb[q, 1] * diffuse[t, 1] + specular[t, 1])
@@ -283,7 +272,7 @@ def _decode_row(enc, view, w, j, row, counters, shift_a, shift_b, v0, v1, link):
         q = enc.run_vox[r]
         for i in range(enc.runs[r, 0], enc.runs[r, 1]):
             _decode_voxel(enc.alpha, enc.rgb, enc.normal, view.diffuse, view.specular,
-                          view.corr, view.corr_on, q, row, i)
+                          view.corr, q, row, i)
             q += 1
         counters[C_PROJECTED] += enc.runs[r, 1] - enc.runs[r, 0]
 
@@ -313,7 +302,7 @@ def _decode_row_unit(enc, view, w, j, row, counters, di, dj, v0, v1, links):
                                         or (use_b and lb[last_px + 2] > 0))
     alpha, rgb, normal = enc.alpha, enc.rgb, enc.normal
     diffuse, specular = view.diffuse, view.specular
-    corr, corr_on = view.corr, view.corr_on
+    corr = view.corr
     decoded = 0
     far = last_px + 1
     for r in range(enc.run_ptr[s], enc.run_ptr[s + 1]):
@@ -322,8 +311,7 @@ def _decode_row_unit(enc, view, w, j, row, counters, di, dj, v0, v1, links):
         q0 = enc.run_vox[r] - rs
         if not some_opaque:
             for i in range(rs, re):
-                _decode_voxel(alpha, rgb, normal, diffuse, specular, corr, corr_on, q0 + i,
-                              row, i)
+                _decode_voxel(alpha, rgb, normal, diffuse, specular, corr, q0 + i, row, i)
             decoded += re - rs
             continue
         p = max(rs - 1 - di, 0)
@@ -340,8 +328,7 @@ def _decode_row_unit(enc, view, w, j, row, counters, di, dj, v0, v1, links):
             i_lo = max(u + di, done + 1)
             i_hi = min(u + di + 1, re - 1)
             for i in range(i_lo, i_hi + 1):
-                _decode_voxel(alpha, rgb, normal, diffuse, specular, corr, corr_on, q0 + i,
-                              row, i)
+                _decode_voxel(alpha, rgb, normal, diffuse, specular, corr, q0 + i, row, i)
             if i_hi >= i_lo:
                 decoded += i_hi - i_lo + 1
                 done = i_hi

@@ -305,13 +305,12 @@ class ShearWarpRenderer(Renderer):
         v = np.asarray(camera.view_direction, dtype=np.float32)
         f32 = np.float32
         corr = np.empty(CORRECTION_ENTRIES, dtype=np.float32)
-        corr_on = int(exponent != 1.0)
         sk.view_tables(res, int(sh.shaded), v[0], v[1], v[2], f32(sh.ka * sh.ambient),
                        f32(sh.kd), f32(sh.ks), f32(sh.ns), integer_exponent(float(sh.ns)),
-                       ldirs, halves, lcols, diffuse, specular, corr_on, float(exponent), corr)
+                       ldirs, halves, lcols, diffuse, specular, float(exponent), corr)
 
         view = sk.View(float(si), float(sj), float(ua), float(vb), 1.0 / up, float(up),
-                       int(rdir[c] > 0), BAND, diffuse, specular, corr, corr_on,
+                       int(rdir[c] > 0), BAND, diffuse, specular, corr,
                        f32(prm.max_ray_opacity), int(prm.skip_transparent),
                        int(prm.skip_opaque), int(prm.precision == "uint8"))
         kenc = sk.Encoded(na, nb, nc, enc.run_ptr, enc.runs, enc.run_vox, enc.alpha, enc.rgb,
