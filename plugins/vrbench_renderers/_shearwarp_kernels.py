@@ -284,12 +284,14 @@ def _next_open(link, u):
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def _decode_row_unit(enc, view, w, j, row, counters, di, dj, v0, v1, links):
+def _decode_row_unit(enc, view, w, j, row, counters, di, dj, v0, v1, links, dirty, nd, brow):
     """:func:`_decode_row` for ``upsample`` 1, voxel-exact: with ``skip_opaque``, only the
     voxels that an open (not opaque) pixel of this band reads are shaded. Voxel ``i`` of
     scanline ``j`` is read by the pixels ``u = i - di - 1, i - di`` of rows
     ``v = j - dj - 1, j - dj`` (the slice's shear is ``(di + fa, dj + fb)``). A row without
-    opaque pixels (the count in its last skip-link entry) needs every voxel."""
+    opaque pixels (the count in its last skip-link entry) needs every voxel. Each decoded
+    interval of voxels is appended to ``dirty[nd:]`` as ``(brow, first, last)`` (adjacent
+    ones merged) so that only those are cleared after the slice; returns the new ``nd``."""
     s = w * enc.nb + j
     va = j - dj - 1
     vb = j - dj
@@ -313,6 +315,10 @@ def _decode_row_unit(enc, view, w, j, row, counters, di, dj, v0, v1, links):
             for i in range(rs, re):
                 _decode_voxel(alpha, rgb, normal, diffuse, specular, corr, q0 + i, row, i)
             decoded += re - rs
+            dirty[nd, 0] = brow
+            dirty[nd, 1] = rs
+            dirty[nd, 2] = re - 1
+            nd += 1
             continue
         p = max(rs - 1 - di, 0)
         pq = min(re - 1 - di, last_px)
@@ -332,11 +338,31 @@ def _decode_row_unit(enc, view, w, j, row, counters, di, dj, v0, v1, links):
             if i_hi >= i_lo:
                 decoded += i_hi - i_lo + 1
                 done = i_hi
+                if nd > 0 and dirty[nd - 1, 0] == brow and dirty[nd - 1, 2] == i_lo - 1:
+                    dirty[nd - 1, 2] = i_hi
+                else:
+                    dirty[nd, 0] = brow
+                    dirty[nd, 1] = i_lo
+                    dirty[nd, 2] = i_hi
+                    nd += 1
             if ua == u:
                 ua = _next_open(la, u + 1)
             if ub == u:
                 ub = _next_open(lb, u + 1)
     counters[C_PROJECTED] += decoded
+    return nd
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _clear_intervals(buf, dirty, nd):
+    """Zero the buffer voxels of the ``nd`` intervals ``dirty[k] = (row, first, last)``."""
+    for k in range(nd):
+        row = buf[dirty[k, 0]]
+        for i in range(dirty[k, 1], dirty[k, 2] + 1):
+            row[i, 0] = 0.0
+            row[i, 1] = 0.0
+            row[i, 2] = 0.0
+            row[i, 3] = 0.0
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -462,8 +488,8 @@ def _pixel_span(view, s, e, shift_a):
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def _start_band(img, buf, link, v0, v1):
-    """Zero the band's intermediate rows and slice buffer, reset its skip links."""
+def _start_band(img, link, v0, v1):
+    """Zero the band's intermediate rows, reset its skip links."""
     for v in range(v0, v1):
         for u in range(img.shape[1]):
             img[v, u, 0] = 0.0
@@ -473,12 +499,6 @@ def _start_band(img, buf, link, v0, v1):
         for u in range(link.shape[1] - 1):
             link[v - v0, u] = u
         link[v - v0, link.shape[1] - 1] = 0
-    for r in range(buf.shape[0]):
-        for i in range(buf.shape[1]):
-            buf[r, i, 0] = 0.0
-            buf[r, i, 1] = 0.0
-            buf[r, i, 2] = 0.0
-            buf[r, i, 3] = 0.0
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -541,16 +561,19 @@ def _row_spans(enc, view, w, j0, with_j1, whole, ulo, uhi, img_row, lrow, cnt, u
 
 
 @njit(cache=True, error_model="numpy")
-def composite_band(bi, enc, view, img, bufs, links, counters):
+def composite_band(bi, enc, view, img, bufs, links, dirties, counters):
     """Composite every slice, front to back, into the intermediate rows of band ``bi`` (the
-    rows, the band's slice buffer and skip links are reset first)."""
+    rows and skip links are reset first). The band's slice buffer ``bufs[bi]`` must be all
+    zero and is left so: every voxel decoded into it for a slice is cleared after the slice
+    (``dirties[bi]`` lists them for ``upsample`` 1)."""
     hi_rows, wi = img.shape[0], img.shape[1]
     v0 = bi * view.band
     v1 = min(v0 + view.band, hi_rows)
     buf = bufs[bi]
     link = links[bi]
     cnt = counters[bi]
-    _start_band(img, buf, link, v0, v1)
+    dirty = dirties[bi]
+    _start_band(img, link, v0, v1)
     zero_row = buf.shape[0] - 1
     na, nb, nc = enc.na, enc.nb, enc.nc
     unit = view.up == 1.0
@@ -582,10 +605,12 @@ def composite_band(bi, enc, view, img, bufs, links, counters):
         w10 = fa_u * (f1 - fb_u)
         w01 = (f1 - fa_u) * fb_u
         w11 = fa_u * fb_u
+        nd = 0
         for j in range(jlo, jhi + 1):
             if enc.run_ptr[w * nb + j + 1] > enc.run_ptr[w * nb + j]:
                 if unit:
-                    _decode_row_unit(enc, view, w, j, buf[j - base], cnt, di, dj, v0, v1, link)
+                    nd = _decode_row_unit(enc, view, w, j, buf[j - base], cnt, di, dj, v0, v1,
+                                          link, dirty, nd, j - base)
                 else:
                     _decode_row(enc, view, w, j, buf[j - base], cnt, shift_a, shift_b, v0, v1,
                                 link)
@@ -621,19 +646,24 @@ def composite_band(bi, enc, view, img, bufs, links, counters):
                     continue  # neither scanline has a run
             _row_spans(enc, view, w, j0, with_j1, not view.skip_runs, ulo, uhi, img_row, lrow,
                        cnt, unit, di, w00, w10, w01, w11, shift_a, row0, row1, fb)
-        for j in range(jlo, jhi + 1):
-            if enc.run_ptr[w * nb + j + 1] > enc.run_ptr[w * nb + j]:
-                _clear_row(enc, w, j, buf[j - base])
+        if unit:
+            _clear_intervals(buf, dirty, nd)
+        else:
+            for j in range(jlo, jhi + 1):
+                if enc.run_ptr[w * nb + j + 1] > enc.run_ptr[w * nb + j]:
+                    _clear_row(enc, w, j, buf[j - base])
 
 
 @njit(cache=True, parallel=True)
-def composite(enc, view, img, bufs, links, counters):
+def composite(enc, view, img, bufs, links, dirties, counters):
     """Composite all slices into the intermediate image ``img`` (float32 ``(H, W, 4)``, need
-    not be zeroed: each band zeroes its rows), one band of ``view.band`` rows per work item,
+    not be zeroed: each band zeroes its rows), one band of ``view.band`` rows per work item
+    (``bufs``: all-zero slice buffers, left all zero; ``dirties``: int32 ``(bands, n, 3)``
+    work space for the decoded intervals),
     to be run under ``numba.parallel_chunksize(1)`` (bands differ widely in work; the chunk
     size cannot be set in here without losing the on-disk cache)."""
     for bi in prange(bufs.shape[0]):
-        composite_band(np.int64(bi), enc, view, img, bufs, links, counters)
+        composite_band(np.int64(bi), enc, view, img, bufs, links, dirties, counters)
 
 
 # ---------------------------------------------------------------------------------- warp

@@ -157,21 +157,31 @@ class ShearWarpPrepared:
         """Bytes of the three encodings together."""
         return sum(e.nbytes for e in self.encodings)
 
-    def take_scratch(self, hi: int, wi: int, nbands: int, buf_rows: int, na: int):
-        """The per-frame work arrays (intermediate image, band slice buffers, skip links and
-        each row's count of opaque pixels),
-        reused from the last frame of the same sizes (the kernels reset them), else new. A
-        render takes them and gives them back, so concurrent renders never share them."""
-        shapes = ((hi, wi, 4), (nbands, buf_rows, na + 1, 4), (nbands, BAND, wi + 2))
+    def take_scratch(self, hi: int, wi: int, nbands: int, band: int, buf_rows: int, na: int):
+        """The per-frame work arrays: intermediate image ``(hi, wi, 4)``, band slice buffers
+        ``(nbands, buf_rows, na + 1, 4)`` (all zero; the kernels leave them so), skip links
+        with each row's count of opaque pixels ``(nbands, band, wi + 2)`` and the bands'
+        lists of decoded voxel intervals, and last the flat arrays they view, for
+        :meth:`give_back_scratch`. The flat arrays are kept from the last
+        frame and grown when a view needs more, so a new view's different sizes cost no
+        fresh memory (page faults). A render takes them and gives them back, so concurrent
+        renders never share them; a render that fails does not give them back."""
+        shapes = ((hi, wi, 4), (nbands, buf_rows, na + 1, 4), (nbands, band, wi + 2),
+                  (nbands, buf_rows * (na // 2 + 2), 3))
+        sizes = [int(np.prod(s)) for s in shapes]
         held, self.scratch = self.scratch, None
-        if held is not None and tuple(a.shape for a in held) == shapes:
-            return held
-        return (np.empty(shapes[0], dtype=np.float32), np.empty(shapes[1], dtype=np.float32),
-                np.empty(shapes[2], dtype=np.int32))
+        if held is None or any(a.size < n for a, n in zip(held, sizes, strict=True)):
+            old = [0] * 4 if held is None else [a.size for a in held]
+            n = [max(a, b) for a, b in zip(old, sizes, strict=True)]
+            held = (np.empty(n[0], dtype=np.float32), np.zeros(n[1], dtype=np.float32),
+                    np.empty(n[2], dtype=np.int32), np.empty(n[3], dtype=np.int32))
+        views = tuple(a[:k].reshape(s) for a, k, s in zip(held, sizes, shapes, strict=True))
+        return (*views, held)
 
-    def give_back_scratch(self, arrays) -> None:
-        """Keep the work arrays for the next frame."""
-        self.scratch = arrays
+    def give_back_scratch(self, held) -> None:
+        """Keep the flat work arrays ``held`` (the last item of :meth:`take_scratch`) for the
+        next frame."""
+        self.scratch = held
 
 
 def encode_axis(axis: int, data, alpha, normals, lut, min_alpha: float) -> AxisEncoding:
@@ -309,24 +319,26 @@ class ShearWarpRenderer(Renderer):
                        f32(sh.kd), f32(sh.ks), f32(sh.ns), integer_exponent(float(sh.ns)),
                        ldirs, halves, lcols, diffuse, specular, float(exponent), corr)
 
+        band = BAND
         view = sk.View(float(si), float(sj), float(ua), float(vb), 1.0 / up, float(up),
-                       int(rdir[c] > 0), BAND, diffuse, specular, corr,
+                       int(rdir[c] > 0), band, diffuse, specular, corr,
                        f32(prm.max_ray_opacity), int(prm.skip_transparent),
                        int(prm.skip_opaque), int(prm.precision == "uint8"))
         kenc = sk.Encoded(na, nb, nc, enc.run_ptr, enc.runs, enc.run_vox, enc.alpha, enc.rgb,
                           enc.normal, enc.slice_rows)
-        nbands = -(-hi // BAND)
-        buf_rows = int(math.floor((BAND - 1) / up)) + 4
-        img, bufs, links = prepared.take_scratch(hi, wi, nbands, buf_rows, na)
+        nbands = -(-hi // band)
+        buf_rows = int(math.floor((band - 1) / up)) + 4
+        img, bufs, links, dirties, held = prepared.take_scratch(hi, wi, nbands, band, buf_rows,
+                                                                na)
         counters = np.zeros((nbands, sk.COUNTER_STRIDE), dtype=np.int64)
         with parallel_chunksize(1):
-            sk.composite(kenc, view, img, bufs, links, counters)
+            sk.composite(kenc, view, img, bufs, links, dirties, counters)
 
         coef = self._warp_coefficients(camera, vol, spacing, rdir, c, a_ax, b_ax, ua, vb, up,
                                        width, height, Camera, world_to_index_transform)
         image = np.empty((height, width, 4), dtype=np.float32)
         sk.warp(img, coef, image)
-        prepared.give_back_scratch((img, bufs, links))
+        prepared.give_back_scratch(held)
         total = counters.sum(axis=0)
         return RenderOutput(image=image, counters={
             "voxels_composited": float(total[sk.C_COMPOSITED]),
