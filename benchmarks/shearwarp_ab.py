@@ -1,0 +1,129 @@
+"""A/B timing of two versions of the ``shearwarp`` plugin in one process, with its A/A control.
+
+Each version (a git revision, or ``worktree`` for the files as they are) is written to a
+temporary folder as its own pair of modules (``shearwarp_<tag>``, ``_shearwarp_kernels_<tag>``),
+so both run side by side on the same prepared scenes. Per scene and view the two take turns
+(order reversed every view, so each follows itself half the time): one warm-up render, then
+the minimum of ``--repeats`` renders, in thread CPU time (``time.thread_time``) at one numba
+thread. Reported: per-scene medians, the median over views of the per-view ratio B / A, and the
+largest pixel difference of the two images (0: bit-identical).
+
+Run the A/A control first (``--a REV --b REV``: two copies of the same code): on this project's
+shared 2-core machine two copies of identical code differed by 17-27 % on the small scenes
+(fuel, Marschner-Lobb) and about 5 % on aneurism, so a B / A ratio means something only next to
+its A/A ratio, measured in the same session::
+
+    python benchmarks/shearwarp_ab.py --a HEAD --b HEAD --scenes fuel marschner_lobb
+    python benchmarks/shearwarp_ab.py --a HEAD~1 --b worktree --out /tmp/ab.json
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+HERE = Path(__file__).resolve().parent
+REPO = HERE.parent
+sys.path.insert(0, str(HERE))
+
+PLUGIN = "plugins/vrbench_renderers/shearwarp.py"
+KERNELS = "plugins/vrbench_renderers/_shearwarp_kernels.py"
+IMPORT = "from vrbench_renderers import _shearwarp_kernels as sk"
+
+
+def _source(rev: str, path: str) -> str:
+    if rev == "worktree":
+        return (REPO / path).read_text()
+    return subprocess.run(["git", "-C", str(REPO), "show", f"{rev}:{path}"], check=True,
+                          capture_output=True, text=True).stdout
+
+
+def write_version(rev: str, tag: str, folder: Path) -> str:
+    """Write revision ``rev``'s plugin as modules ``shearwarp_<tag>`` in ``folder``."""
+    plugin = _source(rev, PLUGIN)
+    if IMPORT not in plugin:
+        raise SystemExit(f"{rev}:{PLUGIN} does not import its kernels as {IMPORT!r}")
+    (folder / f"shearwarp_{tag}.py").write_text(
+        plugin.replace(IMPORT, f"import _shearwarp_kernels_{tag} as sk"))
+    (folder / f"_shearwarp_kernels_{tag}.py").write_text(_source(rev, KERNELS))
+    return f"shearwarp_{tag}"
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--a", default="HEAD", help="git revision of A, or 'worktree'")
+    p.add_argument("--b", default="worktree", help="git revision of B, or 'worktree'")
+    p.add_argument("--scenes", nargs="*",
+                   default=["aneurism", "skull", "fuel", "marschner_lobb", "neghip",
+                            "shockwave"])
+    p.add_argument("--views", type=int, default=24)
+    p.add_argument("--repeats", type=int, default=5)
+    p.add_argument("--size", type=int, default=256)
+    p.add_argument("--folder", type=Path, default=None,
+                   help="where to write the two versions (default: a new temporary folder; "
+                        "reuse one to keep numba's cache between runs)")
+    p.add_argument("--out", type=Path, default=None)
+    args = p.parse_args(argv)
+
+    import numba
+
+    numba.set_num_threads(1)
+    folder = args.folder or Path(tempfile.mkdtemp(prefix="shearwarp_ab_"))
+    folder.mkdir(parents=True, exist_ok=True)
+    names = {"a": write_version(args.a, "a", folder), "b": write_version(args.b, "b", folder)}
+    sys.path.insert(0, str(folder))
+    import importlib
+
+    import numpy as np
+    from _bench_support import load_volume
+
+    from vrbench.camera import Camera
+    from vrbench.scenario import load_scenario
+    from vrbench.views import random_views
+
+    mods = {k: importlib.import_module(v) for k, v in names.items()}
+    load = os.getloadavg()
+    results = {"a": args.a, "b": args.b, "loadavg_start": load, "scenes": {}}
+    print(f"A = {args.a}, B = {args.b}, load average {load}", flush=True)
+    for scene in args.scenes:
+        sc = load_scenario(REPO / "scenarios" / "paper2000" / f"{scene}.toml")
+        vol = load_volume(sc)
+        rs = {k: m.ShearWarpRenderer() for k, m in mods.items()}
+        ps = {k: r.prepare(vol, sc, r.make_params({})) for k, r in rs.items()}
+        cams = [Camera.looking_at_volume(d, vol.shape, vol.spacing, up=sc.camera.up)
+                for d in random_views(24)[:args.views]]
+        t = {"a": [], "b": []}
+        diff = 0.0
+        for vi, cam in enumerate(cams):
+            images = {}
+            for k in (("a", "b") if vi % 2 == 0 else ("b", "a")):
+                rs[k].render(ps[k], cam, args.size, args.size)
+                best = float("inf")
+                for _ in range(args.repeats):
+                    t0 = time.thread_time()
+                    out = rs[k].render(ps[k], cam, args.size, args.size)
+                    best = min(best, time.thread_time() - t0)
+                t[k].append(best)
+                images[k] = out.image
+            diff = max(diff, float(np.abs(images["a"] - images["b"]).max()))
+        ratio = statistics.median(b / a for a, b in zip(t["a"], t["b"], strict=True))
+        results["scenes"][scene] = {"a_s": t["a"], "b_s": t["b"], "ratio_b_over_a": ratio,
+                                    "max_abs_difference": diff}
+        print(f"{scene:15s} A {statistics.median(t['a']) * 1e3:6.2f} ms  "
+              f"B {statistics.median(t['b']) * 1e3:6.2f} ms  B/A {ratio:.3f}  "
+              f"max |A-B| {diff:.2e}", flush=True)
+    results["loadavg_end"] = os.getloadavg()
+    if args.out:
+        args.out.write_text(json.dumps(results, indent=1))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
