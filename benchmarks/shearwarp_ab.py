@@ -8,13 +8,15 @@ the minimum of ``--repeats`` renders, in thread CPU time (``time.thread_time``) 
 thread. Reported: per-scene medians, the median over views of the per-view ratio B / A, and the
 largest pixel difference of the two images (0: bit-identical).
 
-Run the A/A control first (``--a REV --b REV``: two copies of the same code): on this project's
-shared 2-core machine two copies of identical code differed by 17-27 % on the small scenes
-(fuel, Marschner-Lobb) and about 5 % on aneurism, so a B / A ratio means something only next to
-its A/A ratio, measured in the same session::
+The version that renders first in the process runs faster for the rest of it: in A/A runs
+(``--a REV --b REV``, two copies of identical code) on this project's 2-core machine the copy
+rendering first was 15-25 % faster on the small scenes (fuel, Marschner-Lobb), whichever copy
+that was (``--first``), so JIT code placement, not the code, decides. Run both orders and take
+the geometric mean of the two B / A ratios::
 
-    python benchmarks/shearwarp_ab.py --a HEAD --b HEAD --scenes fuel marschner_lobb
-    python benchmarks/shearwarp_ab.py --a HEAD~1 --b worktree --out /tmp/ab.json
+    python benchmarks/shearwarp_ab.py --a HEAD --b HEAD --first a --scenes fuel   # A/A control
+    python benchmarks/shearwarp_ab.py --a HEAD~1 --b worktree --first a --out /tmp/ab_a.json
+    python benchmarks/shearwarp_ab.py --a HEAD~1 --b worktree --first b --out /tmp/ab_b.json
 """
 
 from __future__ import annotations
@@ -66,6 +68,8 @@ def main(argv=None) -> int:
     p.add_argument("--views", type=int, default=24)
     p.add_argument("--repeats", type=int, default=5)
     p.add_argument("--size", type=int, default=256)
+    p.add_argument("--first", choices=("a", "b"), default="a",
+                   help="which version prepares and renders first (see above)")
     p.add_argument("--folder", type=Path, default=None,
                    help="where to write the two versions (default: a new temporary folder; "
                         "reuse one to keep numba's cache between runs)")
@@ -88,22 +92,24 @@ def main(argv=None) -> int:
     from vrbench.scenario import load_scenario
     from vrbench.views import random_views
 
-    mods = {k: importlib.import_module(v) for k, v in names.items()}
+    mods = {k: importlib.import_module(names[k]) for k in ("a", "b")}
     load = os.getloadavg()
-    results = {"a": args.a, "b": args.b, "loadavg_start": load, "scenes": {}}
+    results = {"a": args.a, "b": args.b, "first": args.first, "loadavg_start": load,
+               "scenes": {}}
     print(f"A = {args.a}, B = {args.b}, load average {load}", flush=True)
     for scene in args.scenes:
         sc = load_scenario(REPO / "scenarios" / "paper2000" / f"{scene}.toml")
         vol = load_volume(sc)
         rs = {k: m.ShearWarpRenderer() for k, m in mods.items()}
-        ps = {k: r.prepare(vol, sc, r.make_params({})) for k, r in rs.items()}
+        order = (args.first, "b" if args.first == "a" else "a")
+        ps = {k: rs[k].prepare(vol, sc, rs[k].make_params({})) for k in order}
         cams = [Camera.looking_at_volume(d, vol.shape, vol.spacing, up=sc.camera.up)
                 for d in random_views(24)[:args.views]]
         t = {"a": [], "b": []}
         diff = 0.0
         for vi, cam in enumerate(cams):
             images = {}
-            for k in (("a", "b") if vi % 2 == 0 else ("b", "a")):
+            for k in (order if vi % 2 == 0 else order[::-1]):
                 rs[k].render(ps[k], cam, args.size, args.size)
                 best = float("inf")
                 for _ in range(args.repeats):
