@@ -124,7 +124,9 @@ def splat_oracle(vol: Volume, sc, cam: Camera, width, height, *, radius=2.0, sig
                 zs = zf + u_grid * dz
                 dzk = (zs[:, None] - depth[None, near]) / kunit
                 q = d2[None, near] + dzk ** 2
-                h = np.where(q <= radius ** 2, np.exp(-q / (2 * sigma ** 2)), 0.0)
+                # the kernel: the Gaussian truncated to the cylinder of the radius around the
+                # ray (`near`: across it) and half-length the radius along it
+                h = np.where(np.abs(dzk) <= radius, np.exp(-q / (2 * sigma ** 2)), 0.0)
                 w = h.sum()
                 if w <= 0:
                     continue

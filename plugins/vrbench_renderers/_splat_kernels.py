@@ -27,7 +27,10 @@ C_COMPOSITED = 5
 C_SKIPPED = 6
 C_SHADED = 7
 C_BLOCK_CULLED = 8
-N_COUNTERS = 9
+C_TILE_VOXELS = 9
+C_SHEET_VISITS = 10
+C_CULL_PIXELS = 11
+N_COUNTERS = 12
 
 
 # -- prepare ------------------------------------------------------------------------------------
@@ -119,15 +122,16 @@ def bin_bricks(order, bkey0, brect, tile, tiles_x, tiles_y):
 
 # -- per tile -----------------------------------------------------------------------------------
 @njit(cache=True)
-def _lookup_row(table, u):
-    """Row index and fraction of the table coordinate ``u`` (clamped)."""
-    nr = table.shape[0]
+def _lookup(along, u):
+    """``along`` linearly interpolated at the (clamped) entry coordinate ``u``."""
+    n = along.shape[0]
     if u <= 0.0:
-        return 0, 0.0
-    if u >= nr - 1:
-        return nr - 2, 1.0
+        return along[0]
+    if u >= n - 1:
+        return along[n - 1]
     i = int(u)
-    return i, u - i
+    t = np.float32(u - i)
+    return along[i] + t * (along[i + 1] - along[i])
 
 
 @njit(cache=True)
@@ -141,10 +145,11 @@ def _culled(opaque, r0, r1, c0, c1):
 
 
 @njit(cache=True)
-def _footprint_pixels(cx, cy, r0, r1, c0, c1, qscale, qmax, pr, pc, pj, pf):
+def _footprint_pixels(cx, cy, r0, r1, c0, c1, qscale, qmax, across, row_len, nch, poff, pw):
     """The pixels of the tile-local rectangle ``r0..r1, c0..c1`` inside the footprint centred
-    at ``(cx, cy)`` (table column ``u = r^2 * qscale < qmax``): rows, columns, the column's
-    integer part and fraction into ``pr, pc, pj, pf``. Returns how many."""
+    at ``(cx, cy)`` (``across`` coordinate ``u = r^2 * qscale < qmax``): their offsets
+    ``(r * row_len + c) * nch`` into a flat sheet and their ``across`` weights into
+    ``poff, pw``. Returns how many."""
     n = 0
     for r in range(r0, r1 + 1):
         dy = np.float32(r - cy)
@@ -155,34 +160,36 @@ def _footprint_pixels(cx, cy, r0, r1, c0, c1, qscale, qmax, pr, pc, pj, pf):
             if u >= qmax:
                 continue
             j = int(u)
-            pr[n] = r
-            pc[n] = c
-            pj[n] = j
-            pf[n] = u - np.float32(j)
+            a = across[j]
+            poff[n] = (r * row_len + c) * nch
+            pw[n] = a + (u - np.float32(j)) * (across[j + 1] - a)
             n += 1
     return n
 
 
 @njit(cache=True)
-def _add_footprint(sheet, ss, table, ti, tf, npx, pr, pc, pj, pf, f, gx, gy, gz, shaded):
-    """Add one footprint slice (table row ``ti`` + fraction ``tf``) over the pixels listed by
-    :func:`_footprint_pixels` into sheet slot ``ss`` (value, weight, gradient)."""
-    t1 = tf
-    t0 = np.float32(1.0) - t1
-    for p in range(npx):
-        j = pj[p]
-        fj = pf[p]
-        a = table[ti, j]
-        b = table[ti + 1, j]
-        w = (t0 * (a + fj * (table[ti, j + 1] - a)) + t1 * (b + fj * (table[ti + 1, j + 1] - b)))
-        r = pr[p]
-        c = pc[p]
-        sheet[ss, r, c, 0] += w * f
-        sheet[ss, r, c, 1] += w
-        if shaded:
-            sheet[ss, r, c, 2] += w * gx
-            sheet[ss, r, c, 3] += w * gy
-            sheet[ss, r, c, 4] += w * gz
+def _add_footprint(flat, base, h, npx, poff, pw, f, gx, gy, gz, shaded):
+    """Add one footprint slice, the weights ``pw * h`` at the flat offsets ``base + poff`` (see
+    :func:`_footprint_pixels`), into a sheet: value, weight and for a shaded scene gradient."""
+    hf = h * f
+    if shaded:
+        hx = h * gx
+        hy = h * gy
+        hz = h * gz
+        for p in range(npx):
+            o = base + poff[p]
+            w = pw[p]
+            flat[o] += w * hf
+            flat[o + 1] += w * h
+            flat[o + 2] += w * hx
+            flat[o + 3] += w * hy
+            flat[o + 4] += w * hz
+    else:
+        for p in range(npx):
+            o = base + poff[p]
+            w = pw[p]
+            flat[o] += w * hf
+            flat[o + 1] += w * h
 
 
 @njit(cache=True)
@@ -284,8 +291,8 @@ def _composite_sheet(sheet, image, opaque, tin, tout, r0, r1, c0, c1, y0, x0, zf
 @njit(cache=True, error_model="numpy")
 def render_tile(t, tile, tiles_x, width, height, nkeys, span, sheet_ring, pending_ring,
                 tile_start, tile_bricks, brick_start, bkey0, brect, ijk, affine, axis,
-                ascending, naxis, value, grad, table, qscale, radius_px, radius_w, z_start, dz,
-                table_u0, table_du,
+                ascending, naxis, value, grad, across, along, qscale, radius_px, radius_w,
+                z_start, dz, table_u0, table_du,
                 object_aligned, plane_o, plane_inv_d, plane_s0, plane_ds, tin, tout, lut,
                 lut_lo, lut_scale, inv_unit, lighting, ldirs, hvecs, lcols, view, threshold,
                 eliminate, image, counters, sheet_used, volume_gradient, field, porig, pdir):
@@ -332,11 +339,11 @@ def render_tile(t, tile, tiles_x, width, height, nkeys, span, sheet_ring, pendin
     nopaque = 0
     area = ths * tws
     side = int(2.0 * radius_px) + 2
-    pr = np.empty(side * side, dtype=np.int64)  # one footprint's pixels and table columns
-    pc = np.empty(side * side, dtype=np.int64)
-    pj = np.empty(side * side, dtype=np.int64)
-    pf = np.empty(side * side, dtype=np.float32)
-    qmax = np.float32(table.shape[1] - 1)
+    poff = np.empty(side * side, dtype=np.int64)  # one footprint's pixels and weights
+    pw = np.empty(side * side, dtype=np.float32)
+    qmax = np.float32(across.shape[0] - 1)
+    flat = sheet.reshape(-1)
+    plane = ths * tws * nch
     n_footprints = 0
     n_footprint_pixels = 0
     last_touched = -1
@@ -355,6 +362,7 @@ def render_tile(t, tile, tiles_x, width, height, nkeys, span, sheet_ring, pendin
             if eliminate and _culled(opaque, br0, br1, bc0, bc1):
                 cnt[C_BLOCK_CULLED] += brick_start[b + 1] - brick_start[b]
                 continue
+            cnt[C_TILE_VOXELS] += brick_start[b + 1] - brick_start[b]
             for q in range(brick_start[b], brick_start[b + 1]):
                 vi = ijk[q, 0]
                 vj = ijk[q, 1]
@@ -406,6 +414,7 @@ def render_tile(t, tile, tiles_x, width, height, nkeys, span, sheet_ring, pendin
                     if k + j >= nkeys or z_start + (k + j) * dz >= z + radius_w:
                         break
                     nsl += 1
+            cnt[C_CULL_PIXELS] += (r1 - r0 + 1) * (c1 - c0 + 1)
             if eliminate and _culled(opaque, r0, r1, c0, c1):
                 cnt[C_CULLED] += nsl
                 continue
@@ -415,18 +424,17 @@ def render_tile(t, tile, tiles_x, width, height, nkeys, span, sheet_ring, pendin
                 gx = grad[q, 0]
                 gy = grad[q, 1]
                 gz = grad[q, 2]
-            npx = _footprint_pixels(cx, cy, r0, r1, c0, c1, qscale, qmax, pr, pc, pj, pf)
+            npx = _footprint_pixels(cx, cy, r0, r1, c0, c1, qscale, qmax, across, tws, nch,
+                                    poff, pw)
             for j in range(nsl):
                 kk = k + j
                 ss = kk & smask
                 if object_aligned:
-                    ti = 0
-                    tf = 0.0
+                    h = along[0]
                 else:
                     zf = z_start + kk * dz
-                    ti, tf = _lookup_row(table, ((zf - z) - table_u0) * table_du)
-                _add_footprint(sheet, ss, table, ti, np.float32(tf), npx, pr, pc, pj, pf, f, gx,
-                               gy, gz, nch == 5)
+                    h = _lookup(along, ((zf - z) - table_u0) * table_du)
+                _add_footprint(flat, ss * plane, h, npx, poff, pw, f, gx, gy, gz, nch == 5)
                 box[ss, 0] = min(box[ss, 0], c0)
                 box[ss, 1] = max(box[ss, 1], c1)
                 box[ss, 2] = min(box[ss, 2], r0)
@@ -440,6 +448,7 @@ def render_tile(t, tile, tiles_x, width, height, nkeys, span, sheet_ring, pendin
             continue
         zf = z_start + k * dz
         cnt[C_SHEETS] += 1
+        cnt[C_SHEET_VISITS] += (box[ss, 3] - box[ss, 2] + 1) * (box[ss, 1] - box[ss, 0] + 1)
         sheet_used[k] = 1
         nopaque += _composite_sheet(sheet[ss], image, opaque, tin, tout, box[ss, 2], box[ss, 3],
                                     box[ss, 0], box[ss, 1], y0, x0, zf, zf + dz, object_aligned,
@@ -458,8 +467,8 @@ def render_tile(t, tile, tiles_x, width, height, nkeys, span, sheet_ring, pendin
 @njit(cache=True, parallel=True)
 def render_tiles(tile, tiles_x, tiles_y, width, height, nkeys, span, sheet_ring, pending_ring,
                  tile_start, tile_bricks, brick_start, bkey0, brect, ijk, affine, axis,
-                 ascending, naxis, value, grad, table, qscale, radius_px, radius_w, z_start, dz,
-                 table_u0, table_du,
+                 ascending, naxis, value, grad, across, along, qscale, radius_px, radius_w,
+                 z_start, dz, table_u0, table_du,
                  object_aligned, plane_o, plane_inv_d, plane_s0, plane_ds, tin, tout, lut,
                  lut_lo, lut_scale, inv_unit, lighting, ldirs, hvecs, lcols, view, threshold,
                  eliminate, image, counters, sheet_used, volume_gradient, field, porig, pdir):
@@ -468,7 +477,7 @@ def render_tiles(tile, tiles_x, tiles_y, width, height, nkeys, span, sheet_ring,
     for t in prange(tiles_x * tiles_y):
         render_tile(np.int64(t), tile, tiles_x, width, height, nkeys, span, sheet_ring,
                     pending_ring, tile_start, tile_bricks, brick_start, bkey0, brect, ijk,
-                    affine, axis, ascending, naxis, value, grad, table, qscale, radius_px,
+                    affine, axis, ascending, naxis, value, grad, across, along, qscale, radius_px,
                     radius_w, z_start, dz, table_u0, table_du, object_aligned, plane_o,
                     plane_inv_d, plane_s0, plane_ds, tin, tout, lut, lut_lo, lut_scale,
                     inv_unit, lighting, ldirs, hvecs, lcols, view, threshold, eliminate, image,

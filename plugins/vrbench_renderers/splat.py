@@ -8,25 +8,28 @@ The method, as implemented (numba, float32, orthographic):
   multiples of the smallest is first resampled by linear interpolation to that spacing (the
   same voxel-centre box; the raycaster's trilinear field at those points), so the kernel need
   not be as wide as the coarsest spacing.
-- **Kernel.** Each relevant voxel is a spherical Gaussian ``exp(-d^2 / (2 sigma^2))`` cut off
-  at ``kernel_radius``, ``d`` measured in kernel units: the largest voxel spacing (of the grid
+- **Kernel.** Each relevant voxel is a Gaussian ``exp(-d^2 / (2 sigma^2))`` truncated to the
+  cylinder around the pixel's ray of radius ``kernel_radius`` and half-length
+  ``kernel_radius`` along the view (so it factors into a function across the image plane and
+  one along the view), ``d`` measured in kernel units: the largest voxel spacing (of the grid
   splatted), so the kernels cover an anisotropic grid without gaps. Where the image's pixels
   are larger than a kernel unit (minification) and ``antialias`` is on, the kernel is
   stretched across the image plane by their ratio so every footprint covers at least its
   pixel spacing (the anti-aliasing of Swan et al. 1997, "An anti-aliasing technique for
   splatting"; ``relevance = "exact"`` holds only without the stretch).
-- **Footprint table** (prepare). Image-aligned: the kernel integrated exactly (``erf``) over a
-  slab of ``slab_width`` voxels, as a function of the slab's front relative to the kernel
-  centre (``footprint_resolution`` rows per kernel radius) and of the squared distance ``r^2``
-  across the image plane (``footprint_resolution`` columns); object-aligned: one row, the
-  kernel integrated along the whole ray. Looked up bilinearly.
+- **Footprint table** (prepare, :func:`footprint_table`), its two factors: across the image
+  plane, the Gaussian over the squared distance ``r^2`` (``footprint_resolution`` entries);
+  image-aligned, along the view, the kernel integrated exactly (``erf``) over a slab of
+  ``slab_width`` voxels as a function of the slab's front relative to the kernel centre
+  (``footprint_resolution`` entries per kernel radius); object-aligned, the whole chord. A
+  footprint slice's weight at a pixel is their product, both looked up linearly.
 - **Relevant voxels** (prepare). ``relevance = "kernel"`` (the issue's definition): a voxel is
   dropped when every value within its kernel radius (the ellipsoid of voxels within that
   world distance) lies in a range the transfer function maps to zero opacity (one table entry
   of margin). Such a voxel can produce no opacity itself, but it would still have pulled the
   normalised sheet values (below) next to a surface, which therefore moves slightly.
-  ``relevance = "exact"`` uses the box of ``2 kernel_radius + slab_width`` kernel units
-  image-aligned (``2 sqrt(3) kernel_radius`` object-aligned) instead: every sheet value a
+  ``relevance = "exact"`` uses the box of ``hypot(2 kernel_radius, 2 kernel_radius +
+  slab_width)`` kernel units image-aligned (``2 sqrt(3) kernel_radius`` object-aligned) instead: every sheet value a
   dropped voxel could take part in is then a weighted mean of values in a transparent range,
   transparent with or without it, so dropping it never changes the image (up to the float
   rounding of another summation order). The relevant voxels are grouped by bricks of
@@ -67,7 +70,11 @@ rasterised), ``footprints_culled`` (by the occlusion map), ``slices`` (sheets co
 passed over as already opaque), ``samples_shaded``; its own: ``splat_relevant_voxels``,
 ``splat_footprint_pixels`` (pixels written by footprints), ``splat_sheet_pixels_classified``,
 ``splat_sheet_pieces`` (sheets composited, counted once per tile that composited it),
-``splat_voxels_culled_by_blocks`` (voxels of bricks culled whole).
+``splat_voxels_culled_by_blocks`` (voxels of bricks culled whole), ``splat_tile_voxels``
+(voxels projected inside the tiles: once per tile their brick's rectangle meets),
+``splat_sheet_pixels_visited`` (sheet pixels the compositing passes over: the touched
+rectangles), ``splat_cull_test_pixels`` (pixels of the footprint rectangles tested against
+the occlusion map).
 """
 
 from __future__ import annotations
@@ -146,9 +153,10 @@ class SplatPrepared:
     grad : ndarray
         float32 ``(N, 3)`` their central-difference gradients (world units; ``(1, 3)`` zeros
         for an unshaded scene).
-    table : ndarray
-        float32 footprint table ``(rows, columns)``: rows over the slab front's offset from
-        the kernel centre, columns over the squared radius (see the module).
+    across, along : ndarray
+        float32 factors of the footprint table (:func:`footprint_table`): over the squared
+        radius across the image plane, and over the slab front's offset from the kernel
+        centre.
     """
 
     volume: Any
@@ -158,7 +166,8 @@ class SplatPrepared:
     ijk: np.ndarray
     value: np.ndarray
     grad: np.ndarray
-    table: np.ndarray
+    across: np.ndarray
+    along: np.ndarray
     table_u0: float  # slab-front offset (kernel units) of row 0
     table_du: float  # rows per kernel unit
     kunit: float  # world length of one kernel unit
@@ -169,21 +178,28 @@ class SplatPrepared:
 
 
 def footprint_table(radius: float, sigma: float, slab: float | None, resolution: int):
-    """The pre-integrated kernel (float32 ``(rows, columns)``, row 0 offset, rows per unit).
+    """The pre-integrated kernel as its two factors: ``(across, along, u0, du)``.
 
-    Entry ``[i, j]`` is the integral of ``exp(-(q + z^2) / (2 sigma^2))`` over ``z`` in
-    ``[u, u + slab]`` clipped to the kernel's sphere ``q + z^2 <= radius^2``, with
-    ``u = u0 + i / du`` and ``q = j * radius^2 / (columns - 1)``; ``slab=None``: one row, the
-    whole chord. The last column (``q = radius^2``) is 0.
+    The kernel is the Gaussian ``exp(-(q + z^2) / (2 sigma^2))`` truncated to the cylinder
+    ``q < radius^2``, ``|z| <= radius`` around the pixel's ray (``q``: squared distance across
+    the image plane, ``z``: along the view, both in kernel units), so a footprint slice is the
+    product of a function of ``q`` and one of the slab. ``across`` (float32,
+    ``resolution + 1`` entries) is ``exp(-q / (2 sigma^2))`` at ``q = j * radius^2 /
+    resolution``, its last entry (``q = radius^2``) 0; ``along`` (float32) entry ``i`` is the
+    integral of ``exp(-z^2 / (2 sigma^2))`` over ``z`` in ``[u, u + slab]`` clipped to
+    ``[-radius, radius]``, ``u = u0 + i / du`` (``footprint_resolution`` entries per kernel
+    radius); ``slab=None`` (object-aligned): two equal entries, the whole chord. Both are looked
+    up with linear interpolation.
     """
     from scipy.special import erf
 
     ncol = resolution + 1
     q = np.linspace(0.0, radius * radius, ncol)
-    zr = np.sqrt(np.maximum(radius * radius - q, 0.0))
+    across = np.exp(-q / (2 * sigma * sigma))
+    across[-1] = 0.0
     if slab is None:
         u0, du = -radius, 1.0
-        lo = np.repeat(-zr[None, :], 2, axis=0)  # two equal rows: looked up like the others
+        lo = np.full(2, -radius)
         hi = -lo
     else:
         span = 2.0 * radius + slab
@@ -191,13 +207,13 @@ def footprint_table(radius: float, sigma: float, slab: float | None, resolution:
         du = (nrow - 1) / span
         u0 = -radius - slab
         u = u0 + np.arange(nrow) / du
-        lo = np.maximum(u[:, None], -zr[None, :])
-        hi = np.minimum(u[:, None] + slab, zr[None, :])
+        lo = np.maximum(u, -radius)
+        hi = np.minimum(u + slab, radius)
     s2 = sigma * math.sqrt(2.0)
-    seg = np.where(hi > lo, erf(hi / s2) - erf(np.minimum(lo, hi) / s2), 0.0)
-    table = np.exp(-q / (2 * sigma * sigma))[None, :] * sigma * math.sqrt(math.pi / 2.0) * seg
-    table[:, -1] = 0.0
-    return np.ascontiguousarray(table, dtype=np.float32), float(u0), float(du)
+    along = np.where(hi > lo, erf(hi / s2) - erf(np.minimum(lo, hi) / s2), 0.0) \
+        * sigma * math.sqrt(math.pi / 2.0)
+    return (np.ascontiguousarray(across, dtype=np.float32),
+            np.ascontiguousarray(along, dtype=np.float32), float(u0), float(du))
 
 
 def projection_affine(spacing, offset, camera, half, width, height) -> np.ndarray:
@@ -349,7 +365,9 @@ class SplatRenderer(Renderer):
         if params.relevance == "kernel":
             reach = params.kernel_radius
         elif params.sheets == "image-aligned":
-            reach = 2.0 * params.kernel_radius + slab_k
+            # two kernels (cylinders of radius r and half-length r along the view) that meet
+            # on one sheet pixel are at most 2r apart across the view and 2r + slab along it
+            reach = math.hypot(2.0 * params.kernel_radius, 2.0 * params.kernel_radius + slab_k)
         else:
             reach = 2.0 * math.sqrt(3.0) * params.kernel_radius
         # a box of voxels around each voxel covering the ball of radius `reach`, z y x order
@@ -391,14 +409,14 @@ class SplatRenderer(Renderer):
                               grad)
         else:
             grad = np.zeros((1, 3), dtype=np.float32)
-        table, u0, du = footprint_table(params.kernel_radius, params.gaussian_sigma,
-                                        slab_k if params.sheets == "image-aligned" else None,
-                                        params.footprint_resolution)
+        across, along, u0, du = footprint_table(
+            params.kernel_radius, params.gaussian_sigma,
+            slab_k if params.sheets == "image-aligned" else None, params.footprint_resolution)
         span = max(abs(volume.value_range[1] - volume.value_range[0]),
                    float(np.abs(data).max()), 1e-30)
         gtol = 1e-12 * span / volume.voxel
-        return SplatPrepared(volume, scenario, params, lut, ijk, value, grad, table, u0, du,
-                             kunit, int(data.size), gtol, brick_start, brick_box)
+        return SplatPrepared(volume, scenario, params, lut, ijk, value, grad, across, along,
+                             u0, du, kunit, int(data.size), gtol, brick_start, brick_box)
 
     def render(self, prepared: SplatPrepared, camera, width, height) -> RenderOutput:
         """Render one view; returns the image and the work counters."""
@@ -427,7 +445,7 @@ class SplatRenderer(Renderer):
         radius_w = prm.kernel_radius * kunit
         radius_px = radius_w * stretch / pixel
         # table column of a squared pixel distance: (r_px * pixel / (kunit * stretch))^2 ...
-        ncol = prepared.table.shape[1]
+        ncol = prepared.across.shape[0]
         qscale = np.float32((pixel / (kunit * stretch)) ** 2 / prm.kernel_radius ** 2
                             * (ncol - 1))
 
@@ -514,8 +532,8 @@ class SplatRenderer(Renderer):
             sk.render_tiles(tile, tiles_x, tiles_y, width, height, nkeys, span, sheet_ring,
                             pending_ring, tile_start, tile_bricks, prepared.brick_start, bkey0,
                             brect, prepared.ijk, affine, int(axis), bool(ascending), int(na),
-                            prepared.value, prepared.grad,
-                            prepared.table, qscale, float(radius_px), float(radius_w),
+                            prepared.value, prepared.grad, prepared.across, prepared.along,
+                            qscale, float(radius_px), float(radius_w),
                             float(z_start), float(dz), prepared.table_u0 * kunit,
                             prepared.table_du / kunit, object_aligned, plane_o,
                             float(plane_inv_d), float(plane_s0), float(plane_ds), tin, tout,
@@ -540,4 +558,7 @@ class SplatRenderer(Renderer):
             "fragments": float(total[sk.C_COMPOSITED]),
             "pixels_skipped": float(total[sk.C_SKIPPED]),
             "samples_shaded": float(total[sk.C_SHADED]),
+            "splat_tile_voxels": float(total[sk.C_TILE_VOXELS]),
+            "splat_sheet_pixels_visited": float(total[sk.C_SHEET_VISITS]),
+            "splat_cull_test_pixels": float(total[sk.C_CULL_PIXELS]),
         })
