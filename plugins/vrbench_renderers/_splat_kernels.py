@@ -93,6 +93,50 @@ def _box_depth_row(r, ucols, vrows, cam, half, scale, offset, nx, ny, nz, tin, t
 
 # -- per view: bricks to tiles ------------------------------------------------------------------
 @njit(cache=True)
+def brick_extents(brick_box, affine, object_aligned, axis, ascending, naxis, nkeys, radius_px,
+                  radius_w, z_start, dz, width, height, bkey0, bkey1, brect):
+    """Per brick ``b`` (index bounds ``brick_box[b] = i0 i1 j0 j1 k0 k1``): the pixel rectangle
+    ``brect[b] = c0 c1 r0 r1`` (clipped to the image) its footprints can reach, from the
+    extremes of the ``affine`` projection (column, row, depth) over its box, and the key range
+    ``[bkey0[b], bkey1[b]]`` holding every key of its voxels with one key of margin, clipped to
+    ``[0, nkeys)``; both keys ``-1`` where the rectangle is empty. Object-aligned keys are the
+    slice numbers along ``axis`` front to back (``ascending`` or not, ``naxis`` slices)."""
+    lo = np.zeros(3)
+    hi = np.zeros(3)
+    for b in range(brick_box.shape[0]):
+        for o in range(3):
+            lo[o] = affine[o, 0]
+            hi[o] = affine[o, 0]
+            for a in range(3):
+                x0 = brick_box[b, 2 * a] * affine[o, a + 1]
+                x1 = brick_box[b, 2 * a + 1] * affine[o, a + 1]
+                lo[o] += min(x0, x1)
+                hi[o] += max(x0, x1)
+        c0 = max(math.ceil(lo[0] - radius_px), 0.0)
+        c1 = min(math.floor(hi[0] + radius_px), width - 1.0)
+        r0 = max(math.ceil(lo[1] - radius_px), 0.0)
+        r1 = min(math.floor(hi[1] + radius_px), height - 1.0)
+        brect[b, 0] = int(c0)
+        brect[b, 1] = int(c1)
+        brect[b, 2] = int(r0)
+        brect[b, 3] = int(r1)
+        if c0 > c1 or r0 > r1:
+            bkey0[b] = -1
+            bkey1[b] = -1
+            continue
+        if object_aligned:
+            s0 = brick_box[b, 2 * axis]
+            s1 = brick_box[b, 2 * axis + 1]
+            k0 = s0 if ascending else naxis - 1 - s1
+            k1 = s1 if ascending else naxis - 1 - s0
+        else:
+            k0 = int(math.floor((lo[2] - radius_w - z_start) / dz))
+            k1 = int(math.floor((hi[2] - radius_w - z_start) / dz))
+        bkey0[b] = min(max(k0 - 1, 0), nkeys - 1)
+        bkey1[b] = min(max(k1 + 1, 0), nkeys - 1)
+
+
+@njit(cache=True)
 def bin_bricks(order, bkey0, brect, tile, tiles_x, tiles_y):
     """Lists of the bricks each ``tile`` x ``tile`` pixel tile's rectangle meets, in the order
     ``order`` (bricks by first key): ``(start, members)``, the bricks of tile ``t`` at

@@ -29,11 +29,11 @@ The method, as implemented (numba, float32, orthographic):
   of margin). Such a voxel can produce no opacity itself, but it would still have pulled the
   normalised sheet values (below) next to a surface, which therefore moves slightly.
   ``relevance = "exact"`` uses the box of ``hypot(2 kernel_radius, 2 kernel_radius +
-  slab_width)`` kernel units image-aligned (``2 sqrt(3) kernel_radius`` object-aligned) instead: every sheet value a
-  dropped voxel could take part in is then a weighted mean of values in a transparent range,
-  transparent with or without it, so dropping it never changes the image (up to the float
-  rounding of another summation order). The relevant voxels are grouped by bricks of
-  ``brick_size``^3 voxels.
+  slab_width)`` kernel units image-aligned (``2 sqrt(3) kernel_radius`` object-aligned)
+  instead: every sheet value a dropped voxel could take part in is then a weighted mean of
+  values in a transparent range, transparent with or without it, so dropping it never changes
+  the image (up to the float rounding of another summation order). The relevant voxels are
+  grouped by bricks of ``brick_size``^3 voxels.
 - **Per view.** Each brick's box is projected (an affine map: orthographic) to the pixel
   rectangle its footprints can reach and the range of sheets they can start in; the bricks are
   binned into tiles of ``tile_size`` x ``tile_size`` pixels, in the order of their first
@@ -239,33 +239,19 @@ def brick_extents(brick_box, affine, object_aligned, axis, ascending, naxis, nke
     """Per brick (``brick_box``: int ``(B, 6)`` index bounds ``i0 i1 j0 j1 k0 k1`` of its
     voxels), a key range that holds every key of its voxels (one key of margin) and the pixel
     rectangle ``[c0, c1, r0, r1]`` (clipped to the image) its footprints can reach, from its
-    box's corners; ``bkey0 = -1`` where the rectangle misses the image."""
+    box's extremes under the projection ``affine``; ``bkey0 = -1`` where the rectangle misses
+    the image (:func:`vrbench_renderers._splat_kernels.brick_extents`)."""
+    from vrbench_renderers import _splat_kernels as sk
+
     nb = brick_box.shape[0]
-    if nb == 0:
-        z = np.zeros(0, dtype=np.int64)
-        return z, z.copy(), np.zeros((0, 4), dtype=np.int64)
-    corners = np.stack([brick_box[:, [a, b, c]] for a in (0, 1) for b in (2, 3)
-                        for c in (4, 5)], axis=1).astype(np.float64)  # (B, 8, 3)
-    p = affine[:, 0] + corners @ affine[:, 1:].T  # (B, 8, 3): col, row, depth
-    cmin, cmax = p[..., 0].min(axis=1), p[..., 0].max(axis=1)
-    rmin, rmax = p[..., 1].min(axis=1), p[..., 1].max(axis=1)
-    brect = np.stack([np.maximum(np.ceil(cmin - radius_px), 0),
-                      np.minimum(np.floor(cmax + radius_px), width - 1),
-                      np.maximum(np.ceil(rmin - radius_px), 0),
-                      np.minimum(np.floor(rmax + radius_px), height - 1)],
-                     axis=1).astype(np.int64)
-    if object_aligned:
-        lo, hi = brick_box[:, 2 * axis], brick_box[:, 2 * axis + 1]
-        k0, k1 = (lo, hi) if ascending else (naxis - 1 - hi, naxis - 1 - lo)
-    else:
-        k0 = np.floor((p[..., 2].min(axis=1) - radius_w - z_start) / dz)
-        k1 = np.floor((p[..., 2].max(axis=1) - radius_w - z_start) / dz)
-    k0 = np.clip(np.asarray(k0, np.int64) - 1, 0, nkeys - 1)
-    k1 = np.clip(np.asarray(k1, np.int64) + 1, 0, nkeys - 1)
-    dead = (brect[:, 0] > brect[:, 1]) | (brect[:, 2] > brect[:, 3])
-    k0 = np.where(dead, -1, k0)
-    k1 = np.where(dead, -1, k1)
-    return np.ascontiguousarray(k0), np.ascontiguousarray(k1), np.ascontiguousarray(brect)
+    bkey0 = np.empty(nb, dtype=np.int64)
+    bkey1 = np.empty(nb, dtype=np.int64)
+    brect = np.empty((nb, 4), dtype=np.int64)
+    sk.brick_extents(np.ascontiguousarray(brick_box, dtype=np.int64), affine,
+                     bool(object_aligned), int(axis), bool(ascending), int(naxis), int(nkeys),
+                     float(radius_px), float(radius_w), float(z_start), float(dz), int(width),
+                     int(height), bkey0, bkey1, brect)
+    return bkey0, bkey1, brect
 
 
 def isotropic_volume(volume):
