@@ -253,12 +253,13 @@ def _field_gradient(field, x, y, z, pdir):
 
 
 @njit(cache=True)
-def _composite_sheet(sheet, image, opaque, tin, tout, r0, r1, c0, c1, y0, x0, zf, zb,
+def _composite_sheet(sheet, image, opaque, tin, tout, r0, r1, cspan, y0, x0, zf, zb,
                      object_aligned, plane_o, plane_inv_d, plane_s, lut, lut_lo, lut_scale,
                      inv_unit, lighting, ldirs, hvecs, lcols, vx, vy, vz, threshold, eliminate,
                      counters, volume_gradient, field, porig, pdir):
-    """Classify, shade and composite the sheet's pixels in the tile-local rectangle (the tile's
-    corner at image row ``y0``, column ``x0``), then clear them. Image-aligned: the slab
+    """Classify, shade and composite the sheet's pixels in the tile-local rows ``r0..r1``,
+    columns ``cspan[r, 0]..cspan[r, 1]`` of row ``r`` (the tile's corner at image row ``y0``,
+    column ``x0``), then clear them. Image-aligned: the slab
     ``[zf, zb]`` clipped to the pixel's box range; object-aligned: the sheet is the index plane
     ``plane_s`` along the principal axis, met by the pixel's ray at depth
     ``(plane_s - plane_o[r, c]) * plane_inv_d``, and it stands for ``zb - zf``. With
@@ -271,7 +272,7 @@ def _composite_sheet(sheet, image, opaque, tin, tout, r0, r1, c0, c1, y0, x0, zf
     newly = 0
     for r in range(r0, r1 + 1):
         ir = r + y0
-        for c in range(c0, c1 + 1):
+        for c in range(cspan[r, 0], cspan[r, 1] + 1):
             w = sheet[r, c, 1]
             if w <= 0.0:
                 continue
@@ -373,12 +374,15 @@ def render_tile(t, tile, tiles_x, width, height, nkeys, span, sheet_ring, pendin
     used = 0
     npending = 0
     sheet = np.zeros((sheet_ring, ths, tws, nch), dtype=np.float32)
-    box = np.empty((sheet_ring, 4), dtype=np.int64)  # touched rectangle per sheet slot
+    box = np.empty((sheet_ring, 4), dtype=np.int64)  # touched rows (2, 3) per sheet slot
     for s in range(sheet_ring):
         box[s, 0] = tws
         box[s, 1] = -1
         box[s, 2] = ths
         box[s, 3] = -1
+    cspan = np.empty((sheet_ring, ths, 2), dtype=np.int64)  # touched columns per sheet row
+    cspan[:, :, 0] = tws
+    cspan[:, :, 1] = -1
     opaque = np.zeros((ths, tws), dtype=np.uint8)
     nopaque = 0
     area = ths * tws
@@ -479,29 +483,32 @@ def render_tile(t, tile, tiles_x, width, height, nkeys, span, sheet_ring, pendin
                     zf = z_start + kk * dz
                     h = _lookup(along, ((zf - z) - table_u0) * table_du)
                 _add_footprint(flat, ss * plane, h, npx, poff, pw, f, gx, gy, gz, nch == 5)
-                box[ss, 0] = min(box[ss, 0], c0)
-                box[ss, 1] = max(box[ss, 1], c1)
                 box[ss, 2] = min(box[ss, 2], r0)
                 box[ss, 3] = max(box[ss, 3], r1)
+                for r in range(r0, r1 + 1):
+                    cspan[ss, r, 0] = min(cspan[ss, r, 0], c0)
+                    cspan[ss, r, 1] = max(cspan[ss, r, 1], c1)
             n_footprints += nsl
             n_footprint_pixels += nsl * npx
             last_touched = max(last_touched, k + nsl - 1)
         # composite sheet k
         ss = k & smask
-        if box[ss, 1] < 0:
+        if box[ss, 3] < 0:
             continue
         zf = z_start + k * dz
         cnt[C_SHEETS] += 1
-        cnt[C_SHEET_VISITS] += (box[ss, 3] - box[ss, 2] + 1) * (box[ss, 1] - box[ss, 0] + 1)
+        for r in range(box[ss, 2], box[ss, 3] + 1):
+            cnt[C_SHEET_VISITS] += max(cspan[ss, r, 1] - cspan[ss, r, 0] + 1, 0)
         sheet_used[k] = 1
         nopaque += _composite_sheet(sheet[ss], image, opaque, tin, tout, box[ss, 2], box[ss, 3],
-                                    box[ss, 0], box[ss, 1], y0, x0, zf, zf + dz, object_aligned,
+                                    cspan[ss], y0, x0, zf, zf + dz, object_aligned,
                                     plane_o, plane_inv_d, plane_s0 + k * plane_ds, lut, lut_lo,
                                     lut_scale, inv_unit, lighting, ldirs, hvecs, lcols, view[0],
                                     view[1], view[2], threshold, eliminate, cnt,
                                     volume_gradient, field, porig, pdir)
-        box[ss, 0] = tws
-        box[ss, 1] = -1
+        for r in range(box[ss, 2], box[ss, 3] + 1):
+            cspan[ss, r, 0] = tws
+            cspan[ss, r, 1] = -1
         box[ss, 2] = ths
         box[ss, 3] = -1
     cnt[C_FOOTPRINTS] += n_footprints
