@@ -10,7 +10,10 @@ view): ``raycast`` at its defaults and the ``splat`` variants of ``--variants``:
 - ``splat-r1.58``: kernel radius 1.58 (the paper's faster option);
 - ``splat-kernel``: relevance 'kernel' (the shorter relevant-voxel list);
 - ``splat-no-ese``: early splat elimination off (its speed-up on opaque scenes);
-- ``splat-object``: the object-aligned sheets.
+- ``splat-object``: the object-aligned sheets;
+- ``splat-fast``: the target configuration ``FAST`` (kernel radius 1.3, sigma 0.45, relevance
+  'kernel', slab 0.7), and ``splat-fast-r1.58``, ``-r2.0``, ``-no-ese``, ``-object``, each
+  changing one thing of it.
 
 Reported per renderer: median frame time over views and repeats, the ratio to raycast's median,
 the RMSE (linear RGB over the scene's background, ``vrbench.metrics.compare_images``) against
@@ -44,11 +47,14 @@ sys.path.insert(0, str(HERE))
 
 SCENES = ("aneurism", "skull", "fuel", "neghip", "shockwave", "marschner_lobb")
 # the configuration the target is measured with (FAST); the others change one thing
-FAST = {"kernel_radius": 1.58, "gaussian_sigma": 0.45, "relevance": "kernel",
+# (kernel radius 1.3: at 256^2 a pixel spans about 1.7 voxels of the paper scenes, and 1.3 was
+# faster than 1.58 at no larger error there; reports/splat/README.md)
+FAST = {"kernel_radius": 1.3, "gaussian_sigma": 0.45, "relevance": "kernel",
         "slab_width": 0.7}
 VARIANTS = {
     "splat": {},
     "splat-fast": FAST,
+    "splat-fast-r1.58": {**FAST, "kernel_radius": 1.58},
     "splat-fast-r2.0": {**FAST, "kernel_radius": 2.0},
     "splat-fast-no-ese": {**FAST, "early_splat_elimination": False},
     "splat-fast-object": {**FAST, "sheets": "object-aligned"},
