@@ -55,8 +55,8 @@ The method, as implemented (numba, float32, orthographic):
   (image-aligned; nothing outside the box counts, as for the raycaster) or for the distance
   between slices along the ray (object-aligned: the sheet counts where its plane meets the
   ray inside the box), shaded with eq. 9 (:func:`vrbench.kernels.shading.phong`, two-sided; a
-  zero gradient gives ambient only) and composited front to back. Only the rectangle of the
-  tile's sheet that footprints touched is visited.
+  zero gradient gives ambient only) and composited front to back. Per row of the tile's sheet,
+  only the span of columns that footprint rectangles touched is visited.
 - **Early splat elimination** (``early_splat_elimination``). A pixel whose opacity reaches
   ``occlusion_threshold`` is marked in the tile's occlusion map and composited no more; a
   brick, or a voxel, every pixel of whose rectangle is marked when its first sheet comes is
@@ -73,7 +73,7 @@ passed over as already opaque), ``samples_shaded``; its own: ``splat_relevant_vo
 ``splat_voxels_culled_by_blocks`` (voxels of bricks culled whole), ``splat_tile_voxels``
 (voxels projected inside the tiles: once per tile their brick's rectangle meets),
 ``splat_sheet_pixels_visited`` (sheet pixels the compositing passes over: the touched
-rectangles), ``splat_cull_test_pixels`` (pixels of the footprint rectangles tested against
+column spans), ``splat_cull_test_pixels`` (pixels of the footprint rectangles tested against
 the occlusion map).
 """
 
