@@ -8,29 +8,32 @@ The method, as implemented (numba, float32, orthographic):
   multiples of the smallest is first resampled by linear interpolation to that spacing (the
   same voxel-centre box; the raycaster's trilinear field at those points), so the kernel need
   not be as wide as the coarsest spacing.
-- **Kernel.** Each relevant voxel is a spherical Gaussian ``exp(-d^2 / (2 sigma^2))`` cut off
-  at ``kernel_radius``, ``d`` measured in kernel units: the largest voxel spacing (of the grid
+- **Kernel.** Each relevant voxel is a Gaussian ``exp(-d^2 / (2 sigma^2))`` truncated to the
+  cylinder around the pixel's ray of radius ``kernel_radius`` and half-length
+  ``kernel_radius`` along the view (so it factors into a function across the image plane and
+  one along the view), ``d`` measured in kernel units: the largest voxel spacing (of the grid
   splatted), so the kernels cover an anisotropic grid without gaps. Where the image's pixels
   are larger than a kernel unit (minification) and ``antialias`` is on, the kernel is
   stretched across the image plane by their ratio so every footprint covers at least its
   pixel spacing (the anti-aliasing of Swan et al. 1997, "An anti-aliasing technique for
   splatting"; ``relevance = "exact"`` holds only without the stretch).
-- **Footprint table** (prepare). Image-aligned: the kernel integrated exactly (``erf``) over a
-  slab of ``slab_width`` voxels, as a function of the slab's front relative to the kernel
-  centre (``footprint_resolution`` rows per kernel radius) and of the squared distance ``r^2``
-  across the image plane (``footprint_resolution`` columns); object-aligned: one row, the
-  kernel integrated along the whole ray. Looked up bilinearly.
+- **Footprint table** (prepare, :func:`footprint_table`), its two factors: across the image
+  plane, the Gaussian over the squared distance ``r^2`` (``footprint_resolution`` entries);
+  image-aligned, along the view, the kernel integrated exactly (``erf``) over a slab of
+  ``slab_width`` voxels as a function of the slab's front relative to the kernel centre
+  (``footprint_resolution`` entries per kernel radius); object-aligned, the whole chord. A
+  footprint slice's weight at a pixel is their product, both looked up linearly.
 - **Relevant voxels** (prepare). ``relevance = "kernel"`` (the issue's definition): a voxel is
   dropped when every value within its kernel radius (the ellipsoid of voxels within that
   world distance) lies in a range the transfer function maps to zero opacity (one table entry
   of margin). Such a voxel can produce no opacity itself, but it would still have pulled the
   normalised sheet values (below) next to a surface, which therefore moves slightly.
-  ``relevance = "exact"`` uses the box of ``2 kernel_radius + slab_width`` kernel units
-  image-aligned (``2 sqrt(3) kernel_radius`` object-aligned) instead: every sheet value a
-  dropped voxel could take part in is then a weighted mean of values in a transparent range,
-  transparent with or without it, so dropping it never changes the image (up to the float
-  rounding of another summation order). The relevant voxels are grouped by bricks of
-  ``brick_size``^3 voxels.
+  ``relevance = "exact"`` uses the box of ``hypot(2 kernel_radius, 2 kernel_radius +
+  slab_width)`` kernel units image-aligned (``2 sqrt(3) kernel_radius`` object-aligned)
+  instead: every sheet value a dropped voxel could take part in is then a weighted mean of
+  values in a transparent range, transparent with or without it, so dropping it never changes
+  the image (up to the float rounding of another summation order). The relevant voxels are
+  grouped by bricks of ``brick_size``^3 voxels.
 - **Per view.** Each brick's box is projected (an affine map: orthographic) to the pixel
   rectangle its footprints can reach and the range of sheets they can start in; the bricks are
   binned into tiles of ``tile_size`` x ``tile_size`` pixels, in the order of their first
@@ -52,8 +55,8 @@ The method, as implemented (numba, float32, orthographic):
   (image-aligned; nothing outside the box counts, as for the raycaster) or for the distance
   between slices along the ray (object-aligned: the sheet counts where its plane meets the
   ray inside the box), shaded with eq. 9 (:func:`vrbench.kernels.shading.phong`, two-sided; a
-  zero gradient gives ambient only) and composited front to back. Only the rectangle of the
-  tile's sheet that footprints touched is visited.
+  zero gradient gives ambient only) and composited front to back. Per row of the tile's sheet,
+  only the span of columns that footprint rectangles touched is visited.
 - **Early splat elimination** (``early_splat_elimination``). A pixel whose opacity reaches
   ``occlusion_threshold`` is marked in the tile's occlusion map and composited no more; a
   brick, or a voxel, every pixel of whose rectangle is marked when its first sheet comes is
@@ -67,7 +70,11 @@ rasterised), ``footprints_culled`` (by the occlusion map), ``slices`` (sheets co
 passed over as already opaque), ``samples_shaded``; its own: ``splat_relevant_voxels``,
 ``splat_footprint_pixels`` (pixels written by footprints), ``splat_sheet_pixels_classified``,
 ``splat_sheet_pieces`` (sheets composited, counted once per tile that composited it),
-``splat_voxels_culled_by_blocks`` (voxels of bricks culled whole).
+``splat_voxels_culled_by_blocks`` (voxels of bricks culled whole), ``splat_tile_voxels``
+(voxels projected inside the tiles: once per tile their brick's rectangle meets),
+``splat_sheet_pixels_visited`` (sheet pixels the compositing passes over: the touched
+column spans), ``splat_cull_test_pixels`` (pixels of the footprint rectangles tested against
+the occlusion map).
 """
 
 from __future__ import annotations
@@ -146,9 +153,10 @@ class SplatPrepared:
     grad : ndarray
         float32 ``(N, 3)`` their central-difference gradients (world units; ``(1, 3)`` zeros
         for an unshaded scene).
-    table : ndarray
-        float32 footprint table ``(rows, columns)``: rows over the slab front's offset from
-        the kernel centre, columns over the squared radius (see the module).
+    across, along : ndarray
+        float32 factors of the footprint table (:func:`footprint_table`): over the squared
+        radius across the image plane, and over the slab front's offset from the kernel
+        centre.
     """
 
     volume: Any
@@ -158,7 +166,8 @@ class SplatPrepared:
     ijk: np.ndarray
     value: np.ndarray
     grad: np.ndarray
-    table: np.ndarray
+    across: np.ndarray
+    along: np.ndarray
     table_u0: float  # slab-front offset (kernel units) of row 0
     table_du: float  # rows per kernel unit
     kunit: float  # world length of one kernel unit
@@ -169,21 +178,28 @@ class SplatPrepared:
 
 
 def footprint_table(radius: float, sigma: float, slab: float | None, resolution: int):
-    """The pre-integrated kernel (float32 ``(rows, columns)``, row 0 offset, rows per unit).
+    """The pre-integrated kernel as its two factors: ``(across, along, u0, du)``.
 
-    Entry ``[i, j]`` is the integral of ``exp(-(q + z^2) / (2 sigma^2))`` over ``z`` in
-    ``[u, u + slab]`` clipped to the kernel's sphere ``q + z^2 <= radius^2``, with
-    ``u = u0 + i / du`` and ``q = j * radius^2 / (columns - 1)``; ``slab=None``: one row, the
-    whole chord. The last column (``q = radius^2``) is 0.
+    The kernel is the Gaussian ``exp(-(q + z^2) / (2 sigma^2))`` truncated to the cylinder
+    ``q < radius^2``, ``|z| <= radius`` around the pixel's ray (``q``: squared distance across
+    the image plane, ``z``: along the view, both in kernel units), so a footprint slice is the
+    product of a function of ``q`` and one of the slab. ``across`` (float32,
+    ``resolution + 1`` entries) is ``exp(-q / (2 sigma^2))`` at ``q = j * radius^2 /
+    resolution``, its last entry (``q = radius^2``) 0; ``along`` (float32) entry ``i`` is the
+    integral of ``exp(-z^2 / (2 sigma^2))`` over ``z`` in ``[u, u + slab]`` clipped to
+    ``[-radius, radius]``, ``u = u0 + i / du`` (``footprint_resolution`` entries per kernel
+    radius); ``slab=None`` (object-aligned): two equal entries, the whole chord. Both are looked
+    up with linear interpolation.
     """
     from scipy.special import erf
 
     ncol = resolution + 1
     q = np.linspace(0.0, radius * radius, ncol)
-    zr = np.sqrt(np.maximum(radius * radius - q, 0.0))
+    across = np.exp(-q / (2 * sigma * sigma))
+    across[-1] = 0.0
     if slab is None:
         u0, du = -radius, 1.0
-        lo = np.repeat(-zr[None, :], 2, axis=0)  # two equal rows: looked up like the others
+        lo = np.full(2, -radius)
         hi = -lo
     else:
         span = 2.0 * radius + slab
@@ -191,13 +207,13 @@ def footprint_table(radius: float, sigma: float, slab: float | None, resolution:
         du = (nrow - 1) / span
         u0 = -radius - slab
         u = u0 + np.arange(nrow) / du
-        lo = np.maximum(u[:, None], -zr[None, :])
-        hi = np.minimum(u[:, None] + slab, zr[None, :])
+        lo = np.maximum(u, -radius)
+        hi = np.minimum(u + slab, radius)
     s2 = sigma * math.sqrt(2.0)
-    seg = np.where(hi > lo, erf(hi / s2) - erf(np.minimum(lo, hi) / s2), 0.0)
-    table = np.exp(-q / (2 * sigma * sigma))[None, :] * sigma * math.sqrt(math.pi / 2.0) * seg
-    table[:, -1] = 0.0
-    return np.ascontiguousarray(table, dtype=np.float32), float(u0), float(du)
+    along = np.where(hi > lo, erf(hi / s2) - erf(np.minimum(lo, hi) / s2), 0.0) \
+        * sigma * math.sqrt(math.pi / 2.0)
+    return (np.ascontiguousarray(across, dtype=np.float32),
+            np.ascontiguousarray(along, dtype=np.float32), float(u0), float(du))
 
 
 def projection_affine(spacing, offset, camera, half, width, height) -> np.ndarray:
@@ -223,33 +239,19 @@ def brick_extents(brick_box, affine, object_aligned, axis, ascending, naxis, nke
     """Per brick (``brick_box``: int ``(B, 6)`` index bounds ``i0 i1 j0 j1 k0 k1`` of its
     voxels), a key range that holds every key of its voxels (one key of margin) and the pixel
     rectangle ``[c0, c1, r0, r1]`` (clipped to the image) its footprints can reach, from its
-    box's corners; ``bkey0 = -1`` where the rectangle misses the image."""
+    box's extremes under the projection ``affine``; ``bkey0 = -1`` where the rectangle misses
+    the image (:func:`vrbench_renderers._splat_kernels.brick_extents`)."""
+    from vrbench_renderers import _splat_kernels as sk
+
     nb = brick_box.shape[0]
-    if nb == 0:
-        z = np.zeros(0, dtype=np.int64)
-        return z, z.copy(), np.zeros((0, 4), dtype=np.int64)
-    corners = np.stack([brick_box[:, [a, b, c]] for a in (0, 1) for b in (2, 3)
-                        for c in (4, 5)], axis=1).astype(np.float64)  # (B, 8, 3)
-    p = affine[:, 0] + corners @ affine[:, 1:].T  # (B, 8, 3): col, row, depth
-    cmin, cmax = p[..., 0].min(axis=1), p[..., 0].max(axis=1)
-    rmin, rmax = p[..., 1].min(axis=1), p[..., 1].max(axis=1)
-    brect = np.stack([np.maximum(np.ceil(cmin - radius_px), 0),
-                      np.minimum(np.floor(cmax + radius_px), width - 1),
-                      np.maximum(np.ceil(rmin - radius_px), 0),
-                      np.minimum(np.floor(rmax + radius_px), height - 1)],
-                     axis=1).astype(np.int64)
-    if object_aligned:
-        lo, hi = brick_box[:, 2 * axis], brick_box[:, 2 * axis + 1]
-        k0, k1 = (lo, hi) if ascending else (naxis - 1 - hi, naxis - 1 - lo)
-    else:
-        k0 = np.floor((p[..., 2].min(axis=1) - radius_w - z_start) / dz)
-        k1 = np.floor((p[..., 2].max(axis=1) - radius_w - z_start) / dz)
-    k0 = np.clip(np.asarray(k0, np.int64) - 1, 0, nkeys - 1)
-    k1 = np.clip(np.asarray(k1, np.int64) + 1, 0, nkeys - 1)
-    dead = (brect[:, 0] > brect[:, 1]) | (brect[:, 2] > brect[:, 3])
-    k0 = np.where(dead, -1, k0)
-    k1 = np.where(dead, -1, k1)
-    return np.ascontiguousarray(k0), np.ascontiguousarray(k1), np.ascontiguousarray(brect)
+    bkey0 = np.empty(nb, dtype=np.int64)
+    bkey1 = np.empty(nb, dtype=np.int64)
+    brect = np.empty((nb, 4), dtype=np.int64)
+    sk.brick_extents(np.ascontiguousarray(brick_box, dtype=np.int64), affine,
+                     bool(object_aligned), int(axis), bool(ascending), int(naxis), int(nkeys),
+                     float(radius_px), float(radius_w), float(z_start), float(dz), int(width),
+                     int(height), bkey0, bkey1, brect)
+    return bkey0, bkey1, brect
 
 
 def isotropic_volume(volume):
@@ -349,7 +351,9 @@ class SplatRenderer(Renderer):
         if params.relevance == "kernel":
             reach = params.kernel_radius
         elif params.sheets == "image-aligned":
-            reach = 2.0 * params.kernel_radius + slab_k
+            # two kernels (cylinders of radius r and half-length r along the view) that meet
+            # on one sheet pixel are at most 2r apart across the view and 2r + slab along it
+            reach = math.hypot(2.0 * params.kernel_radius, 2.0 * params.kernel_radius + slab_k)
         else:
             reach = 2.0 * math.sqrt(3.0) * params.kernel_radius
         # a box of voxels around each voxel covering the ball of radius `reach`, z y x order
@@ -391,14 +395,14 @@ class SplatRenderer(Renderer):
                               grad)
         else:
             grad = np.zeros((1, 3), dtype=np.float32)
-        table, u0, du = footprint_table(params.kernel_radius, params.gaussian_sigma,
-                                        slab_k if params.sheets == "image-aligned" else None,
-                                        params.footprint_resolution)
+        across, along, u0, du = footprint_table(
+            params.kernel_radius, params.gaussian_sigma,
+            slab_k if params.sheets == "image-aligned" else None, params.footprint_resolution)
         span = max(abs(volume.value_range[1] - volume.value_range[0]),
                    float(np.abs(data).max()), 1e-30)
         gtol = 1e-12 * span / volume.voxel
-        return SplatPrepared(volume, scenario, params, lut, ijk, value, grad, table, u0, du,
-                             kunit, int(data.size), gtol, brick_start, brick_box)
+        return SplatPrepared(volume, scenario, params, lut, ijk, value, grad, across, along,
+                             u0, du, kunit, int(data.size), gtol, brick_start, brick_box)
 
     def render(self, prepared: SplatPrepared, camera, width, height) -> RenderOutput:
         """Render one view; returns the image and the work counters."""
@@ -427,7 +431,7 @@ class SplatRenderer(Renderer):
         radius_w = prm.kernel_radius * kunit
         radius_px = radius_w * stretch / pixel
         # table column of a squared pixel distance: (r_px * pixel / (kunit * stretch))^2 ...
-        ncol = prepared.table.shape[1]
+        ncol = prepared.across.shape[0]
         qscale = np.float32((pixel / (kunit * stretch)) ** 2 / prm.kernel_radius ** 2
                             * (ncol - 1))
 
@@ -514,8 +518,8 @@ class SplatRenderer(Renderer):
             sk.render_tiles(tile, tiles_x, tiles_y, width, height, nkeys, span, sheet_ring,
                             pending_ring, tile_start, tile_bricks, prepared.brick_start, bkey0,
                             brect, prepared.ijk, affine, int(axis), bool(ascending), int(na),
-                            prepared.value, prepared.grad,
-                            prepared.table, qscale, float(radius_px), float(radius_w),
+                            prepared.value, prepared.grad, prepared.across, prepared.along,
+                            qscale, float(radius_px), float(radius_w),
                             float(z_start), float(dz), prepared.table_u0 * kunit,
                             prepared.table_du / kunit, object_aligned, plane_o,
                             float(plane_inv_d), float(plane_s0), float(plane_ds), tin, tout,
@@ -540,4 +544,7 @@ class SplatRenderer(Renderer):
             "fragments": float(total[sk.C_COMPOSITED]),
             "pixels_skipped": float(total[sk.C_SKIPPED]),
             "samples_shaded": float(total[sk.C_SHADED]),
+            "splat_tile_voxels": float(total[sk.C_TILE_VOXELS]),
+            "splat_sheet_pixels_visited": float(total[sk.C_SHEET_VISITS]),
+            "splat_cull_test_pixels": float(total[sk.C_CULL_PIXELS]),
         })
