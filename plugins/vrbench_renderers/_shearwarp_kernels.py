@@ -34,10 +34,8 @@ class Encoded(NamedTuple):
     nc: int
     run_ptr: np.ndarray    # int64 (nc * nb + 1): runs of scanline (w, j) are run_ptr[w*nb+j:...+1]
     runs: np.ndarray       # int32 (R, 2): [start, end) voxel index along a of a non-transparent run
-    run_vox: np.ndarray    # int64 (R,): index of the run's first voxel in the compact arrays
-    alpha: np.ndarray      # float32 (Q,): opacity per unit distance
-    rgb: np.ndarray        # float32 (Q, 3): classified colour (not opacity-weighted)
-    normal: np.ndarray     # uint16 (Q,): quantised normal index (0: no normal)
+    run_vox: np.ndarray    # int64 (R,): index of the run's first voxel in ``voxels``
+    voxels: np.ndarray     # uint32 or int64 (Q,): class << 16 | quantised normal index
     slice_rows: np.ndarray  # int32 (nc, 2): first and last scanline with runs (-1, -2: none)
 
 
@@ -54,7 +52,7 @@ class View(NamedTuple):
     band: int          # intermediate rows per work item
     diffuse: np.ndarray    # float32 (T, 3): ambient + diffuse factor per normal index
     specular: np.ndarray   # float32 (T, 3): specular term per normal index
-    corr: np.ndarray       # float32 (M,): opacity correction table over alpha in [0, 1]
+    classes: np.ndarray    # float32 (K, 4): per voxel class: corrected opacity, colour
     max_opacity: np.float32
     skip_runs: int
     skip_opaque: int
@@ -198,11 +196,12 @@ def shade_table(res, shaded, vx, vy, vz, ambient, kd, ks, ns, int_ns, light_dirs
 
 @njit(cache=True)
 def view_tables(res, shaded, vx, vy, vz, ambient, kd, ks, ns, int_ns, light_dirs, half_vecs,
-                light_cols, diffuse, specular, exponent, corr):
-    """:func:`shade_table` and :func:`correction_table` in one call."""
+                light_cols, diffuse, specular, exponent, corr, class_alpha, class_rgb, classes):
+    """:func:`shade_table`, :func:`correction_table` and :func:`class_table` in one call."""
     shade_table(res, shaded, vx, vy, vz, ambient, kd, ks, ns, int_ns, light_dirs, half_vecs,
                 light_cols, diffuse, specular)
     correction_table(corr.shape[0], exponent, corr)
+    class_table(class_alpha, class_rgb, corr, classes)
 
 
 @njit(cache=True)
@@ -211,6 +210,22 @@ def correction_table(n, exponent, out):
     distances (float32)."""
     for k in range(n):
         out[k] = transfer.correct_opacity(np.float32(k / (n - 1)), np.float32(exponent))
+
+
+@njit(cache=True, error_model="numpy")
+def class_table(class_alpha, class_rgb, corr, out):
+    """Per voxel class ``k``: ``out[k] = (a, r, g, b)`` with ``a`` the class' opacity corrected
+    for the slice distance (the table ``corr``, linearly interpolated) and its colour (not
+    opacity-weighted). VolPack's order: each voxel is corrected, then the corrected,
+    opacity-weighted voxels are interpolated."""
+    m = corr.shape[0]
+    for c in range(class_alpha.shape[0]):
+        x = class_alpha[c] * np.float32(m - 1)
+        k = min(int(x), m - 2)
+        out[c, 0] = corr[k] + (x - np.float32(k)) * (corr[k + 1] - corr[k])
+        out[c, 1] = class_rgb[c, 0]
+        out[c, 2] = class_rgb[c, 1]
+        out[c, 3] = class_rgb[c, 2]
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -241,19 +256,17 @@ def _run_hidden(view, s, e, shift_a, vlo, vhi, v0, link):
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def _decode_voxel(alpha, rgb, normal, diffuse, specular, corr, q, row, i):
-    """Shade compact voxel ``q``, correct its opacity for the slice distance (the table
-    ``corr``, linearly interpolated; always applied: a branch here makes numba keep
-    reference counting in the voxel loop) and store it opacity-weighted in ``row[i]``
-    (VolPack's order: each voxel is corrected, then the corrected, opacity-weighted voxels
-    are interpolated)."""
-    x = alpha[q] * np.float32(corr.shape[0] - 1)
-    k = min(int(x), corr.shape[0] - 2)
-    a = corr[k] + (x - np.float32(k)) * (corr[k + 1] - corr[k])
-    t = normal[q]
-    row[i, 0] = a * (rgb[q, 0] * diffuse[t, 0] + specular[t, 0])
-    row[i, 1] = a * (rgb[q, 1] * diffuse[t, 1] + specular[t, 1])
-    row[i, 2] = a * (rgb[q, 2] * diffuse[t, 2] + specular[t, 2])
+def _decode_voxel(voxels, classes, diffuse, specular, q, row, i):
+    """Shade compact voxel ``q`` (one record: class and normal index) and store it
+    opacity-weighted in ``row[i]`` (its class' opacity is already corrected for the slice
+    distance)."""
+    rec = voxels[q]
+    c = rec >> 16
+    t = rec & 0xFFFF
+    a = classes[c, 0]
+    row[i, 0] = a * (classes[c, 1] * diffuse[t, 0] + specular[t, 0])
+    row[i, 1] = a * (classes[c, 2] * diffuse[t, 1] + specular[t, 1])
+    row[i, 2] = a * (classes[c, 3] * diffuse[t, 2] + specular[t, 2])
     row[i, 3] = a
 
 
@@ -271,8 +284,7 @@ def _decode_row(enc, view, w, j, row, counters, shift_a, shift_b, v0, v1, link):
             continue
         q = enc.run_vox[r]
         for i in range(enc.runs[r, 0], enc.runs[r, 1]):
-            _decode_voxel(enc.alpha, enc.rgb, enc.normal, view.diffuse, view.specular,
-                          view.corr, q, row, i)
+            _decode_voxel(enc.voxels, view.classes, view.diffuse, view.specular, q, row, i)
             q += 1
         counters[C_PROJECTED] += enc.runs[r, 1] - enc.runs[r, 0]
 
@@ -302,9 +314,8 @@ def _decode_row_unit(enc, view, w, j, row, counters, di, dj, v0, v1, links, dirt
     last_px = la.shape[0] - 3  # skip-link rows: wi links, the sentinel, the opaque count
     some_opaque = view.skip_opaque and ((use_a and la[last_px + 2] > 0)
                                         or (use_b and lb[last_px + 2] > 0))
-    alpha, rgb, normal = enc.alpha, enc.rgb, enc.normal
+    voxels, classes = enc.voxels, view.classes
     diffuse, specular = view.diffuse, view.specular
-    corr = view.corr
     decoded = 0
     far = last_px + 1
     for r in range(enc.run_ptr[s], enc.run_ptr[s + 1]):
@@ -313,7 +324,7 @@ def _decode_row_unit(enc, view, w, j, row, counters, di, dj, v0, v1, links, dirt
         q0 = enc.run_vox[r] - rs
         if not some_opaque:
             for i in range(rs, re):
-                _decode_voxel(alpha, rgb, normal, diffuse, specular, corr, q0 + i, row, i)
+                _decode_voxel(voxels, classes, diffuse, specular, q0 + i, row, i)
             decoded += re - rs
             dirty[nd, 0] = brow
             dirty[nd, 1] = rs
@@ -334,7 +345,7 @@ def _decode_row_unit(enc, view, w, j, row, counters, di, dj, v0, v1, links, dirt
             i_lo = max(u + di, done + 1)
             i_hi = min(u + di + 1, re - 1)
             for i in range(i_lo, i_hi + 1):
-                _decode_voxel(alpha, rgb, normal, diffuse, specular, corr, q0 + i, row, i)
+                _decode_voxel(voxels, classes, diffuse, specular, q0 + i, row, i)
             if i_hi >= i_lo:
                 decoded += i_hi - i_lo + 1
                 done = i_hi

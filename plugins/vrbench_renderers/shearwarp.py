@@ -114,8 +114,11 @@ class AxisEncoding:
     Slices are ``w = 0 .. nc - 1`` (index ``c = w``), scanlines ``j = 0 .. nb - 1`` along ``b``,
     voxels ``i = 0 .. na - 1`` along ``a``. ``run_ptr[w * nb + j] .. run_ptr[w * nb + j + 1]``
     are the scanline's runs; ``runs[r]`` is ``[start, end)`` in ``i`` of a run of
-    non-transparent voxels, whose data start at ``run_vox[r]`` in ``alpha`` (opacity per unit
-    distance), ``rgb`` (colour, not opacity-weighted) and ``normal`` (quantised normal index).
+    non-transparent voxels, whose records start at ``run_vox[r]`` in ``voxels``: one integer
+    per voxel, ``class << 16 | normal`` (uint32; int64 where there are more than 65536
+    classes), ``normal`` the quantised normal index and ``class`` a row of ``class_alpha``
+    (opacity per unit distance) and ``class_rgb`` (colour, not opacity-weighted): the distinct
+    classified data values, so the compositing reads one 4-byte stream per scanline.
     ``slice_rows[w]`` is the first and last scanline of slice ``w`` with a run (``-1, -2``
     for an empty slice).
     """
@@ -127,16 +130,16 @@ class AxisEncoding:
     run_ptr: np.ndarray
     runs: np.ndarray
     run_vox: np.ndarray
-    alpha: np.ndarray
-    rgb: np.ndarray
-    normal: np.ndarray
+    voxels: np.ndarray
+    class_alpha: np.ndarray
+    class_rgb: np.ndarray
     slice_rows: np.ndarray
 
     @property
     def nbytes(self) -> int:
         """Bytes of the encoding's arrays."""
-        return sum(a.nbytes for a in (self.run_ptr, self.runs, self.run_vox, self.alpha,
-                                      self.rgb, self.normal, self.slice_rows))
+        return sum(a.nbytes for a in (self.run_ptr, self.runs, self.run_vox, self.voxels,
+                                      self.class_alpha, self.class_rgb, self.slice_rows))
 
 
 @dataclass
@@ -204,17 +207,24 @@ def encode_axis(axis: int, data, alpha, normals, lut, min_alpha: float) -> AxisE
     run_vox = np.zeros(len(runs), dtype=np.int64)
     if len(runs) > 1:
         np.cumsum((end - start)[:-1], out=run_vox[1:])
-    a = np.ascontiguousarray(at[mask], dtype=np.float32)
-    values = np.ascontiguousarray(np.transpose(data, order)[mask], dtype=np.float32)
-    rgb = np.empty((len(values), 3), dtype=np.float32)
-    sk.classify_colours(values, lut.rgba, np.float32(lut.lo), np.float32(lut.scale), rgb)
-    nrm = np.ascontiguousarray(np.transpose(normals, order)[mask], dtype=np.uint16)
+    a = at[mask]
+    values = np.transpose(data, order)[mask]
+    # a voxel's opacity and colour are functions of its data value: one class per value
+    uniq, first, cls = np.unique(values, return_index=True, return_inverse=True)
+    class_alpha = np.ascontiguousarray(a[first], dtype=np.float32)
+    class_rgb = np.empty((len(uniq), 3), dtype=np.float32)
+    sk.classify_colours(np.ascontiguousarray(uniq, dtype=np.float32), lut.rgba,
+                        np.float32(lut.lo), np.float32(lut.scale), class_rgb)
+    rec_type = np.uint32 if len(uniq) <= 1 << 16 else np.int64
+    nrm = np.transpose(normals, order)[mask]
+    voxels = (cls.astype(rec_type) << rec_type(16)) | nrm.astype(rec_type)
     occupied = (np.diff(run_ptr) > 0).reshape(nc, nb)
     any_row = occupied.any(axis=1)
     slice_rows = np.full((nc, 2), (-1, -2), dtype=np.int32)
     slice_rows[any_row, 0] = np.argmax(occupied[any_row], axis=1)
     slice_rows[any_row, 1] = nb - 1 - np.argmax(occupied[any_row, ::-1], axis=1)
-    return AxisEncoding(axis, na, nb, nc, run_ptr, runs, run_vox, a, rgb, nrm, slice_rows)
+    return AxisEncoding(axis, na, nb, nc, run_ptr, runs, run_vox, voxels, class_alpha,
+                        class_rgb, slice_rows)
 
 
 def principal_axis(forward_index) -> int:
@@ -266,7 +276,7 @@ class ShearWarpRenderer(Renderer):
         encodings = [encode_axis(c, data, alpha, normals, lut, float(min_alpha))
                      for c in range(3)]
         return ShearWarpPrepared(volume, scenario, params, encodings, lut,
-                                 int(encodings[2].alpha.shape[0]))
+                                 int(encodings[2].voxels.shape[0]))
 
     def render(self, prepared: ShearWarpPrepared, camera, width, height) -> RenderOutput:
         """Shear, composite the slices into the intermediate image, warp it to the image."""
@@ -315,17 +325,19 @@ class ShearWarpRenderer(Renderer):
         v = np.asarray(camera.view_direction, dtype=np.float32)
         f32 = np.float32
         corr = np.empty(CORRECTION_ENTRIES, dtype=np.float32)
+        classes = np.empty((enc.class_alpha.shape[0], 4), dtype=np.float32)
         sk.view_tables(res, int(sh.shaded), v[0], v[1], v[2], f32(sh.ka * sh.ambient),
                        f32(sh.kd), f32(sh.ks), f32(sh.ns), integer_exponent(float(sh.ns)),
-                       ldirs, halves, lcols, diffuse, specular, float(exponent), corr)
+                       ldirs, halves, lcols, diffuse, specular, float(exponent), corr,
+                       enc.class_alpha, enc.class_rgb, classes)
 
         band = BAND
         view = sk.View(float(si), float(sj), float(ua), float(vb), 1.0 / up, float(up),
-                       int(rdir[c] > 0), band, diffuse, specular, corr,
+                       int(rdir[c] > 0), band, diffuse, specular, classes,
                        f32(prm.max_ray_opacity), int(prm.skip_transparent),
                        int(prm.skip_opaque), int(prm.precision == "uint8"))
-        kenc = sk.Encoded(na, nb, nc, enc.run_ptr, enc.runs, enc.run_vox, enc.alpha, enc.rgb,
-                          enc.normal, enc.slice_rows)
+        kenc = sk.Encoded(na, nb, nc, enc.run_ptr, enc.runs, enc.run_vox, enc.voxels,
+                          enc.slice_rows)
         nbands = -(-hi // band)
         buf_rows = int(math.floor((band - 1) / up)) + 4
         img, bufs, links, dirties, held = prepared.take_scratch(hi, wi, nbands, band, buf_rows,
@@ -343,7 +355,7 @@ class ShearWarpRenderer(Renderer):
         return RenderOutput(image=image, counters={
             "voxels_composited": float(total[sk.C_COMPOSITED]),
             "voxels_projected": float(total[sk.C_PROJECTED]),
-            "voxels_skipped": float(na * nb * nc - enc.alpha.shape[0]),
+            "voxels_skipped": float(na * nb * nc - enc.voxels.shape[0]),
             "pixels_skipped": float(total[sk.C_PIXELS_SKIPPED]),
             "shearwarp_pixels_opaque": float(total[sk.C_OPAQUE]),
             "shearwarp_principal_axis": float(c),
