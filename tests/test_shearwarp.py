@@ -328,3 +328,53 @@ def test_front_faces_are_seen_from_every_side():
 
 def test_conformance_kit():
     assert check_renderer("shearwarp").ok
+
+
+# ------------------------------------------------------------------------- voxel records
+def _many_valued_volume(n=42):
+    """A smooth float32 field with (almost) every voxel value distinct."""
+    z, y, x = np.mgrid[0:n, 0:n, 0:n].astype(np.float64) / (n - 1)
+    data = (np.sin(3 * x + 1) * np.cos(2 * y) + 0.5 * z + 1e-4 * np.arange(n ** 3).reshape(
+        n, n, n) / n ** 3).astype(np.float32)
+    return Volume("many_valued", data)
+
+
+def test_voxel_records_decode_to_each_voxels_class_and_normal():
+    """Each stored voxel's record ``class << 16 | normal`` gives back its own opacity, colour
+    and normal index; more than 65536 classes switch the records to int64."""
+    from vrbench_renderers import _shearwarp_kernels as sk
+    from vrbench_renderers.shearwarp import TRANSPOSE
+
+    for vol, rec_type in ((sphere_shell(12), np.uint32), (_many_valued_volume(), np.int64)):
+        sc = _scenario(opacity=[[0.0, 0.05], [1.0, 0.6]], shaded=True)
+        r = ShearWarpRenderer()
+        p = r.prepare(vol, sc, r.make_params({}))
+        lut = p.lut
+        alpha = np.empty(vol.data.shape, dtype=np.float32)
+        sk.classify_opacity(vol.data, lut.rgba, np.float32(lut.lo), np.float32(lut.scale), alpha)
+        for axis, enc in enumerate(p.encodings):
+            assert enc.voxels.dtype == rec_type
+            at = np.transpose(alpha, TRANSPOSE[axis])
+            mask = at > 0.002
+            values = np.ascontiguousarray(np.transpose(vol.data, TRANSPOSE[axis])[mask],
+                                          dtype=np.float32)
+            rgb = np.empty((len(values), 3), dtype=np.float32)
+            sk.classify_colours(values, lut.rgba, np.float32(lut.lo), np.float32(lut.scale),
+                                rgb)
+            cls = (enc.voxels >> 16).astype(np.int64)
+            nrm = (enc.voxels & 0xFFFF).astype(np.int64)
+            np.testing.assert_array_equal(enc.class_alpha[cls], at[mask])
+            np.testing.assert_array_equal(enc.class_rgb[cls], rgb)
+            assert nrm.max() > 0 and nrm.max() <= 1 + 64 * 64
+        if rec_type is np.int64:
+            assert len(p.encodings[0].class_alpha) > 1 << 16
+
+
+def test_int64_voxel_records_match_oracle():
+    vol = _many_valued_volume(42)
+    sc = _scenario(opacity=[[0.0, 0.02], [1.0, 0.3]], shaded=True)
+    cam = _camera(vol, (0.4, 0.5, -0.6))
+    out = _render(vol, sc, cam, 16, 16)
+    ref = shearwarp_oracle(vol, sc, cam, 16, 16)
+    assert ref[..., 3].max() > 0.5
+    np.testing.assert_allclose(out.image, ref, atol=2e-5, rtol=0)
