@@ -704,6 +704,7 @@ def _warp_row(row, img, coef, out):
     lo, hi = _inside_columns(coef[3], y_row, -1.0, float(img.shape[0]), lo, hi)
     c_lo = int(lo)
     c_hi = int(hi)
+    f1 = np.float32(1.0)
     for col in range(width):
         if col < c_lo or col > c_hi:
             out[row, col, 0] = 0.0
@@ -711,7 +712,32 @@ def _warp_row(row, img, coef, out):
             out[row, col, 2] = 0.0
             out[row, col, 3] = 0.0
             continue
-        r, g, b, a = sampling.bilinear_rgba(img, coef[0] * col + x_row, coef[3] * col + y_row)
+        x = coef[0] * col + x_row
+        y = coef[3] * col + y_row
+        x0 = int(math.floor(x))
+        y0 = int(math.floor(y))
+        if x0 >= 0 and y0 >= 0 and x0 + 1 < img.shape[1] and y0 + 1 < img.shape[0]:
+            # interior: the four taps with float32 weights (the intermediate image is float32)
+            fx = np.float32(x - x0)
+            fy = np.float32(y - y0)
+            gx = f1 - fx
+            gy = f1 - fy
+            w00 = gx * gy
+            w10 = fx * gy
+            w01 = gx * fy
+            w11 = fx * fy
+            x1 = x0 + 1
+            y1 = y0 + 1
+            out[row, col, 0] = (w00 * img[y0, x0, 0] + w10 * img[y0, x1, 0]
+                                + w01 * img[y1, x0, 0] + w11 * img[y1, x1, 0])
+            out[row, col, 1] = (w00 * img[y0, x0, 1] + w10 * img[y0, x1, 1]
+                                + w01 * img[y1, x0, 1] + w11 * img[y1, x1, 1])
+            out[row, col, 2] = (w00 * img[y0, x0, 2] + w10 * img[y0, x1, 2]
+                                + w01 * img[y1, x0, 2] + w11 * img[y1, x1, 2])
+            out[row, col, 3] = (w00 * img[y0, x0, 3] + w10 * img[y0, x1, 3]
+                                + w01 * img[y1, x0, 3] + w11 * img[y1, x1, 3])
+            continue
+        r, g, b, a = sampling.bilinear_rgba(img, x, y)
         out[row, col, 0] = r
         out[row, col, 1] = g
         out[row, col, 2] = b
