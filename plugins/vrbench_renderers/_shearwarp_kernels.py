@@ -50,8 +50,8 @@ class View(NamedTuple):
     up: float          # upsample
     ascending: int     # 1: slice 0 is in front
     band: int          # intermediate rows per work item
-    diffuse: np.ndarray    # float32 (T, 3): ambient + diffuse factor per normal index
-    specular: np.ndarray   # float32 (T, 3): specular term per normal index
+    shade: np.ndarray      # float32 (T, 8): per normal index, ambient + diffuse factor (0:3),
+    #                        specular term (4:7): one 32-byte entry
     classes: np.ndarray    # float32 (K, 4): per voxel class: corrected opacity, colour
     max_opacity: np.float32
     skip_runs: int
@@ -157,21 +157,21 @@ def quantised_normals(data, alpha, min_alpha, hx, hy, hz, g2_min, res, out):
 # ---------------------------------------------------------------------------------- per view
 @njit(cache=True)
 def shade_table(res, shaded, vx, vy, vz, ambient, kd, ks, ns, int_ns, light_dirs, half_vecs,
-                light_cols, diffuse, specular):
-    """Per normal index: the factor of the colour (ambient + diffuse) and the specular term
-    of eq. 9 for this view (index 0, no normal: ambient only; unshaded: factor 1, no
-    specular)."""
+                light_cols, shade):
+    """Per normal index ``t``: the factor of the colour (ambient + diffuse, ``shade[t, 0:3]``)
+    and the specular term (``shade[t, 4:7]``) of eq. 9 for this view (index 0, no normal:
+    ambient only; unshaded: factor 1, no specular)."""
     f0 = np.float32(0.0)
     f1 = np.float32(1.0)
-    n = diffuse.shape[0]
+    n = shade.shape[0]
     for t in range(n):
         if not shaded:
-            diffuse[t, 0] = f1
-            diffuse[t, 1] = f1
-            diffuse[t, 2] = f1
-            specular[t, 0] = f0
-            specular[t, 1] = f0
-            specular[t, 2] = f0
+            shade[t, 0] = f1
+            shade[t, 1] = f1
+            shade[t, 2] = f1
+            shade[t, 4] = f0
+            shade[t, 5] = f0
+            shade[t, 6] = f0
             continue
         if t == 0:
             gx = f0
@@ -186,20 +186,20 @@ def shade_table(res, shaded, vx, vy, vz, ambient, kd, ks, ns, int_ns, light_dirs
                                    kd, ks, ns, int_ns, light_dirs, half_vecs, light_cols)
         tr, tg, tb = shading.phong(f1, f1, f1, gx, gy, gz, np.float32(0.5), vx, vy, vz, ambient,
                                    kd, ks, ns, int_ns, light_dirs, half_vecs, light_cols)
-        specular[t, 0] = sr
-        specular[t, 1] = sg
-        specular[t, 2] = sb
-        diffuse[t, 0] = tr - sr
-        diffuse[t, 1] = tg - sg
-        diffuse[t, 2] = tb - sb
+        shade[t, 4] = sr
+        shade[t, 5] = sg
+        shade[t, 6] = sb
+        shade[t, 0] = tr - sr
+        shade[t, 1] = tg - sg
+        shade[t, 2] = tb - sb
 
 
 @njit(cache=True)
 def view_tables(res, shaded, vx, vy, vz, ambient, kd, ks, ns, int_ns, light_dirs, half_vecs,
-                light_cols, diffuse, specular, exponent, corr, class_alpha, class_rgb, classes):
+                light_cols, shade, exponent, corr, class_alpha, class_rgb, classes):
     """:func:`shade_table`, :func:`correction_table` and :func:`class_table` in one call."""
     shade_table(res, shaded, vx, vy, vz, ambient, kd, ks, ns, int_ns, light_dirs, half_vecs,
-                light_cols, diffuse, specular)
+                light_cols, shade)
     correction_table(corr.shape[0], exponent, corr)
     class_table(class_alpha, class_rgb, corr, classes)
 
@@ -256,7 +256,7 @@ def _run_hidden(view, s, e, shift_a, vlo, vhi, v0, link):
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def _decode_voxel(voxels, classes, diffuse, specular, q, row, i):
+def _decode_voxel(voxels, classes, shade, q, row, i):
     """Shade compact voxel ``q`` (one record: class and normal index) and store it
     opacity-weighted in ``row[i]`` (its class' opacity is already corrected for the slice
     distance)."""
@@ -264,9 +264,9 @@ def _decode_voxel(voxels, classes, diffuse, specular, q, row, i):
     c = rec >> 16
     t = rec & 0xFFFF
     a = classes[c, 0]
-    row[i, 0] = a * (classes[c, 1] * diffuse[t, 0] + specular[t, 0])
-    row[i, 1] = a * (classes[c, 2] * diffuse[t, 1] + specular[t, 1])
-    row[i, 2] = a * (classes[c, 3] * diffuse[t, 2] + specular[t, 2])
+    row[i, 0] = a * (classes[c, 1] * shade[t, 0] + shade[t, 4])
+    row[i, 1] = a * (classes[c, 2] * shade[t, 1] + shade[t, 5])
+    row[i, 2] = a * (classes[c, 3] * shade[t, 2] + shade[t, 6])
     row[i, 3] = a
 
 
@@ -284,7 +284,7 @@ def _decode_row(enc, view, w, j, row, counters, shift_a, shift_b, v0, v1, link):
             continue
         q = enc.run_vox[r]
         for i in range(enc.runs[r, 0], enc.runs[r, 1]):
-            _decode_voxel(enc.voxels, view.classes, view.diffuse, view.specular, q, row, i)
+            _decode_voxel(enc.voxels, view.classes, view.shade, q, row, i)
             q += 1
         counters[C_PROJECTED] += enc.runs[r, 1] - enc.runs[r, 0]
 
@@ -315,7 +315,7 @@ def _decode_row_unit(enc, view, w, j, row, counters, di, dj, v0, v1, links, dirt
     some_opaque = view.skip_opaque and ((use_a and la[last_px + 2] > 0)
                                         or (use_b and lb[last_px + 2] > 0))
     voxels, classes = enc.voxels, view.classes
-    diffuse, specular = view.diffuse, view.specular
+    shade = view.shade
     decoded = 0
     far = last_px + 1
     for r in range(enc.run_ptr[s], enc.run_ptr[s + 1]):
@@ -324,7 +324,7 @@ def _decode_row_unit(enc, view, w, j, row, counters, di, dj, v0, v1, links, dirt
         q0 = enc.run_vox[r] - rs
         if not some_opaque:
             for i in range(rs, re):
-                _decode_voxel(voxels, classes, diffuse, specular, q0 + i, row, i)
+                _decode_voxel(voxels, classes, shade, q0 + i, row, i)
             decoded += re - rs
             dirty[nd, 0] = brow
             dirty[nd, 1] = rs
@@ -345,7 +345,7 @@ def _decode_row_unit(enc, view, w, j, row, counters, di, dj, v0, v1, links, dirt
             i_lo = max(u + di, done + 1)
             i_hi = min(u + di + 1, re - 1)
             for i in range(i_lo, i_hi + 1):
-                _decode_voxel(voxels, classes, diffuse, specular, q0 + i, row, i)
+                _decode_voxel(voxels, classes, shade, q0 + i, row, i)
             if i_hi >= i_lo:
                 decoded += i_hi - i_lo + 1
                 done = i_hi

@@ -310,8 +310,7 @@ class ShearWarpRenderer(Renderer):
         # per-view shading and opacity correction tables
         res = int(prm.normal_resolution)
         ntab = 1 + res * res if sc.shaded else 1
-        diffuse = np.empty((ntab, 3), dtype=np.float32)
-        specular = np.empty((ntab, 3), dtype=np.float32)
+        shade = np.zeros((ntab, 8), dtype=np.float32)
         sh = shading_arrays(sc, camera)
         if sh.shaded:
             ldirs64 = np.ascontiguousarray(sh.light_dirs, dtype=np.float64)
@@ -328,12 +327,12 @@ class ShearWarpRenderer(Renderer):
         classes = np.empty((enc.class_alpha.shape[0], 4), dtype=np.float32)
         sk.view_tables(res, int(sh.shaded), v[0], v[1], v[2], f32(sh.ka * sh.ambient),
                        f32(sh.kd), f32(sh.ks), f32(sh.ns), integer_exponent(float(sh.ns)),
-                       ldirs, halves, lcols, diffuse, specular, float(exponent), corr,
+                       ldirs, halves, lcols, shade, float(exponent), corr,
                        enc.class_alpha, enc.class_rgb, classes)
 
         band = BAND
         view = sk.View(float(si), float(sj), float(ua), float(vb), 1.0 / up, float(up),
-                       int(rdir[c] > 0), band, diffuse, specular, classes,
+                       int(rdir[c] > 0), band, shade, classes,
                        f32(prm.max_ray_opacity), int(prm.skip_transparent),
                        int(prm.skip_opaque), int(prm.precision == "uint8"))
         kenc = sk.Encoded(na, nb, nc, enc.run_ptr, enc.runs, enc.run_vox, enc.voxels,
