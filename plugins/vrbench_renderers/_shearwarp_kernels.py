@@ -34,10 +34,8 @@ class Encoded(NamedTuple):
     nc: int
     run_ptr: np.ndarray    # int64 (nc * nb + 1): runs of scanline (w, j) are run_ptr[w*nb+j:...+1]
     runs: np.ndarray       # int32 (R, 2): [start, end) voxel index along a of a non-transparent run
-    run_vox: np.ndarray    # int64 (R,): index of the run's first voxel in the compact arrays
-    alpha: np.ndarray      # float32 (Q,): opacity per unit distance
-    rgb: np.ndarray        # float32 (Q, 3): classified colour (not opacity-weighted)
-    normal: np.ndarray     # uint16 (Q,): quantised normal index (0: no normal)
+    run_vox: np.ndarray    # int64 (R,): index of the run's first voxel in ``voxels``
+    voxels: np.ndarray     # uint32 or int64 (Q,): class << 16 | quantised normal index
     slice_rows: np.ndarray  # int32 (nc, 2): first and last scanline with runs (-1, -2: none)
 
 
@@ -52,9 +50,9 @@ class View(NamedTuple):
     up: float          # upsample
     ascending: int     # 1: slice 0 is in front
     band: int          # intermediate rows per work item
-    diffuse: np.ndarray    # float32 (T, 3): ambient + diffuse factor per normal index
-    specular: np.ndarray   # float32 (T, 3): specular term per normal index
-    corr: np.ndarray       # float32 (M,): opacity correction table over alpha in [0, 1]
+    shade: np.ndarray      # float32 (T, 8): per normal index, ambient + diffuse factor (0:3),
+    #                        specular term (4:7): one 32-byte entry
+    classes: np.ndarray    # float32 (K, 4): per voxel class: corrected opacity, colour
     max_opacity: np.float32
     skip_runs: int
     skip_opaque: int
@@ -159,21 +157,21 @@ def quantised_normals(data, alpha, min_alpha, hx, hy, hz, g2_min, res, out):
 # ---------------------------------------------------------------------------------- per view
 @njit(cache=True)
 def shade_table(res, shaded, vx, vy, vz, ambient, kd, ks, ns, int_ns, light_dirs, half_vecs,
-                light_cols, diffuse, specular):
-    """Per normal index: the factor of the colour (ambient + diffuse) and the specular term
-    of eq. 9 for this view (index 0, no normal: ambient only; unshaded: factor 1, no
-    specular)."""
+                light_cols, shade):
+    """Per normal index ``t``: the factor of the colour (ambient + diffuse, ``shade[t, 0:3]``)
+    and the specular term (``shade[t, 4:7]``) of eq. 9 for this view (index 0, no normal:
+    ambient only; unshaded: factor 1, no specular)."""
     f0 = np.float32(0.0)
     f1 = np.float32(1.0)
-    n = diffuse.shape[0]
+    n = shade.shape[0]
     for t in range(n):
         if not shaded:
-            diffuse[t, 0] = f1
-            diffuse[t, 1] = f1
-            diffuse[t, 2] = f1
-            specular[t, 0] = f0
-            specular[t, 1] = f0
-            specular[t, 2] = f0
+            shade[t, 0] = f1
+            shade[t, 1] = f1
+            shade[t, 2] = f1
+            shade[t, 4] = f0
+            shade[t, 5] = f0
+            shade[t, 6] = f0
             continue
         if t == 0:
             gx = f0
@@ -188,21 +186,22 @@ def shade_table(res, shaded, vx, vy, vz, ambient, kd, ks, ns, int_ns, light_dirs
                                    kd, ks, ns, int_ns, light_dirs, half_vecs, light_cols)
         tr, tg, tb = shading.phong(f1, f1, f1, gx, gy, gz, np.float32(0.5), vx, vy, vz, ambient,
                                    kd, ks, ns, int_ns, light_dirs, half_vecs, light_cols)
-        specular[t, 0] = sr
-        specular[t, 1] = sg
-        specular[t, 2] = sb
-        diffuse[t, 0] = tr - sr
-        diffuse[t, 1] = tg - sg
-        diffuse[t, 2] = tb - sb
+        shade[t, 4] = sr
+        shade[t, 5] = sg
+        shade[t, 6] = sb
+        shade[t, 0] = tr - sr
+        shade[t, 1] = tg - sg
+        shade[t, 2] = tb - sb
 
 
 @njit(cache=True)
 def view_tables(res, shaded, vx, vy, vz, ambient, kd, ks, ns, int_ns, light_dirs, half_vecs,
-                light_cols, diffuse, specular, exponent, corr):
-    """:func:`shade_table` and :func:`correction_table` in one call."""
+                light_cols, shade, exponent, corr, class_alpha, class_rgb, classes):
+    """:func:`shade_table`, :func:`correction_table` and :func:`class_table` in one call."""
     shade_table(res, shaded, vx, vy, vz, ambient, kd, ks, ns, int_ns, light_dirs, half_vecs,
-                light_cols, diffuse, specular)
+                light_cols, shade)
     correction_table(corr.shape[0], exponent, corr)
+    class_table(class_alpha, class_rgb, corr, classes)
 
 
 @njit(cache=True)
@@ -211,6 +210,22 @@ def correction_table(n, exponent, out):
     distances (float32)."""
     for k in range(n):
         out[k] = transfer.correct_opacity(np.float32(k / (n - 1)), np.float32(exponent))
+
+
+@njit(cache=True, error_model="numpy")
+def class_table(class_alpha, class_rgb, corr, out):
+    """Per voxel class ``k``: ``out[k] = (a, r, g, b)`` with ``a`` the class' opacity corrected
+    for the slice distance (the table ``corr``, linearly interpolated) and its colour (not
+    opacity-weighted). VolPack's order: each voxel is corrected, then the corrected,
+    opacity-weighted voxels are interpolated."""
+    m = corr.shape[0]
+    for c in range(class_alpha.shape[0]):
+        x = class_alpha[c] * np.float32(m - 1)
+        k = min(int(x), m - 2)
+        out[c, 0] = corr[k] + (x - np.float32(k)) * (corr[k + 1] - corr[k])
+        out[c, 1] = class_rgb[c, 0]
+        out[c, 2] = class_rgb[c, 1]
+        out[c, 3] = class_rgb[c, 2]
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -241,19 +256,17 @@ def _run_hidden(view, s, e, shift_a, vlo, vhi, v0, link):
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def _decode_voxel(alpha, rgb, normal, diffuse, specular, corr, q, row, i):
-    """Shade compact voxel ``q``, correct its opacity for the slice distance (the table
-    ``corr``, linearly interpolated; always applied: a branch here makes numba keep
-    reference counting in the voxel loop) and store it opacity-weighted in ``row[i]``
-    (VolPack's order: each voxel is corrected, then the corrected, opacity-weighted voxels
-    are interpolated)."""
-    x = alpha[q] * np.float32(corr.shape[0] - 1)
-    k = min(int(x), corr.shape[0] - 2)
-    a = corr[k] + (x - np.float32(k)) * (corr[k + 1] - corr[k])
-    t = normal[q]
-    row[i, 0] = a * (rgb[q, 0] * diffuse[t, 0] + specular[t, 0])
-    row[i, 1] = a * (rgb[q, 1] * diffuse[t, 1] + specular[t, 1])
-    row[i, 2] = a * (rgb[q, 2] * diffuse[t, 2] + specular[t, 2])
+def _decode_voxel(voxels, classes, shade, q, row, i):
+    """Shade compact voxel ``q`` (one record: class and normal index) and store it
+    opacity-weighted in ``row[i]`` (its class' opacity is already corrected for the slice
+    distance)."""
+    rec = voxels[q]
+    c = rec >> 16
+    t = rec & 0xFFFF
+    a = classes[c, 0]
+    row[i, 0] = a * (classes[c, 1] * shade[t, 0] + shade[t, 4])
+    row[i, 1] = a * (classes[c, 2] * shade[t, 1] + shade[t, 5])
+    row[i, 2] = a * (classes[c, 3] * shade[t, 2] + shade[t, 6])
     row[i, 3] = a
 
 
@@ -271,8 +284,7 @@ def _decode_row(enc, view, w, j, row, counters, shift_a, shift_b, v0, v1, link):
             continue
         q = enc.run_vox[r]
         for i in range(enc.runs[r, 0], enc.runs[r, 1]):
-            _decode_voxel(enc.alpha, enc.rgb, enc.normal, view.diffuse, view.specular,
-                          view.corr, q, row, i)
+            _decode_voxel(enc.voxels, view.classes, view.shade, q, row, i)
             q += 1
         counters[C_PROJECTED] += enc.runs[r, 1] - enc.runs[r, 0]
 
@@ -302,9 +314,8 @@ def _decode_row_unit(enc, view, w, j, row, counters, di, dj, v0, v1, links, dirt
     last_px = la.shape[0] - 3  # skip-link rows: wi links, the sentinel, the opaque count
     some_opaque = view.skip_opaque and ((use_a and la[last_px + 2] > 0)
                                         or (use_b and lb[last_px + 2] > 0))
-    alpha, rgb, normal = enc.alpha, enc.rgb, enc.normal
-    diffuse, specular = view.diffuse, view.specular
-    corr = view.corr
+    voxels, classes = enc.voxels, view.classes
+    shade = view.shade
     decoded = 0
     far = last_px + 1
     for r in range(enc.run_ptr[s], enc.run_ptr[s + 1]):
@@ -313,7 +324,7 @@ def _decode_row_unit(enc, view, w, j, row, counters, di, dj, v0, v1, links, dirt
         q0 = enc.run_vox[r] - rs
         if not some_opaque:
             for i in range(rs, re):
-                _decode_voxel(alpha, rgb, normal, diffuse, specular, corr, q0 + i, row, i)
+                _decode_voxel(voxels, classes, shade, q0 + i, row, i)
             decoded += re - rs
             dirty[nd, 0] = brow
             dirty[nd, 1] = rs
@@ -334,7 +345,7 @@ def _decode_row_unit(enc, view, w, j, row, counters, di, dj, v0, v1, links, dirt
             i_lo = max(u + di, done + 1)
             i_hi = min(u + di + 1, re - 1)
             for i in range(i_lo, i_hi + 1):
-                _decode_voxel(alpha, rgb, normal, diffuse, specular, corr, q0 + i, row, i)
+                _decode_voxel(voxels, classes, shade, q0 + i, row, i)
             if i_hi >= i_lo:
                 decoded += i_hi - i_lo + 1
                 done = i_hi
@@ -693,6 +704,7 @@ def _warp_row(row, img, coef, out):
     lo, hi = _inside_columns(coef[3], y_row, -1.0, float(img.shape[0]), lo, hi)
     c_lo = int(lo)
     c_hi = int(hi)
+    f1 = np.float32(1.0)
     for col in range(width):
         if col < c_lo or col > c_hi:
             out[row, col, 0] = 0.0
@@ -700,7 +712,32 @@ def _warp_row(row, img, coef, out):
             out[row, col, 2] = 0.0
             out[row, col, 3] = 0.0
             continue
-        r, g, b, a = sampling.bilinear_rgba(img, coef[0] * col + x_row, coef[3] * col + y_row)
+        x = coef[0] * col + x_row
+        y = coef[3] * col + y_row
+        x0 = int(math.floor(x))
+        y0 = int(math.floor(y))
+        if x0 >= 0 and y0 >= 0 and x0 + 1 < img.shape[1] and y0 + 1 < img.shape[0]:
+            # interior: the four taps with float32 weights (the intermediate image is float32)
+            fx = np.float32(x - x0)
+            fy = np.float32(y - y0)
+            gx = f1 - fx
+            gy = f1 - fy
+            w00 = gx * gy
+            w10 = fx * gy
+            w01 = gx * fy
+            w11 = fx * fy
+            x1 = x0 + 1
+            y1 = y0 + 1
+            out[row, col, 0] = (w00 * img[y0, x0, 0] + w10 * img[y0, x1, 0]
+                                + w01 * img[y1, x0, 0] + w11 * img[y1, x1, 0])
+            out[row, col, 1] = (w00 * img[y0, x0, 1] + w10 * img[y0, x1, 1]
+                                + w01 * img[y1, x0, 1] + w11 * img[y1, x1, 1])
+            out[row, col, 2] = (w00 * img[y0, x0, 2] + w10 * img[y0, x1, 2]
+                                + w01 * img[y1, x0, 2] + w11 * img[y1, x1, 2])
+            out[row, col, 3] = (w00 * img[y0, x0, 3] + w10 * img[y0, x1, 3]
+                                + w01 * img[y1, x0, 3] + w11 * img[y1, x1, 3])
+            continue
+        r, g, b, a = sampling.bilinear_rgba(img, x, y)
         out[row, col, 0] = r
         out[row, col, 1] = g
         out[row, col, 2] = b
