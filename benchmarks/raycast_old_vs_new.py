@@ -60,17 +60,18 @@ def _worker() -> None:
                                              projection=cmd.get("projection",
                                                                 sc.camera.projection),
                                              fov_deg=cmd.get("fov_deg", sc.camera.fov_deg),
-                                             up=sc.camera.up)
+                                             up=sc.camera.up,
+                                             magnification=cmd.get("magnification", 1.0))
                     for d in view_directions(cmd["views"])]
             size = cmd["size"]
             t0 = time.perf_counter()
+            counters = []
             for i, cam in enumerate(cams):
                 out = renderer.render(prepared, cam, size, size)
                 np.save(Path(cmd["image_dir"]) / f"view{i}.npy", np.asarray(out.image))
-            state = {"prepared": prepared, "cams": cams, "size": size,
-                     "counters": out.counters}
-            reply = {"first_s": time.perf_counter() - t0,
-                     "counters": {k: float(v) for k, v in out.counters.items()}}
+                counters.append({k: float(v) for k, v in out.counters.items()})
+            state = {"prepared": prepared, "cams": cams, "size": size}
+            reply = {"first_s": time.perf_counter() - t0, "counters": counters}
         elif cmd["cmd"] == "render":
             cam = state["cams"][cmd["view"]]
             times = []
@@ -136,11 +137,18 @@ def main(argv=None) -> int:
                     help="NUMBA_CACHE_DIR of the new version's worker (numba keys a cached "
                     "kernel on its own file only: after editing a module it calls, use a "
                     "fresh folder)")
+    ap.add_argument("--magnification", type=float, default=1.0,
+                    help="camera magnification of every view (2: the volume twice as large "
+                    "on the image, four times the rays through it)")
     ap.add_argument("--projection", choices=["orthographic", "perspective"], default=None)
     ap.add_argument("--param", action="append", default=[], help="raycast KEY=VALUE")
     ap.add_argument("--image-dir", type=Path, default=Path("/tmp/raycast_old_vs_new"))
+    ap.add_argument("--no-timing", action="store_true",
+                    help="compare images and counters only (--rounds 0)")
     ap.add_argument("--out", type=Path, default=None)
     args = ap.parse_args(argv)
+    if args.no_timing:
+        args.rounds = 0
     params = {}
     for item in args.param:
         k, _, v = item.partition("=")
@@ -152,7 +160,8 @@ def main(argv=None) -> int:
         for scene in args.scenes:
             load = {"cmd": "load", "scenario": str((args.scenario_dir / f"{scene}.toml")
                                                   .resolve()),
-                    "views": args.views, "size": args.size, "params": params}
+                    "views": args.views, "size": args.size, "params": params,
+                    "magnification": args.magnification}
             if args.projection:
                 load["projection"] = args.projection
                 if args.projection == "perspective":
@@ -182,17 +191,27 @@ def main(argv=None) -> int:
                         per_round[name] += t
                 round_ratios.append(statistics.median(per_round["new"])
                                     / statistics.median(per_round["old"]))
-            med = {k: statistics.median(v) for k, v in times.items()}
+            equal = first["old"]["counters"] == first["new"]["counters"]
+            samples = {k: statistics.mean(c["samples_reconstructed"]
+                                          for c in first[k]["counters"]) for k in first}
             results[scene] = {
-                "max_abs_diff": diff, "median_s": med, "ratio_new_old": med["new"] / med["old"],
-                "round_ratios": round_ratios,
-                "counters_equal": first["old"]["counters"] == first["new"]["counters"],
+                "max_abs_diff": diff, "round_ratios": round_ratios, "counters_equal": equal,
+                "counters": {k: first[k]["counters"] for k in first},
+                "mean_samples": samples,
                 "first_render_s": {k: first[k]["first_s"] for k in first}}
+            flag = "" if equal else "  COUNTERS DIFFER"
+            if args.rounds == 0:
+                print(f"{scene:15s} maxdiff {diff:.3g}  samples/frame {samples['new']:.0f}{flag}",
+                      flush=True)
+                continue
+            med = {k: statistics.median(v) for k, v in times.items()}
+            ns = {k: med[k] * 1e9 / max(samples[k], 1.0) for k in med}
+            results[scene].update({"median_s": med, "ratio_new_old": med["new"] / med["old"],
+                                   "ns_per_sample_frame": ns})
             print(f"{scene:15s} maxdiff {diff:.3g}  old {med['old'] * 1e3:7.2f} ms  new "
-                  f"{med['new'] * 1e3:7.2f} ms  new/old {med['new'] / med['old']:.3f}  rounds "
-                  + " ".join(f"{r:.3f}" for r in round_ratios)
-                  + ("" if results[scene]["counters_equal"] else "  COUNTERS DIFFER"),
-                  flush=True)
+                  f"{med['new'] * 1e3:7.2f} ms  new/old {med['new'] / med['old']:.3f}  "
+                  f"ns/sample (frame) {ns['old']:.1f} -> {ns['new']:.1f}  rounds "
+                  + " ".join(f"{r:.3f}" for r in round_ratios) + flag, flush=True)
     finally:
         for w in workers.values():
             w.close()
