@@ -154,3 +154,20 @@ def test_an_unchanged_resume_is_not_refused(tmp_path, sweep, monkeypatch):
     reg = registry(plugin(tmp_path / "v1", level=0.25, module="level_c"), monkeypatch)
     go(tmp_path, sweep, reg)
     assert go(tmp_path, sweep, reg, resume=True).new_cases == 0
+
+
+def test_resume_after_the_renderers_code_changed_refuses(tmp_path, sweep, monkeypatch):
+    """Same version, same defaults, other source (an editable install being edited)."""
+    folder = plugin(tmp_path / "v1", level=0.25, module="level_d")
+    reg = registry(folder, monkeypatch)
+    go(tmp_path, sweep, reg)
+    out = tmp_path / "run"
+    first = json.loads((out / "manifest.json").read_text())["renderer_code"]["level"]
+    source = folder / "level_d.py"
+    source.write_text(source.read_text().replace("img[..., 3] = 1.0", "img[..., 3] = 1.0  # ."))
+    with pytest.raises(RunError, match=r"level: its code changed \(source digest "):
+        go(tmp_path, sweep, reg, resume=True)
+    assert go(tmp_path, sweep, reg, resume=True, rerun_changed=True).new_cases == 2
+    manifest = json.loads((out / "manifest.json").read_text())
+    assert manifest["renderer_code"]["level"] != first
+    assert go(tmp_path, sweep, reg, resume=True).new_cases == 0  # the new code's rows stand

@@ -147,7 +147,10 @@ def build_manifest(plan: Plan, *, renderers: Sequence[str] | None, cache: Refere
                    registry=None, previous: dict[str, Any] | None = None,
                    selection: Selection | None = None) -> dict[str, Any]:
     """The run manifest: machine, versions, git commit, sweep hash, schema version, the
-    reference renderer and its tolerance, and the report's baseline and renderers."""
+    reference renderer and its tolerance, the report's baseline and renderers, and each
+    renderer's code digest (:func:`vrbench.stale.renderer_code`, judged on resume)."""
+    from vrbench.stale import renderer_code
+
     if registry is None:
         from vrbench.plugins import default_renderer_registry
 
@@ -171,6 +174,7 @@ def build_manifest(plan: Plan, *, renderers: Sequence[str] | None, cache: Refere
         "packages": package_versions(list(CORE_PACKAGES) + distribution_packages(
             _plugin_distributions(registry, [*sweep_renderers, plan.reference_renderer]))),
         "numba": numba_info(),
+        "renderer_code": renderer_code(registry, sweep_renderers),
         "git": git_commit(),
         "n_cases_planned": plan.n_cases,
         "command": sys.argv,

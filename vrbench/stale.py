@@ -7,10 +7,16 @@ them would mix two configurations of one renderer in one table. Likewise when th
 distribution has another version than the run's manifest recorded. :func:`find_stale_rows`
 finds such rows and says, per renderer, what changed; the runner refuses to resume, or with
 ``rerun_changed`` drops those rows and runs their cases again.
+
+A renderer's code can change with neither (an editable install keeps its version): the
+manifest therefore also records, per renderer, a digest of the source it runs
+(:func:`renderer_code`, the same closure of modules the reference cache keys on), and a
+resume whose digest differs is judged like a version change.
 """
 
 from __future__ import annotations
 
+import hashlib
 import json
 from dataclasses import dataclass, field
 from typing import Any
@@ -68,6 +74,24 @@ def _distribution(registry, name: str) -> tuple[str | None, str | None]:
     return record.distribution, record.version
 
 
+def renderer_code(registry, names) -> dict[str, str]:
+    """Per renderer of ``names``: a short sha256 of
+    :func:`vrbench.reference_cache.renderer_version` (its declared version and the source of
+    every module of vrbench and of its own package that its module can load). Renderers that
+    cannot be loaded here are left out (planning reports them)."""
+    from vrbench.reference_cache import renderer_version
+
+    out = {}
+    for name in dict.fromkeys(names):
+        try:
+            cls = registry.get(name)
+            version = renderer_version(cls)
+        except Exception:  # not installed, broken or colliding: not judged by code
+            continue
+        out[str(name)] = hashlib.sha256(version.encode()).hexdigest()[:16]
+    return out
+
+
 def find_stale_rows(rows: pd.DataFrame, plan, previous: dict[str, Any],
                     registry) -> StaleRows:
     """The rows of ``rows`` (an earlier run's table) whose renderer's resolved parameters or
@@ -76,7 +100,8 @@ def find_stale_rows(rows: pd.DataFrame, plan, previous: dict[str, Any],
     A row is stale when its renderer is in the plan (and installed here) and either its
     ``params`` are none of the renderer's planned parameter points, or the renderer's
     distribution version differs from the one in ``previous["packages"]`` (the earlier run's
-    manifest; rows of a run that recorded none are not judged by version).
+    manifest; rows of a run that recorded none are not judged by version), or its code
+    digest (:func:`renderer_code`) differs from ``previous["renderer_code"]`` (likewise).
     """
     mask = pd.Series(False, index=rows.index)
     found = StaleRows(mask)
@@ -87,19 +112,25 @@ def find_stale_rows(rows: pd.DataFrame, plan, previous: dict[str, Any],
         if g.unavailable is None:
             planned.setdefault(g.renderer, set()).add(g.params_json)
     packages = previous.get("packages") or {}
+    old_code = previous.get("renderer_code") or {}
+    code = renderer_code(registry, [n for n in rows["renderer"].unique() if n in old_code])
     for name, sub in rows.groupby("renderer", sort=False):
         if name not in planned:
             continue
         what: list[str] = []
+        bad_params = ~sub["params"].astype(str).isin(planned[name])
+        if bad_params.any():
+            what += _param_changes(set(sub.loc[bad_params, "params"].astype(str)),
+                                   planned[name])
+        bad = bad_params
         dist, version = _distribution(registry, str(name))
         old_version = packages.get(dist) if dist else None
         if dist and dist in packages and old_version != version:
             what.append(f"distribution {dist} {old_version} -> {version}")
             bad = pd.Series(True, index=sub.index)
-        else:
-            bad = ~sub["params"].astype(str).isin(planned[name])
-            if bad.any():
-                what += _param_changes(set(sub.loc[bad, "params"].astype(str)), planned[name])
+        elif name in old_code and name in code and old_code[name] != code[name]:
+            what.append(f"its code changed (source digest {old_code[name]} -> {code[name]})")
+            bad = pd.Series(True, index=sub.index)
         if bad.any():
             mask.loc[bad[bad].index] = True
             found.changes[str(name)] = what
