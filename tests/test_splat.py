@@ -391,3 +391,31 @@ def test_volume_gradient_shades_like_the_splatted_one():
     plain = _scenario(SEMI)
     assert np.array_equal(_render(vol, plain, cam, 32, 32).image,
                           _render(vol, plain, cam, 32, 32, gradient="volume").image)
+
+
+@pytest.mark.parametrize("grid", ["source", "resampled"])
+def test_splatted_gradients_of_a_resampled_grid(grid):
+    """'source': the source grid's central differences (numpy.gradient) linearly interpolated
+    between its slices at the resampled voxels (the raycaster's estimator); 'resampled': the
+    resampled grid's own central differences, which differ between the source slices."""
+    rng = np.random.default_rng(5)
+    src = rng.random((5, 6, 7), dtype=np.float32)
+    vol = Volume("aniso", src, (1.0, 1.0, 2.0))
+    sc = _scenario([[0.0, 0.5], [1.0, 0.5]], shaded=True)
+    r = SplatRenderer()
+    prep = r.prepare(vol, sc, r.make_params({"gradient_grid": grid, "relevant_only": False}))
+    gz, gy, gx = np.gradient(src.astype(np.float64), 2.0, 1.0, 1.0)
+    g_src = np.stack([gx, gy, gz], axis=-1)
+    i, j, k = prep.ijk[:, 0], prep.ijk[:, 1], prep.ijk[:, 2]
+    k0 = np.minimum(k // 2, src.shape[0] - 2)
+    t = (k / 2.0 - k0)[:, None]
+    want = (1 - t) * g_src[k0, j, i] + t * g_src[k0 + 1, j, i]
+    err = np.abs(prep.grad - want).max()
+    if grid == "source":
+        assert err < 1e-5, err
+    else:
+        assert err > 0.05, err
+        iso = prep.volume.data.astype(np.float64)
+        hz, hy, hx = np.gradient(iso, 1.0, 1.0, 1.0)
+        own = np.stack([hx[k, j, i], hy[k, j, i], hz[k, j, i]], axis=-1)
+        assert np.abs(prep.grad - own).max() < 1e-5

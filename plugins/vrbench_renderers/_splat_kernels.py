@@ -66,6 +66,24 @@ def grid_gradients(data, ijk, hx, hy, hz, out):
         out[q, 2] = gz
 
 
+@njit(cache=True, parallel=True)
+def field_gradients(data, ijk, step, hx, hy, hz, out):
+    """The grid ``data``'s gradient (world units; the trilinear interpolation of its central
+    differences, :func:`vrbench.kernels.sampling.central_gradient`, the raycaster's estimator)
+    at the points ``ijk[q] * step`` (index space of ``data``: ``step`` (3,) is how many of its
+    cells one index of ``ijk`` is along x, y, z) into ``out`` (N, 3)."""
+    for q in prange(ijk.shape[0]):
+        p = np.empty(6)
+        p[3] = hx
+        p[4] = hy
+        p[5] = hz
+        gx, gy, gz = _field_gradient(data, ijk[q, 0] * step[0], ijk[q, 1] * step[1],
+                                     ijk[q, 2] * step[2], p)
+        out[q, 0] = gx
+        out[q, 1] = gy
+        out[q, 2] = gz
+
+
 # -- per view ---------------------------------------------------------------------------------
 @njit(cache=True, parallel=True)
 def box_depths(ucols, vrows, cam, half, scale, offset, nx, ny, nz, tin, tout):

@@ -7,7 +7,10 @@ The method, as implemented (numba, float32, orthographic):
 - **Grid.** With ``resample = "isotropic"`` an anisotropic grid whose spacings are integer
   multiples of the smallest is first resampled by linear interpolation to that spacing (the
   same voxel-centre box; the raycaster's trilinear field at those points), so the kernel need
-  not be as wide as the coarsest spacing.
+  not be as wide as the coarsest spacing. The voxels' gradients are then by default the
+  source grid's central differences interpolated linearly at the resampled voxels
+  (``gradient_grid = "source"``, the raycaster's estimator): the resampled grid's own
+  differences are constant between two source slices and shade iso-surfaces in bands.
 - **Kernel.** Each relevant voxel is a Gaussian ``exp(-d^2 / (2 sigma^2))`` truncated to the
   cylinder around the pixel's ray of radius ``kernel_radius`` and half-length
   ``kernel_radius`` along the view (so it factors into a function across the image plane and
@@ -136,6 +139,13 @@ class SplatParams(RendererParams):
         "(linear interpolation) to its smallest spacing along every axis whose spacing is an "
         "integer multiple of it, so the kernel need not be as wide as the coarsest spacing; "
         "'none': splat the grid as it is.")
+    gradient_grid: Literal["source", "resampled"] = Field(
+        "source", description="Splatted gradients of a resampled grid (resample='isotropic' "
+        "on an anisotropic grid): 'source', the source grid's central differences "
+        "trilinearly interpolated at the resampled voxels (the raycaster's estimator, smooth "
+        "across the source slices); 'resampled', central differences of the resampled grid "
+        "(constant between two source slices, so iso-surfaces shade in bands one source "
+        "slice apart).")
     antialias: bool = Field(False, description="Stretch the kernel across the image plane when "
                             "pixels are larger than a kernel unit.")
 
@@ -343,6 +353,7 @@ class SplatRenderer(Renderer):
             raise ValueError(f"splat needs at least 2 voxels along every axis, got "
                              f"{volume.shape} (z, y, x)")
         lut = build_lookup_table(scenario.classification, volume)
+        source = volume
         if params.resample == "isotropic":
             volume = isotropic_volume(volume)
         data = volume.data
@@ -390,9 +401,17 @@ class SplatRenderer(Renderer):
         value = np.ascontiguousarray(data[kz, jy, ix], dtype=np.float32)
         if scenario.shaded and params.gradient == "splatted":
             grad = np.empty((ijk.shape[0], 3), dtype=np.float32)
-            hx, hy, hz = (np.float32(h) for h in volume.spacing)
-            sk.grid_gradients(np.ascontiguousarray(data, dtype=np.float32), ijk, hx, hy, hz,
-                              grad)
+            if params.gradient_grid == "source" and source is not volume:
+                # the raycaster's estimator on the grid as given: central differences of the
+                # source grid, trilinearly interpolated at the resampled voxels
+                step = np.array([v / s for v, s in zip(volume.spacing, source.spacing,
+                                                       strict=True)], dtype=np.float64)
+                sk.field_gradients(np.ascontiguousarray(source.data, dtype=np.float32), ijk,
+                                   step, *(float(h) for h in source.spacing), grad)
+            else:
+                hx, hy, hz = (np.float32(h) for h in volume.spacing)
+                sk.grid_gradients(np.ascontiguousarray(data, dtype=np.float32), ijk, hx, hy,
+                                  hz, grad)
         else:
             grad = np.zeros((1, 3), dtype=np.float32)
         across, along, u0, du = footprint_table(
