@@ -419,3 +419,19 @@ def test_splatted_gradients_of_a_resampled_grid(grid):
         hz, hy, hx = np.gradient(iso, 1.0, 1.0, 1.0)
         own = np.stack([hx[k, j, i], hy[k, j, i], hz[k, j, i]], axis=-1)
         assert np.abs(prep.grad - own).max() < 1e-5
+
+
+def test_volume_gradient_of_a_resampled_grid_reads_the_source_grid():
+    """gradient='volume' with gradient_grid='source' shades with the source grid's gradient:
+    on a grid with 2-unit slices it shades like the splatted source gradients, closer than
+    the resampled grid's own gradient does."""
+    shell = sphere_shell(24)
+    vol = Volume("aniso shell", np.ascontiguousarray(shell.data[::2]), (1.0, 1.0, 2.0))
+    sc = _scenario(SEMI, shaded=True)
+    cam = _camera(vol)
+    splatted = _render(vol, sc, cam, 32, 32).image
+    source = _render(vol, sc, cam, 32, 32, gradient="volume").image
+    resampled = _render(vol, sc, cam, 32, 32, gradient="volume", gradient_grid="resampled").image
+    assert splatted[..., 3].max() > 0.5
+    assert _rmse(source, splatted) < 0.5 * _rmse(resampled, splatted), (
+        _rmse(source, splatted), _rmse(resampled, splatted))

@@ -140,10 +140,11 @@ class SplatParams(RendererParams):
         "integer multiple of it, so the kernel need not be as wide as the coarsest spacing; "
         "'none': splat the grid as it is.")
     gradient_grid: Literal["source", "resampled"] = Field(
-        "source", description="Splatted gradients of a resampled grid (resample='isotropic' "
-        "on an anisotropic grid): 'source', the source grid's central differences "
-        "trilinearly interpolated at the resampled voxels (the raycaster's estimator, smooth "
-        "across the source slices); 'resampled', central differences of the resampled grid "
+        "source", description="Gradients of a resampled grid (resample='isotropic' on an "
+        "anisotropic grid): 'source', the source grid's central differences trilinearly "
+        "interpolated (the raycaster's estimator, smooth across the source slices) at the "
+        "resampled voxels (gradient='splatted') or at the sheet pixel's ray "
+        "(gradient='volume'); 'resampled', central differences of the resampled grid "
         "(constant between two source slices, so iso-surfaces shade in bands one source "
         "slice apart).")
     antialias: bool = Field(False, description="Stretch the kernel across the image plane when "
@@ -185,6 +186,7 @@ class SplatPrepared:
     gradient_tolerance: float
     brick_start: np.ndarray  # int64: the voxels of brick b are [brick_start[b], brick_start[b+1])
     brick_box: np.ndarray  # int64 (B, 6): i0 i1 j0 j1 k0 k1 of the voxels of brick b
+    source: Any = None  # the grid before resampling (``volume`` itself when not resampled)
 
 
 def footprint_table(radius: float, sigma: float, slab: float | None, resolution: int):
@@ -421,7 +423,8 @@ class SplatRenderer(Renderer):
                    float(np.abs(data).max()), 1e-30)
         gtol = 1e-12 * span / volume.voxel
         return SplatPrepared(volume, scenario, params, lut, ijk, value, grad, across, along,
-                             u0, du, kunit, int(data.size), gtol, brick_start, brick_box)
+                             u0, du, kunit, int(data.size), gtol, brick_start, brick_box,
+                             source)
 
     def render(self, prepared: SplatPrepared, camera, width, height) -> RenderOutput:
         """Render one view; returns the image and the work counters."""
@@ -521,12 +524,18 @@ class SplatRenderer(Renderer):
         image = np.zeros((height, width, 4), dtype=np.float32)
         volume_gradient = bool(sh.shaded and prm.gradient == "volume")
         if volume_gradient:
-            field = vol.data
+            gvol = vol
+            gscale, goffset = scale, offset
+            if prm.gradient_grid == "source" and prepared.source is not None:
+                gvol = prepared.source
+                gscale, goffset = world_to_index_transform(gvol.shape, gvol.spacing)
+            field = gvol.data
             porig = np.ascontiguousarray(
                 (camera.eye[None, None, :] + half * (ucols[None, :, None] * camera.right
                                                      + vrows[:, None, None] * camera.up))
-                * scale + offset, dtype=np.float64)
-            pdir = np.concatenate([fwd * scale, spacing]).astype(np.float64)
+                * gscale + goffset, dtype=np.float64)
+            pdir = np.concatenate([fwd * gscale, np.asarray(gvol.spacing, np.float64)]
+                                  ).astype(np.float64)
         else:
             field = np.zeros((2, 2, 2), dtype=np.float32)
             porig = np.zeros((1, 1, 3), dtype=np.float64)
