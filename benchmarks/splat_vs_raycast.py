@@ -58,6 +58,8 @@ VARIANTS = {
     "splat-fast-r2.0": {**FAST, "kernel_radius": 2.0},
     "splat-fast-no-ese": {**FAST, "early_splat_elimination": False},
     "splat-fast-object": {**FAST, "sheets": "object-aligned"},
+    "splat-fast-s0.55": {**FAST, "gaussian_sigma": 0.55},
+    "splat-fast-resampled-grad": {**FAST, "gradient_grid": "resampled"},
     "splat-r1.58": {"kernel_radius": 1.58},
     "splat-kernel": {"relevance": "kernel"},
     "splat-no-ese": {"early_splat_elimination": False},
