@@ -60,6 +60,8 @@ VARIANTS = {
     "splat-fast-object": {**FAST, "sheets": "object-aligned"},
     "splat-fast-s0.55": {**FAST, "gaussian_sigma": 0.55},
     "splat-fast-resampled-grad": {**FAST, "gradient_grid": "resampled"},
+    "splat-fast-s0.55-slab0.6": {**FAST, "gaussian_sigma": 0.55, "slab_width": 0.6},
+    "splat-fast-r1.2-s0.5": {**FAST, "kernel_radius": 1.2, "gaussian_sigma": 0.5},
     "splat-r1.58": {"kernel_radius": 1.58},
     "splat-kernel": {"relevance": "kernel"},
     "splat-no-ese": {"early_splat_elimination": False},
