@@ -18,7 +18,8 @@ from vrbench.kernels import compositing, sampling, shading, transfer
 
 # per-band counters
 C_COMPOSITED = 0   # resampled slice samples with opacity > 0 blended into a pixel
-C_PROJECTED = 1    # non-transparent voxels decoded (shaded, premultiplied) for a slice band
+C_PROJECTED = 1    # non-transparent voxels decoded (shaded, premultiplied) for a slice band;
+#                    upsample 1 (shaded on the fly): samples whose four voxels were shaded
 C_PIXELS_SKIPPED = 2  # opaque intermediate pixels jumped over inside a voxel run's span
 C_OPAQUE = 3       # intermediate pixels that reached max_ray_opacity
 N_COUNTERS = 4
@@ -290,93 +291,6 @@ def _decode_row(enc, view, w, j, row, counters, shift_a, shift_b, v0, v1, link):
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def _next_open(link, u):
-    """:func:`_find` with the common case (``u`` itself open) first."""
-    return u if link[u] == u else _find(link, u)
-
-
-@njit(cache=True, error_model="numpy", inline="always")
-def _decode_row_unit(enc, view, w, j, row, counters, di, dj, v0, v1, links, dirty, nd, brow):
-    """:func:`_decode_row` for ``upsample`` 1, voxel-exact: with ``skip_opaque``, only the
-    voxels that an open (not opaque) pixel of this band reads are shaded. Voxel ``i`` of
-    scanline ``j`` is read by the pixels ``u = i - di - 1, i - di`` of rows
-    ``v = j - dj - 1, j - dj`` (the slice's shear is ``(di + fa, dj + fb)``). A row without
-    opaque pixels (the count in its last skip-link entry) needs every voxel. Each decoded
-    interval of voxels is appended to ``dirty[nd:]`` as ``(brow, first, last)`` (adjacent
-    ones merged) so that only those are cleared after the slice; returns the new ``nd``."""
-    s = w * enc.nb + j
-    va = j - dj - 1
-    vb = j - dj
-    use_a = va >= v0 and va < v1
-    use_b = vb >= v0 and vb < v1
-    la = links[va - v0] if use_a else links[0]
-    lb = links[vb - v0] if use_b else links[0]
-    last_px = la.shape[0] - 3  # skip-link rows: wi links, the sentinel, the opaque count
-    some_opaque = view.skip_opaque and ((use_a and la[last_px + 2] > 0)
-                                        or (use_b and lb[last_px + 2] > 0))
-    voxels, classes = enc.voxels, view.classes
-    shade = view.shade
-    decoded = 0
-    far = last_px + 1
-    for r in range(enc.run_ptr[s], enc.run_ptr[s + 1]):
-        rs = enc.runs[r, 0]
-        re = enc.runs[r, 1]
-        q0 = enc.run_vox[r] - rs
-        if not some_opaque:
-            for i in range(rs, re):
-                _decode_voxel(voxels, classes, shade, q0 + i, row, i)
-            decoded += re - rs
-            dirty[nd, 0] = brow
-            dirty[nd, 1] = rs
-            dirty[nd, 2] = re - 1
-            nd += 1
-            continue
-        p = max(rs - 1 - di, 0)
-        pq = min(re - 1 - di, last_px)
-        if p > pq:
-            continue
-        ua = _next_open(la, p) if use_a else far
-        ub = _next_open(lb, p) if use_b else far
-        done = rs - 1  # voxels up to here are decoded
-        while True:
-            u = min(ua, ub)
-            if u > pq:
-                break
-            i_lo = max(u + di, done + 1)
-            i_hi = min(u + di + 1, re - 1)
-            for i in range(i_lo, i_hi + 1):
-                _decode_voxel(voxels, classes, shade, q0 + i, row, i)
-            if i_hi >= i_lo:
-                decoded += i_hi - i_lo + 1
-                done = i_hi
-                if nd > 0 and dirty[nd - 1, 0] == brow and dirty[nd - 1, 2] == i_lo - 1:
-                    dirty[nd - 1, 2] = i_hi
-                else:
-                    dirty[nd, 0] = brow
-                    dirty[nd, 1] = i_lo
-                    dirty[nd, 2] = i_hi
-                    nd += 1
-            if ua == u:
-                ua = _next_open(la, u + 1)
-            if ub == u:
-                ub = _next_open(lb, u + 1)
-    counters[C_PROJECTED] += decoded
-    return nd
-
-
-@njit(cache=True, error_model="numpy", inline="always")
-def _clear_intervals(buf, dirty, nd):
-    """Zero the buffer voxels of the ``nd`` intervals ``dirty[k] = (row, first, last)``."""
-    for k in range(nd):
-        row = buf[dirty[k, 0]]
-        for i in range(dirty[k, 1], dirty[k, 2] + 1):
-            row[i, 0] = 0.0
-            row[i, 1] = 0.0
-            row[i, 2] = 0.0
-            row[i, 3] = 0.0
-
-
-@njit(cache=True, error_model="numpy", inline="always")
 def _clear_row(enc, w, j, row):
     s = w * enc.nb + j
     for r in range(enc.run_ptr[s], enc.run_ptr[s + 1]):
@@ -456,26 +370,80 @@ def _composite_span(view, p, q, shift_a, row0, row1, fb, img_row, link, counters
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def _composite_span_unit(view, p, q, di, w00, w10, w01, w11, row0, row1, img_row, link,
-                         counters):
-    """:func:`_composite_span` for ``upsample`` 1: pixel ``u`` reads voxels ``u + di`` and
-    ``u + di + 1`` with the slice's constant bilinear weights."""
+def _tap(enc, classes, r, re_, i):
+    """Voxel ``i`` of a scanline whose runs are ``r .. re_ - 1`` (``r``: the first run not
+    wholly before ``i``; ``i`` never decreases between calls): the advanced ``r``, the
+    voxel's corrected opacity, class and normal index (0, 0, 0 outside every run)."""
+    while r < re_ and enc.runs[r, 1] <= i:
+        r += 1
+    if r < re_ and enc.runs[r, 0] <= i:
+        rec = enc.voxels[enc.run_vox[r] + i - enc.runs[r, 0]]
+        c = np.int64(rec >> 16)
+        return r, classes[c, 0], c, np.int64(rec & 0xFFFF)
+    return r, classes[0, 0] * np.float32(0.0), np.int64(0), np.int64(0)
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _shaded(classes, shade, a, c, t, k):
+    """Channel ``k`` (0-2) of a voxel of class ``c``, normal ``t``, corrected opacity ``a``,
+    opacity-weighted (what :func:`_decode_voxel` stores)."""
+    return a * (classes[c, 1 + k] * shade[t, k] + shade[t, 4 + k])
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _composite_span_direct(enc, view, p, q, di, w00, w10, w01, w11, r0, r0e, r1, r1e,
+                           img_row, link, counters):
+    """Composite the slice into the intermediate pixels ``p .. q`` of one row, ``upsample`` 1
+    (the slice's constant bilinear weights ``w00 .. w11``), reading the voxels straight from
+    the records of the two scanlines (runs ``r0 .. r0e - 1`` and ``r1 .. r1e - 1``; an empty
+    range: a scanline the pixels do not read) and shading them on the fly, with no slice
+    buffer: pixel ``u`` reads voxels ``u + di`` and ``u + di + 1``; the right taps of a pixel
+    are the left taps of the next. Returns the advanced run cursors."""
     f0 = np.float32(0.0)
+    classes = view.classes
+    shade = view.shade
     u = _find(link, p) if view.skip_opaque else p
     if view.skip_opaque:
         counters[C_PIXELS_SKIPPED] += u - p
     done = 0
+    prev = p - 2
+    a00 = f0
+    a01 = f0
+    c00 = 0
+    c01 = 0
+    t00 = 0
+    t01 = 0
+    a10 = f0
+    a11 = f0
+    c10 = 0
+    c11 = 0
+    t10 = 0
+    t11 = 0
     while u <= q:
         i0 = u + di
-        sa = (w00 * row0[i0, 3] + w10 * row0[i0 + 1, 3] + w01 * row1[i0, 3]
-              + w11 * row1[i0 + 1, 3])
+        if u == prev + 1:
+            a00, c00, t00 = a10, c10, t10
+            a01, c01, t01 = a11, c11, t11
+        else:
+            r0, a00, c00, t00 = _tap(enc, classes, r0, r0e, i0)
+            r1, a01, c01, t01 = _tap(enc, classes, r1, r1e, i0)
+        r0, a10, c10, t10 = _tap(enc, classes, r0, r0e, i0 + 1)
+        r1, a11, c11, t11 = _tap(enc, classes, r1, r1e, i0 + 1)
+        prev = u
+        sa = w00 * a00 + w10 * a10 + w01 * a01 + w11 * a11
         if sa > f0 and img_row[u, 3] < view.max_opacity:
-            sr = (w00 * row0[i0, 0] + w10 * row0[i0 + 1, 0] + w01 * row1[i0, 0]
-                  + w11 * row1[i0 + 1, 0])
-            sg = (w00 * row0[i0, 1] + w10 * row0[i0 + 1, 1] + w01 * row1[i0, 1]
-                  + w11 * row1[i0 + 1, 1])
-            sb = (w00 * row0[i0, 2] + w10 * row0[i0 + 1, 2] + w01 * row1[i0, 2]
-                  + w11 * row1[i0 + 1, 2])
+            sr = (w00 * _shaded(classes, shade, a00, c00, t00, 0)
+                  + w10 * _shaded(classes, shade, a10, c10, t10, 0)
+                  + w01 * _shaded(classes, shade, a01, c01, t01, 0)
+                  + w11 * _shaded(classes, shade, a11, c11, t11, 0))
+            sg = (w00 * _shaded(classes, shade, a00, c00, t00, 1)
+                  + w10 * _shaded(classes, shade, a10, c10, t10, 1)
+                  + w01 * _shaded(classes, shade, a01, c01, t01, 1)
+                  + w11 * _shaded(classes, shade, a11, c11, t11, 1))
+            sb = (w00 * _shaded(classes, shade, a00, c00, t00, 2)
+                  + w10 * _shaded(classes, shade, a10, c10, t10, 2)
+                  + w01 * _shaded(classes, shade, a01, c01, t01, 2)
+                  + w11 * _shaded(classes, shade, a11, c11, t11, 2))
             done += 1
             if _blend(img_row, u, sr, sg, sb, sa, view.quant8, view.max_opacity):
                 counters[C_OPAQUE] += 1
@@ -488,6 +456,8 @@ def _composite_span_unit(view, p, q, di, w00, w10, w01, w11, row0, row1, img_row
             counters[C_PIXELS_SKIPPED] += nxt - u
             u = nxt
     counters[C_COMPOSITED] += done
+    counters[C_PROJECTED] += done
+    return r0, r1
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -536,6 +506,15 @@ def _row_spans(enc, view, w, j0, with_j1, whole, ulo, uhi, img_row, lrow, cnt, u
     else:
         r1 = 0
         r1e = 0
+    # the direct path's run cursors into scanlines j0 and j0 + 1
+    d0 = enc.run_ptr[s0]
+    d0e = enc.run_ptr[s0 + 1]
+    if with_j1:
+        d1 = enc.run_ptr[s0 + 1]
+        d1e = enc.run_ptr[s0 + 2]
+    else:
+        d1 = 0
+        d1e = 0
     finished = False
     while not finished:
         if r0 < r0e or r1 < r1e:
@@ -565,8 +544,8 @@ def _row_spans(enc, view, w, j0, with_j1, whole, ulo, uhi, img_row, lrow, cnt, u
             finished = True
         if lo_ <= hi_:
             if unit:
-                _composite_span_unit(view, lo_, hi_, di, w00, w10, w01, w11, row0, row1,
-                                     img_row, lrow, cnt)
+                d0, d1 = _composite_span_direct(enc, view, lo_, hi_, di, w00, w10, w01, w11,
+                                                d0, d0e, d1, d1e, img_row, lrow, cnt)
             else:
                 _composite_span(view, lo_, hi_, shift_a, row0, row1, fb, img_row, lrow, cnt)
 
@@ -575,15 +554,15 @@ def _row_spans(enc, view, w, j0, with_j1, whole, ulo, uhi, img_row, lrow, cnt, u
 def composite_band(bi, enc, view, img, bufs, links, dirties, counters):
     """Composite every slice, front to back, into the intermediate rows of band ``bi`` (the
     rows and skip links are reset first). The band's slice buffer ``bufs[bi]`` must be all
-    zero and is left so: every voxel decoded into it for a slice is cleared after the slice
-    (``dirties[bi]`` lists them for ``upsample`` 1)."""
+    zero and is left so: every voxel decoded into it for a slice is cleared after the slice.
+    With ``upsample`` 1 the slice buffer is not used: the pixels are composited straight from
+    the voxel records (:func:`_composite_span_direct`); ``dirties`` is unused."""
     hi_rows, wi = img.shape[0], img.shape[1]
     v0 = bi * view.band
     v1 = min(v0 + view.band, hi_rows)
     buf = bufs[bi]
     link = links[bi]
     cnt = counters[bi]
-    dirty = dirties[bi]
     _start_band(img, link, v0, v1)
     zero_row = buf.shape[0] - 1
     na, nb, nc = enc.na, enc.nb, enc.nc
@@ -616,13 +595,9 @@ def composite_band(bi, enc, view, img, bufs, links, dirties, counters):
         w10 = fa_u * (f1 - fb_u)
         w01 = (f1 - fa_u) * fb_u
         w11 = fa_u * fb_u
-        nd = 0
         for j in range(jlo, jhi + 1):
             if enc.run_ptr[w * nb + j + 1] > enc.run_ptr[w * nb + j]:
-                if unit:
-                    nd = _decode_row_unit(enc, view, w, j, buf[j - base], cnt, di, dj, v0, v1,
-                                          link, dirty, nd, j - base)
-                else:
+                if not unit:  # upsample 1 composites straight from the records
                     _decode_row(enc, view, w, j, buf[j - base], cnt, shift_a, shift_b, v0, v1,
                                 link)
         if unit:
@@ -657,9 +632,7 @@ def composite_band(bi, enc, view, img, bufs, links, dirties, counters):
                     continue  # neither scanline has a run
             _row_spans(enc, view, w, j0, with_j1, not view.skip_runs, ulo, uhi, img_row, lrow,
                        cnt, unit, di, w00, w10, w01, w11, shift_a, row0, row1, fb)
-        if unit:
-            _clear_intervals(buf, dirty, nd)
-        else:
+        if not unit:
             for j in range(jlo, jhi + 1):
                 if enc.run_ptr[w * nb + j + 1] > enc.run_ptr[w * nb + j]:
                     _clear_row(enc, w, j, buf[j - base])
@@ -669,8 +642,8 @@ def composite_band(bi, enc, view, img, bufs, links, dirties, counters):
 def composite(enc, view, img, bufs, links, dirties, counters):
     """Composite all slices into the intermediate image ``img`` (float32 ``(H, W, 4)``, need
     not be zeroed: each band zeroes its rows), one band of ``view.band`` rows per work item
-    (``bufs``: all-zero slice buffers, left all zero; ``dirties``: int32 ``(bands, n, 3)``
-    work space for the decoded intervals),
+    (``bufs``: all-zero slice buffers, left all zero, used for ``upsample`` > 1 only;
+    ``dirties``: unused),
     to be run under ``numba.parallel_chunksize(1)`` (bands differ widely in work; the chunk
     size cannot be set in here without losing the on-disk cache)."""
     for bi in prange(bufs.shape[0]):
