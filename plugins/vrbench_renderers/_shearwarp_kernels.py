@@ -398,7 +398,8 @@ def _composite_span_direct(enc, view, p, q, di, w00, w10, w01, w11, r0, r0e, r1,
     the records of the two scanlines (runs ``r0 .. r0e - 1`` and ``r1 .. r1e - 1``; an empty
     range: a scanline the pixels do not read) and shading them on the fly, with no slice
     buffer: pixel ``u`` reads voxels ``u + di`` and ``u + di + 1``; the right taps of a pixel
-    are the left taps of the next. Returns the advanced run cursors."""
+    are the left taps of the next (their colours too, where the last pixel was composited).
+    Returns the advanced run cursors."""
     f0 = np.float32(0.0)
     classes = view.classes
     shade = view.shade
@@ -419,9 +420,12 @@ def _composite_span_direct(enc, view, p, q, di, w00, w10, w01, w11, r0, r0e, r1,
     c11 = 0
     t10 = 0
     t11 = 0
+    have = False  # x10*, x11*: the right taps' colours of pixel prev
+    x10r = x10g = x10b = x11r = x11g = x11b = f0
     while u <= q:
         i0 = u + di
-        if u == prev + 1:
+        carried = u == prev + 1
+        if carried:
             a00, c00, t00 = a10, c10, t10
             a01, c01, t01 = a11, c11, t11
         else:
@@ -432,24 +436,34 @@ def _composite_span_direct(enc, view, p, q, di, w00, w10, w01, w11, r0, r0e, r1,
         prev = u
         sa = w00 * a00 + w10 * a10 + w01 * a01 + w11 * a11
         if sa > f0 and img_row[u, 3] < view.max_opacity:
-            sr = (w00 * _shaded(classes, shade, a00, c00, t00, 0)
-                  + w10 * _shaded(classes, shade, a10, c10, t10, 0)
-                  + w01 * _shaded(classes, shade, a01, c01, t01, 0)
-                  + w11 * _shaded(classes, shade, a11, c11, t11, 0))
-            sg = (w00 * _shaded(classes, shade, a00, c00, t00, 1)
-                  + w10 * _shaded(classes, shade, a10, c10, t10, 1)
-                  + w01 * _shaded(classes, shade, a01, c01, t01, 1)
-                  + w11 * _shaded(classes, shade, a11, c11, t11, 1))
-            sb = (w00 * _shaded(classes, shade, a00, c00, t00, 2)
-                  + w10 * _shaded(classes, shade, a10, c10, t10, 2)
-                  + w01 * _shaded(classes, shade, a01, c01, t01, 2)
-                  + w11 * _shaded(classes, shade, a11, c11, t11, 2))
+            if carried and have:  # the left taps' colours: the last pixel's right taps'
+                x00r, x00g, x00b = x10r, x10g, x10b
+                x01r, x01g, x01b = x11r, x11g, x11b
+            else:
+                x00r = _shaded(classes, shade, a00, c00, t00, 0)
+                x00g = _shaded(classes, shade, a00, c00, t00, 1)
+                x00b = _shaded(classes, shade, a00, c00, t00, 2)
+                x01r = _shaded(classes, shade, a01, c01, t01, 0)
+                x01g = _shaded(classes, shade, a01, c01, t01, 1)
+                x01b = _shaded(classes, shade, a01, c01, t01, 2)
+            x10r = _shaded(classes, shade, a10, c10, t10, 0)
+            x10g = _shaded(classes, shade, a10, c10, t10, 1)
+            x10b = _shaded(classes, shade, a10, c10, t10, 2)
+            x11r = _shaded(classes, shade, a11, c11, t11, 0)
+            x11g = _shaded(classes, shade, a11, c11, t11, 1)
+            x11b = _shaded(classes, shade, a11, c11, t11, 2)
+            have = True
+            sr = w00 * x00r + w10 * x10r + w01 * x01r + w11 * x11r
+            sg = w00 * x00g + w10 * x10g + w01 * x01g + w11 * x11g
+            sb = w00 * x00b + w10 * x10b + w01 * x01b + w11 * x11b
             done += 1
             if _blend(img_row, u, sr, sg, sb, sa, view.quant8, view.max_opacity):
                 counters[C_OPAQUE] += 1
                 if view.skip_opaque:
                     link[u] = u + 1
                     link[link.shape[0] - 1] += 1
+        else:
+            have = False
         u += 1
         if view.skip_opaque and link[u] != u:
             nxt = _find(link, u)

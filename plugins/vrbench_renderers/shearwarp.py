@@ -39,13 +39,16 @@ Rendering (per view; nothing is re-classified)
     whose opacity has reached ``max_ray_opacity`` receive nothing more (early termination);
     with ``skip_opaque`` they are jumped over through per-scanline skip links with path
     compression (the opaque-pixel runs of the original), and a voxel run whose pixels in the
-    band are all opaque is not even decoded (shaded).
+    band are all opaque is not even decoded (shaded); with ``upsample`` 1 only the voxels that
+    open pixels read are shaded.
     *Warp.* The intermediate image is mapped affinely onto the requested image and resampled
     bilinearly (:func:`vrbench.kernels.sampling.bilinear_rgba`), which is where magnification
     blurs (``upsample`` > 1 samples the slices finer, the known remedy).
     *Parallelism.* The intermediate image is cut into bands of ``BAND`` scanlines, one work
-    item each; a band walks all slices, decoding (shading, premultiplying) the voxel scanlines
-    it needs for each slice into a private buffer.
+    item each; a band walks all slices. With ``upsample`` 1 each row of the band is composited
+    straight from the run-length voxel records of its two scanlines (each sample's four voxels
+    shaded on the fly, as VolPack does); otherwise the band decodes (shades, premultiplies) the
+    voxel scanlines it needs for each slice into a private buffer first.
 Precision
     ``float32`` (default). ``uint8`` emulates VolPack's 8-bit arithmetic: voxel opacities and the
     intermediate image are rounded to multiples of 1/255 (the image after every composite).
@@ -54,8 +57,10 @@ Projection
 
 Counters (:mod:`vrbench.counters`): ``voxels_composited`` (resampled slice samples with opacity
 > 0 blended into the intermediate image), ``voxels_projected`` (non-transparent voxels decoded
-for a band's slice), ``voxels_skipped`` (transparent voxels of the principal axis' encoding,
-never visited), ``pixels_skipped`` (opaque intermediate pixels jumped over by the skip links);
+into a band's slice buffer; with ``upsample`` 1, which has no slice buffer and shades each
+sample's four voxels on the fly from their records, the samples so shaded),
+``voxels_skipped`` (transparent voxels of the principal axis' encoding, never visited),
+``pixels_skipped`` (opaque intermediate pixels jumped over by the skip links);
 its own: ``shearwarp_principal_axis`` (0 x, 1 y, 2 z), ``shearwarp_intermediate_pixels``,
 ``shearwarp_pixels_opaque`` (intermediate pixels that reached ``max_ray_opacity``).
 """
