@@ -370,6 +370,128 @@ def _composite_span(view, p, q, shift_a, row0, row1, fb, img_row, link, counters
 
 
 @njit(cache=True, error_model="numpy", inline="always")
+def _next_open(link, u):
+    """:func:`_find` with the common case (``u`` itself open) first."""
+    return u if link[u] == u else _find(link, u)
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _decode_row_unit(enc, view, w, j, row, counters, di, dj, v0, v1, links, dirty, nd, brow):
+    """:func:`_decode_row` for ``upsample`` 1, voxel-exact: with ``skip_opaque``, only the
+    voxels that an open (not opaque) pixel of this band reads are shaded. Voxel ``i`` of
+    scanline ``j`` is read by the pixels ``u = i - di - 1, i - di`` of rows
+    ``v = j - dj - 1, j - dj`` (the slice's shear is ``(di + fa, dj + fb)``). A row without
+    opaque pixels (the count in its last skip-link entry) needs every voxel. Each decoded
+    interval of voxels is appended to ``dirty[nd:]`` as ``(brow, first, last)`` (adjacent
+    ones merged) so that only those are cleared after the slice; returns the new ``nd``."""
+    s = w * enc.nb + j
+    va = j - dj - 1
+    vb = j - dj
+    use_a = va >= v0 and va < v1
+    use_b = vb >= v0 and vb < v1
+    la = links[va - v0] if use_a else links[0]
+    lb = links[vb - v0] if use_b else links[0]
+    last_px = la.shape[0] - 3  # skip-link rows: wi links, the sentinel, the opaque count
+    some_opaque = view.skip_opaque and ((use_a and la[last_px + 2] > 0)
+                                        or (use_b and lb[last_px + 2] > 0))
+    voxels, classes = enc.voxels, view.classes
+    shade = view.shade
+    decoded = 0
+    far = last_px + 1
+    for r in range(enc.run_ptr[s], enc.run_ptr[s + 1]):
+        rs = enc.runs[r, 0]
+        re = enc.runs[r, 1]
+        q0 = enc.run_vox[r] - rs
+        if not some_opaque:
+            for i in range(rs, re):
+                _decode_voxel(voxels, classes, shade, q0 + i, row, i)
+            decoded += re - rs
+            dirty[nd, 0] = brow
+            dirty[nd, 1] = rs
+            dirty[nd, 2] = re - 1
+            nd += 1
+            continue
+        p = max(rs - 1 - di, 0)
+        pq = min(re - 1 - di, last_px)
+        if p > pq:
+            continue
+        ua = _next_open(la, p) if use_a else far
+        ub = _next_open(lb, p) if use_b else far
+        done = rs - 1  # voxels up to here are decoded
+        while True:
+            u = min(ua, ub)
+            if u > pq:
+                break
+            i_lo = max(u + di, done + 1)
+            i_hi = min(u + di + 1, re - 1)
+            for i in range(i_lo, i_hi + 1):
+                _decode_voxel(voxels, classes, shade, q0 + i, row, i)
+            if i_hi >= i_lo:
+                decoded += i_hi - i_lo + 1
+                done = i_hi
+                if nd > 0 and dirty[nd - 1, 0] == brow and dirty[nd - 1, 2] == i_lo - 1:
+                    dirty[nd - 1, 2] = i_hi
+                else:
+                    dirty[nd, 0] = brow
+                    dirty[nd, 1] = i_lo
+                    dirty[nd, 2] = i_hi
+                    nd += 1
+            if ua == u:
+                ua = _next_open(la, u + 1)
+            if ub == u:
+                ub = _next_open(lb, u + 1)
+    counters[C_PROJECTED] += decoded
+    return nd
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _clear_intervals(buf, dirty, nd):
+    """Zero the buffer voxels of the ``nd`` intervals ``dirty[k] = (row, first, last)``."""
+    for k in range(nd):
+        row = buf[dirty[k, 0]]
+        for i in range(dirty[k, 1], dirty[k, 2] + 1):
+            row[i, 0] = 0.0
+            row[i, 1] = 0.0
+            row[i, 2] = 0.0
+            row[i, 3] = 0.0
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _composite_span_unit(view, p, q, di, w00, w10, w01, w11, row0, row1, img_row, link,
+                         counters):
+    """:func:`_composite_span` for ``upsample`` 1: pixel ``u`` reads voxels ``u + di`` and
+    ``u + di + 1`` with the slice's constant bilinear weights."""
+    f0 = np.float32(0.0)
+    u = _find(link, p) if view.skip_opaque else p
+    if view.skip_opaque:
+        counters[C_PIXELS_SKIPPED] += u - p
+    done = 0
+    while u <= q:
+        i0 = u + di
+        sa = (w00 * row0[i0, 3] + w10 * row0[i0 + 1, 3] + w01 * row1[i0, 3]
+              + w11 * row1[i0 + 1, 3])
+        if sa > f0 and img_row[u, 3] < view.max_opacity:
+            sr = (w00 * row0[i0, 0] + w10 * row0[i0 + 1, 0] + w01 * row1[i0, 0]
+                  + w11 * row1[i0 + 1, 0])
+            sg = (w00 * row0[i0, 1] + w10 * row0[i0 + 1, 1] + w01 * row1[i0, 1]
+                  + w11 * row1[i0 + 1, 1])
+            sb = (w00 * row0[i0, 2] + w10 * row0[i0 + 1, 2] + w01 * row1[i0, 2]
+                  + w11 * row1[i0 + 1, 2])
+            done += 1
+            if _blend(img_row, u, sr, sg, sb, sa, view.quant8, view.max_opacity):
+                counters[C_OPAQUE] += 1
+                if view.skip_opaque:
+                    link[u] = u + 1
+                    link[link.shape[0] - 1] += 1
+        u += 1
+        if view.skip_opaque and link[u] != u:
+            nxt = _find(link, u)
+            counters[C_PIXELS_SKIPPED] += nxt - u
+            u = nxt
+    counters[C_COMPOSITED] += done
+
+
+@njit(cache=True, error_model="numpy", inline="always")
 def _tap(enc, classes, r, re_, i):
     """Voxel ``i`` of a scanline whose runs are ``r .. re_ - 1`` (``r``: the first run not
     wholly before ``i``; ``i`` never decreases between calls): the advanced ``r``, the
@@ -392,14 +514,18 @@ def _shaded(classes, shade, a, c, t, k):
 
 @njit(cache=True, error_model="numpy", inline="always")
 def _composite_span_direct(enc, view, p, q, di, w00, w10, w01, w11, r0, r0e, r1, r1e,
-                           img_row, link, counters):
+                           img_row, link, counters, line, stamp, key):
     """Composite the slice into the intermediate pixels ``p .. q`` of one row, ``upsample`` 1
     (the slice's constant bilinear weights ``w00 .. w11``), reading the voxels straight from
     the records of the two scanlines (runs ``r0 .. r0e - 1`` and ``r1 .. r1e - 1``; an empty
     range: a scanline the pixels do not read) and shading them on the fly, with no slice
     buffer: pixel ``u`` reads voxels ``u + di`` and ``u + di + 1``; the right taps of a pixel
     are the left taps of the next (their colours too, where the last pixel was composited).
-    Returns the advanced run cursors."""
+    The colours shaded for the lower scanline's voxels are kept in ``line[i]`` with
+    ``stamp[i] = key`` (this row's key, >= 0; the row above's is ``key - 1``; -3: the row has
+    no lower scanline, keep nothing), so that the next row, whose upper scanline it is, reads
+    them instead of shading them again. Returns the
+    advanced run cursors."""
     f0 = np.float32(0.0)
     classes = view.classes
     shade = view.shade
@@ -436,22 +562,42 @@ def _composite_span_direct(enc, view, p, q, di, w00, w10, w01, w11, r0, r0e, r1,
         prev = u
         sa = w00 * a00 + w10 * a10 + w01 * a01 + w11 * a11
         if sa > f0 and img_row[u, 3] < view.max_opacity:
+            kp = key - 1
             if carried and have:  # the left taps' colours: the last pixel's right taps'
                 x00r, x00g, x00b = x10r, x10g, x10b
                 x01r, x01g, x01b = x11r, x11g, x11b
             else:
-                x00r = _shaded(classes, shade, a00, c00, t00, 0)
-                x00g = _shaded(classes, shade, a00, c00, t00, 1)
-                x00b = _shaded(classes, shade, a00, c00, t00, 2)
+                if stamp[i0] == kp:
+                    x00r = line[i0, 0]
+                    x00g = line[i0, 1]
+                    x00b = line[i0, 2]
+                else:
+                    x00r = _shaded(classes, shade, a00, c00, t00, 0)
+                    x00g = _shaded(classes, shade, a00, c00, t00, 1)
+                    x00b = _shaded(classes, shade, a00, c00, t00, 2)
                 x01r = _shaded(classes, shade, a01, c01, t01, 0)
                 x01g = _shaded(classes, shade, a01, c01, t01, 1)
                 x01b = _shaded(classes, shade, a01, c01, t01, 2)
-            x10r = _shaded(classes, shade, a10, c10, t10, 0)
-            x10g = _shaded(classes, shade, a10, c10, t10, 1)
-            x10b = _shaded(classes, shade, a10, c10, t10, 2)
+                line[i0, 0] = x01r
+                line[i0, 1] = x01g
+                line[i0, 2] = x01b
+                stamp[i0] = key
+            i1 = i0 + 1
+            if stamp[i1] == kp:
+                x10r = line[i1, 0]
+                x10g = line[i1, 1]
+                x10b = line[i1, 2]
+            else:
+                x10r = _shaded(classes, shade, a10, c10, t10, 0)
+                x10g = _shaded(classes, shade, a10, c10, t10, 1)
+                x10b = _shaded(classes, shade, a10, c10, t10, 2)
             x11r = _shaded(classes, shade, a11, c11, t11, 0)
             x11g = _shaded(classes, shade, a11, c11, t11, 1)
             x11b = _shaded(classes, shade, a11, c11, t11, 2)
+            line[i1, 0] = x11r
+            line[i1, 1] = x11g
+            line[i1, 2] = x11b
+            stamp[i1] = key
             have = True
             sr = w00 * x00r + w10 * x10r + w01 * x01r + w11 * x11r
             sg = w00 * x00g + w10 * x10g + w01 * x01g + w11 * x11g
@@ -498,7 +644,7 @@ def _start_band(img, link, v0, v1):
 
 @njit(cache=True, error_model="numpy", inline="always")
 def _row_spans(enc, view, w, j0, with_j1, whole, ulo, uhi, img_row, lrow, cnt, unit, di,
-               w00, w10, w01, w11, shift_a, row0, row1, fb):
+               w00, w10, w01, w11, shift_a, row0, row1, fb, direct, line, stamp, key):
     """Composite one intermediate row for slice ``w``: pixels ``ulo .. uhi`` where ``whole``,
     else the pixel spans of the runs of scanlines ``j0`` (and ``j0 + 1`` where ``with_j1``),
     merged where they overlap. A run ``[s, e)`` reaches pixels ``s - 1 - di .. e - 1 - di``
@@ -557,9 +703,13 @@ def _row_spans(enc, view, w, j0, with_j1, whole, ulo, uhi, img_row, lrow, cnt, u
             hi_ = min(cur_hi, uhi)
             finished = True
         if lo_ <= hi_:
-            if unit:
+            if unit and not direct:
+                _composite_span_unit(view, lo_, hi_, di, w00, w10, w01, w11, row0, row1,
+                                     img_row, lrow, cnt)
+            elif unit:
                 d0, d1 = _composite_span_direct(enc, view, lo_, hi_, di, w00, w10, w01, w11,
-                                                d0, d0e, d1, d1e, img_row, lrow, cnt)
+                                                d0, d0e, d1, d1e, img_row, lrow, cnt, line,
+                                                stamp, key if with_j1 else -3)
             else:
                 _composite_span(view, lo_, hi_, shift_a, row0, row1, fb, img_row, lrow, cnt)
 
@@ -570,7 +720,9 @@ def composite_band(bi, enc, view, img, bufs, links, dirties, counters):
     rows and skip links are reset first). The band's slice buffer ``bufs[bi]`` must be all
     zero and is left so: every voxel decoded into it for a slice is cleared after the slice.
     With ``upsample`` 1 the slice buffer is not used: the pixels are composited straight from
-    the voxel records (:func:`_composite_span_direct`); ``dirties`` is unused."""
+    the voxel records (:func:`_composite_span_direct`), and the band's ``dirties[bi]`` (int32,
+    at least ``4 * (na + 1)`` entries) holds the one-scanline colour cache of that function
+    (the first ``na + 1``: stamps; then ``(na + 1, 3)`` float32 colours)."""
     hi_rows, wi = img.shape[0], img.shape[1]
     v0 = bi * view.band
     v1 = min(v0 + view.band, hi_rows)
@@ -580,6 +732,13 @@ def composite_band(bi, enc, view, img, bufs, links, dirties, counters):
     _start_band(img, link, v0, v1)
     zero_row = buf.shape[0] - 1
     na, nb, nc = enc.na, enc.nb, enc.nc
+    dirty = dirties[bi]
+    flat = dirty.reshape(-1)
+    cache = flat[flat.shape[0] - 4 * (na + 1):]  # after the decoded intervals' rows
+    stamp = cache[:na + 1]
+    line = cache[na + 1:].view(np.float32).reshape((na + 1, 3))
+    for i in range(na + 1):
+        stamp[i] = -2  # no row's key - 1 (keys are >= 0)
     unit = view.up == 1.0
     f1 = np.float32(1.0)
     for step in range(nc):
@@ -609,9 +768,21 @@ def composite_band(bi, enc, view, img, bufs, links, dirties, counters):
         w10 = fa_u * (f1 - fb_u)
         w01 = (f1 - fa_u) * fb_u
         w11 = fa_u * fb_u
+        # upsample 1: once a pixel of the band is opaque, composite straight from the voxel
+        # records (no slice buffer); before, decode the slice into the buffer
+        direct = False
+        if unit and view.skip_opaque:
+            for v in range(v0, v1):
+                if link[v - v0, link.shape[1] - 1] > 0:
+                    direct = True
+                    break
+        nd = 0
         for j in range(jlo, jhi + 1):
             if enc.run_ptr[w * nb + j + 1] > enc.run_ptr[w * nb + j]:
-                if not unit:  # upsample 1 composites straight from the records
+                if unit and not direct:
+                    nd = _decode_row_unit(enc, view, w, j, buf[j - base], cnt, di, dj, v0, v1,
+                                          link, dirty, nd, j - base)
+                elif not unit:
                     _decode_row(enc, view, w, j, buf[j - base], cnt, shift_a, shift_b, v0, v1,
                                 link)
         if unit:
@@ -645,8 +816,11 @@ def composite_band(bi, enc, view, img, bufs, links, dirties, counters):
                 if enc.run_ptr[s0 + (2 if with_j1 else 1)] == enc.run_ptr[s0]:
                     continue  # neither scanline has a run
             _row_spans(enc, view, w, j0, with_j1, not view.skip_runs, ulo, uhi, img_row, lrow,
-                       cnt, unit, di, w00, w10, w01, w11, shift_a, row0, row1, fb)
-        if not unit:
+                       cnt, unit, di, w00, w10, w01, w11, shift_a, row0, row1, fb, direct,
+                       line, stamp, step * (hi_rows + 1) + v)
+        if unit and not direct:
+            _clear_intervals(buf, dirty, nd)
+        elif not unit:
             for j in range(jlo, jhi + 1):
                 if enc.run_ptr[w * nb + j + 1] > enc.run_ptr[w * nb + j]:
                     _clear_row(enc, w, j, buf[j - base])
@@ -657,7 +831,7 @@ def composite(enc, view, img, bufs, links, dirties, counters):
     """Composite all slices into the intermediate image ``img`` (float32 ``(H, W, 4)``, need
     not be zeroed: each band zeroes its rows), one band of ``view.band`` rows per work item
     (``bufs``: all-zero slice buffers, left all zero, used for ``upsample`` > 1 only;
-    ``dirties``: unused),
+    ``dirties``: int32 ``(bands, n, 3)`` work space, ``3 n >= 4 (na + 1)``),
     to be run under ``numba.parallel_chunksize(1)`` (bands differ widely in work; the chunk
     size cannot be set in here without losing the on-disk cache)."""
     for bi in prange(bufs.shape[0]):

@@ -175,7 +175,7 @@ class ShearWarpPrepared:
         fresh memory (page faults). A render takes them and gives them back, so concurrent
         renders never share them; a render that fails does not give them back."""
         shapes = ((hi, wi, 4), (nbands, buf_rows, na + 1, 4), (nbands, band, wi + 2),
-                  (nbands, buf_rows * (na // 2 + 2), 3))
+                  (nbands, buf_rows * (na // 2 + 2) + (4 * (na + 1) + 2) // 3, 3))
         sizes = [int(np.prod(s)) for s in shapes]
         held, self.scratch = self.scratch, None
         if held is None or any(a.size < n for a, n in zip(held, sizes, strict=True)):
