@@ -18,7 +18,8 @@ from vrbench.kernels import compositing, sampling, shading, transfer
 
 # per-band counters
 C_COMPOSITED = 0   # resampled slice samples with opacity > 0 blended into a pixel
-C_PROJECTED = 1    # non-transparent voxels decoded (shaded, premultiplied) for a slice band
+C_PROJECTED = 1    # non-transparent voxels decoded (shaded, premultiplied) for a slice band;
+#                    upsample 1 (shaded on the fly): samples whose four voxels were shaded
 C_PIXELS_SKIPPED = 2  # opaque intermediate pixels jumped over inside a voxel run's span
 C_OPAQUE = 3       # intermediate pixels that reached max_ray_opacity
 N_COUNTERS = 4
@@ -290,6 +291,85 @@ def _decode_row(enc, view, w, j, row, counters, shift_a, shift_b, v0, v1, link):
 
 
 @njit(cache=True, error_model="numpy", inline="always")
+def _clear_row(enc, w, j, row):
+    s = w * enc.nb + j
+    for r in range(enc.run_ptr[s], enc.run_ptr[s + 1]):
+        for i in range(enc.runs[r, 0], enc.runs[r, 1]):
+            row[i, 0] = 0.0
+            row[i, 1] = 0.0
+            row[i, 2] = 0.0
+            row[i, 3] = 0.0
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _quantise8(x):
+    return np.float32(math.floor(x * np.float32(255.0) + np.float32(0.5)) / np.float32(255.0))
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _blend(img_row, u, sr, sg, sb, sa, quant8, max_opacity):
+    """Composite the resampled sample ``(sr, sg, sb, sa)`` (opacity-weighted, opacity already
+    corrected for the slice distance), ``sa > 0``, behind intermediate pixel ``u``; whether
+    the pixel is now opaque."""
+    inv = np.float32(1.0) / sa
+    cr, cg, cb, ca = compositing.over_front_to_back(
+        img_row[u, 0], img_row[u, 1], img_row[u, 2], img_row[u, 3], sr * inv, sg * inv,
+        sb * inv, sa)
+    if quant8:
+        cr = _quantise8(cr)
+        cg = _quantise8(cg)
+        cb = _quantise8(cb)
+        ca = _quantise8(ca)
+    img_row[u, 0] = cr
+    img_row[u, 1] = cg
+    img_row[u, 2] = cb
+    img_row[u, 3] = ca
+    return compositing.terminated(ca, max_opacity)
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _composite_span(view, p, q, shift_a, row0, row1, fb, img_row, link, counters):
+    """Composite the resampled slice into the intermediate pixels ``p .. q`` of one row."""
+    f0 = np.float32(0.0)
+    f1 = np.float32(1.0)
+    gb = f1 - fb
+    u = _find(link, p) if view.skip_opaque else p
+    if view.skip_opaque:
+        counters[C_PIXELS_SKIPPED] += u - p
+    done = 0
+    while u <= q:
+        a_ = u * view.inv_up + shift_a
+        i0 = int(a_)
+        fa = np.float32(a_ - i0)
+        ga = f1 - fa
+        w00 = ga * gb
+        w10 = fa * gb
+        w01 = ga * fb
+        w11 = fa * fb
+        sa = (w00 * row0[i0, 3] + w10 * row0[i0 + 1, 3] + w01 * row1[i0, 3]
+              + w11 * row1[i0 + 1, 3])
+        if sa > f0 and img_row[u, 3] < view.max_opacity:
+            sr = (w00 * row0[i0, 0] + w10 * row0[i0 + 1, 0] + w01 * row1[i0, 0]
+                  + w11 * row1[i0 + 1, 0])
+            sg = (w00 * row0[i0, 1] + w10 * row0[i0 + 1, 1] + w01 * row1[i0, 1]
+                  + w11 * row1[i0 + 1, 1])
+            sb = (w00 * row0[i0, 2] + w10 * row0[i0 + 1, 2] + w01 * row1[i0, 2]
+                  + w11 * row1[i0 + 1, 2])
+            done += 1
+            if _blend(img_row, u, sr, sg, sb, sa, view.quant8, view.max_opacity):
+                counters[C_OPAQUE] += 1
+                if view.skip_opaque:
+                    link[u] = u + 1
+                    link[link.shape[0] - 1] += 1
+        u += 1
+        if view.skip_opaque and link[u] != u:
+            nxt = _find(link, u)
+            counters[C_PIXELS_SKIPPED] += nxt - u
+            u = nxt
+    counters[C_COMPOSITED] += done
+
+
+@njit(cache=True, error_model="numpy", inline="always")
 def _next_open(link, u):
     """:func:`_find` with the common case (``u`` itself open) first."""
     return u if link[u] == u else _find(link, u)
@@ -377,85 +457,6 @@ def _clear_intervals(buf, dirty, nd):
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def _clear_row(enc, w, j, row):
-    s = w * enc.nb + j
-    for r in range(enc.run_ptr[s], enc.run_ptr[s + 1]):
-        for i in range(enc.runs[r, 0], enc.runs[r, 1]):
-            row[i, 0] = 0.0
-            row[i, 1] = 0.0
-            row[i, 2] = 0.0
-            row[i, 3] = 0.0
-
-
-@njit(cache=True, error_model="numpy", inline="always")
-def _quantise8(x):
-    return np.float32(math.floor(x * np.float32(255.0) + np.float32(0.5)) / np.float32(255.0))
-
-
-@njit(cache=True, error_model="numpy", inline="always")
-def _blend(img_row, u, sr, sg, sb, sa, quant8, max_opacity):
-    """Composite the resampled sample ``(sr, sg, sb, sa)`` (opacity-weighted, opacity already
-    corrected for the slice distance), ``sa > 0``, behind intermediate pixel ``u``; whether
-    the pixel is now opaque."""
-    inv = np.float32(1.0) / sa
-    cr, cg, cb, ca = compositing.over_front_to_back(
-        img_row[u, 0], img_row[u, 1], img_row[u, 2], img_row[u, 3], sr * inv, sg * inv,
-        sb * inv, sa)
-    if quant8:
-        cr = _quantise8(cr)
-        cg = _quantise8(cg)
-        cb = _quantise8(cb)
-        ca = _quantise8(ca)
-    img_row[u, 0] = cr
-    img_row[u, 1] = cg
-    img_row[u, 2] = cb
-    img_row[u, 3] = ca
-    return compositing.terminated(ca, max_opacity)
-
-
-@njit(cache=True, error_model="numpy", inline="always")
-def _composite_span(view, p, q, shift_a, row0, row1, fb, img_row, link, counters):
-    """Composite the resampled slice into the intermediate pixels ``p .. q`` of one row."""
-    f0 = np.float32(0.0)
-    f1 = np.float32(1.0)
-    gb = f1 - fb
-    u = _find(link, p) if view.skip_opaque else p
-    if view.skip_opaque:
-        counters[C_PIXELS_SKIPPED] += u - p
-    done = 0
-    while u <= q:
-        a_ = u * view.inv_up + shift_a
-        i0 = int(a_)
-        fa = np.float32(a_ - i0)
-        ga = f1 - fa
-        w00 = ga * gb
-        w10 = fa * gb
-        w01 = ga * fb
-        w11 = fa * fb
-        sa = (w00 * row0[i0, 3] + w10 * row0[i0 + 1, 3] + w01 * row1[i0, 3]
-              + w11 * row1[i0 + 1, 3])
-        if sa > f0 and img_row[u, 3] < view.max_opacity:
-            sr = (w00 * row0[i0, 0] + w10 * row0[i0 + 1, 0] + w01 * row1[i0, 0]
-                  + w11 * row1[i0 + 1, 0])
-            sg = (w00 * row0[i0, 1] + w10 * row0[i0 + 1, 1] + w01 * row1[i0, 1]
-                  + w11 * row1[i0 + 1, 1])
-            sb = (w00 * row0[i0, 2] + w10 * row0[i0 + 1, 2] + w01 * row1[i0, 2]
-                  + w11 * row1[i0 + 1, 2])
-            done += 1
-            if _blend(img_row, u, sr, sg, sb, sa, view.quant8, view.max_opacity):
-                counters[C_OPAQUE] += 1
-                if view.skip_opaque:
-                    link[u] = u + 1
-                    link[link.shape[0] - 1] += 1
-        u += 1
-        if view.skip_opaque and link[u] != u:
-            nxt = _find(link, u)
-            counters[C_PIXELS_SKIPPED] += nxt - u
-            u = nxt
-    counters[C_COMPOSITED] += done
-
-
-@njit(cache=True, error_model="numpy", inline="always")
 def _composite_span_unit(view, p, q, di, w00, w10, w01, w11, row0, row1, img_row, link,
                          counters):
     """:func:`_composite_span` for ``upsample`` 1: pixel ``u`` reads voxels ``u + di`` and
@@ -491,6 +492,135 @@ def _composite_span_unit(view, p, q, di, w00, w10, w01, w11, row0, row1, img_row
 
 
 @njit(cache=True, error_model="numpy", inline="always")
+def _tap(enc, classes, r, re_, i):
+    """Voxel ``i`` of a scanline whose runs are ``r .. re_ - 1`` (``r``: the first run not
+    wholly before ``i``; ``i`` never decreases between calls): the advanced ``r``, the
+    voxel's corrected opacity, class and normal index (0, 0, 0 outside every run)."""
+    while r < re_ and enc.runs[r, 1] <= i:
+        r += 1
+    if r < re_ and enc.runs[r, 0] <= i:
+        rec = enc.voxels[enc.run_vox[r] + i - enc.runs[r, 0]]
+        c = np.int64(rec >> 16)
+        return r, classes[c, 0], c, np.int64(rec & 0xFFFF)
+    return r, classes[0, 0] * np.float32(0.0), np.int64(0), np.int64(0)
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _shaded(classes, shade, a, c, t, k):
+    """Channel ``k`` (0-2) of a voxel of class ``c``, normal ``t``, corrected opacity ``a``,
+    opacity-weighted (what :func:`_decode_voxel` stores)."""
+    return a * (classes[c, 1 + k] * shade[t, k] + shade[t, 4 + k])
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _composite_span_direct(enc, view, p, q, di, w00, w10, w01, w11, r0, r0e, r1, r1e,
+                           img_row, link, counters, line, stamp, key):
+    """Composite the slice into the intermediate pixels ``p .. q`` of one row, ``upsample`` 1
+    (the slice's constant bilinear weights ``w00 .. w11``), reading the voxels straight from
+    the records of the two scanlines (runs ``r0 .. r0e - 1`` and ``r1 .. r1e - 1``; an empty
+    range: a scanline the pixels do not read) and shading them on the fly, with no slice
+    buffer: pixel ``u`` reads voxels ``u + di`` and ``u + di + 1``; the right taps of a pixel
+    are the left taps of the next (their colours too, where the last pixel was composited).
+    The colours shaded for the lower scanline's voxels are kept in ``line[i]`` with
+    ``stamp[i] = key`` (this row's key, >= 0; the row above's is ``key - 1``; -3: the row has
+    no lower scanline, keep nothing), so that the next row, whose upper scanline it is, reads
+    them instead of shading them again. Returns the
+    advanced run cursors."""
+    f0 = np.float32(0.0)
+    classes = view.classes
+    shade = view.shade
+    u = _find(link, p) if view.skip_opaque else p
+    if view.skip_opaque:
+        counters[C_PIXELS_SKIPPED] += u - p
+    done = 0
+    prev = p - 2
+    a00 = f0
+    a01 = f0
+    c00 = 0
+    c01 = 0
+    t00 = 0
+    t01 = 0
+    a10 = f0
+    a11 = f0
+    c10 = 0
+    c11 = 0
+    t10 = 0
+    t11 = 0
+    have = False  # x10*, x11*: the right taps' colours of pixel prev
+    x10r = x10g = x10b = x11r = x11g = x11b = f0
+    while u <= q:
+        i0 = u + di
+        carried = u == prev + 1
+        if carried:
+            a00, c00, t00 = a10, c10, t10
+            a01, c01, t01 = a11, c11, t11
+        else:
+            r0, a00, c00, t00 = _tap(enc, classes, r0, r0e, i0)
+            r1, a01, c01, t01 = _tap(enc, classes, r1, r1e, i0)
+        r0, a10, c10, t10 = _tap(enc, classes, r0, r0e, i0 + 1)
+        r1, a11, c11, t11 = _tap(enc, classes, r1, r1e, i0 + 1)
+        prev = u
+        sa = w00 * a00 + w10 * a10 + w01 * a01 + w11 * a11
+        if sa > f0 and img_row[u, 3] < view.max_opacity:
+            kp = key - 1
+            if carried and have:  # the left taps' colours: the last pixel's right taps'
+                x00r, x00g, x00b = x10r, x10g, x10b
+                x01r, x01g, x01b = x11r, x11g, x11b
+            else:
+                if stamp[i0] == kp:
+                    x00r = line[i0, 0]
+                    x00g = line[i0, 1]
+                    x00b = line[i0, 2]
+                else:
+                    x00r = _shaded(classes, shade, a00, c00, t00, 0)
+                    x00g = _shaded(classes, shade, a00, c00, t00, 1)
+                    x00b = _shaded(classes, shade, a00, c00, t00, 2)
+                x01r = _shaded(classes, shade, a01, c01, t01, 0)
+                x01g = _shaded(classes, shade, a01, c01, t01, 1)
+                x01b = _shaded(classes, shade, a01, c01, t01, 2)
+                line[i0, 0] = x01r
+                line[i0, 1] = x01g
+                line[i0, 2] = x01b
+                stamp[i0] = key
+            i1 = i0 + 1
+            if stamp[i1] == kp:
+                x10r = line[i1, 0]
+                x10g = line[i1, 1]
+                x10b = line[i1, 2]
+            else:
+                x10r = _shaded(classes, shade, a10, c10, t10, 0)
+                x10g = _shaded(classes, shade, a10, c10, t10, 1)
+                x10b = _shaded(classes, shade, a10, c10, t10, 2)
+            x11r = _shaded(classes, shade, a11, c11, t11, 0)
+            x11g = _shaded(classes, shade, a11, c11, t11, 1)
+            x11b = _shaded(classes, shade, a11, c11, t11, 2)
+            line[i1, 0] = x11r
+            line[i1, 1] = x11g
+            line[i1, 2] = x11b
+            stamp[i1] = key
+            have = True
+            sr = w00 * x00r + w10 * x10r + w01 * x01r + w11 * x11r
+            sg = w00 * x00g + w10 * x10g + w01 * x01g + w11 * x11g
+            sb = w00 * x00b + w10 * x10b + w01 * x01b + w11 * x11b
+            done += 1
+            if _blend(img_row, u, sr, sg, sb, sa, view.quant8, view.max_opacity):
+                counters[C_OPAQUE] += 1
+                if view.skip_opaque:
+                    link[u] = u + 1
+                    link[link.shape[0] - 1] += 1
+        else:
+            have = False
+        u += 1
+        if view.skip_opaque and link[u] != u:
+            nxt = _find(link, u)
+            counters[C_PIXELS_SKIPPED] += nxt - u
+            u = nxt
+    counters[C_COMPOSITED] += done
+    counters[C_PROJECTED] += done
+    return r0, r1
+
+
+@njit(cache=True, error_model="numpy", inline="always")
 def _pixel_span(view, s, e, shift_a):
     """Intermediate columns whose bilinear footprint in the slice touches voxels ``[s, e)``."""
     lo = int(math.ceil((s - 1 - shift_a) * view.up))
@@ -514,7 +644,7 @@ def _start_band(img, link, v0, v1):
 
 @njit(cache=True, error_model="numpy", inline="always")
 def _row_spans(enc, view, w, j0, with_j1, whole, ulo, uhi, img_row, lrow, cnt, unit, di,
-               w00, w10, w01, w11, shift_a, row0, row1, fb):
+               w00, w10, w01, w11, shift_a, row0, row1, fb, direct, line, stamp, key):
     """Composite one intermediate row for slice ``w``: pixels ``ulo .. uhi`` where ``whole``,
     else the pixel spans of the runs of scanlines ``j0`` (and ``j0 + 1`` where ``with_j1``),
     merged where they overlap. A run ``[s, e)`` reaches pixels ``s - 1 - di .. e - 1 - di``
@@ -536,6 +666,15 @@ def _row_spans(enc, view, w, j0, with_j1, whole, ulo, uhi, img_row, lrow, cnt, u
     else:
         r1 = 0
         r1e = 0
+    # the direct path's run cursors into scanlines j0 and j0 + 1
+    d0 = enc.run_ptr[s0]
+    d0e = enc.run_ptr[s0 + 1]
+    if with_j1:
+        d1 = enc.run_ptr[s0 + 1]
+        d1e = enc.run_ptr[s0 + 2]
+    else:
+        d1 = 0
+        d1e = 0
     finished = False
     while not finished:
         if r0 < r0e or r1 < r1e:
@@ -564,9 +703,13 @@ def _row_spans(enc, view, w, j0, with_j1, whole, ulo, uhi, img_row, lrow, cnt, u
             hi_ = min(cur_hi, uhi)
             finished = True
         if lo_ <= hi_:
-            if unit:
+            if unit and not direct:
                 _composite_span_unit(view, lo_, hi_, di, w00, w10, w01, w11, row0, row1,
                                      img_row, lrow, cnt)
+            elif unit:
+                d0, d1 = _composite_span_direct(enc, view, lo_, hi_, di, w00, w10, w01, w11,
+                                                d0, d0e, d1, d1e, img_row, lrow, cnt, line,
+                                                stamp, key if with_j1 else -3)
             else:
                 _composite_span(view, lo_, hi_, shift_a, row0, row1, fb, img_row, lrow, cnt)
 
@@ -575,18 +718,27 @@ def _row_spans(enc, view, w, j0, with_j1, whole, ulo, uhi, img_row, lrow, cnt, u
 def composite_band(bi, enc, view, img, bufs, links, dirties, counters):
     """Composite every slice, front to back, into the intermediate rows of band ``bi`` (the
     rows and skip links are reset first). The band's slice buffer ``bufs[bi]`` must be all
-    zero and is left so: every voxel decoded into it for a slice is cleared after the slice
-    (``dirties[bi]`` lists them for ``upsample`` 1)."""
+    zero and is left so: every voxel decoded into it for a slice is cleared after the slice.
+    With ``upsample`` 1 the slice buffer is not used: the pixels are composited straight from
+    the voxel records (:func:`_composite_span_direct`), and the band's ``dirties[bi]`` (int32,
+    at least ``4 * (na + 1)`` entries) holds the one-scanline colour cache of that function
+    (the first ``na + 1``: stamps; then ``(na + 1, 3)`` float32 colours)."""
     hi_rows, wi = img.shape[0], img.shape[1]
     v0 = bi * view.band
     v1 = min(v0 + view.band, hi_rows)
     buf = bufs[bi]
     link = links[bi]
     cnt = counters[bi]
-    dirty = dirties[bi]
     _start_band(img, link, v0, v1)
     zero_row = buf.shape[0] - 1
     na, nb, nc = enc.na, enc.nb, enc.nc
+    dirty = dirties[bi]
+    flat = dirty.reshape(-1)
+    cache = flat[flat.shape[0] - 4 * (na + 1):]  # after the decoded intervals' rows
+    stamp = cache[:na + 1]
+    line = cache[na + 1:].view(np.float32).reshape((na + 1, 3))
+    for i in range(na + 1):
+        stamp[i] = -2  # no row's key - 1 (keys are >= 0)
     unit = view.up == 1.0
     f1 = np.float32(1.0)
     for step in range(nc):
@@ -616,13 +768,21 @@ def composite_band(bi, enc, view, img, bufs, links, dirties, counters):
         w10 = fa_u * (f1 - fb_u)
         w01 = (f1 - fa_u) * fb_u
         w11 = fa_u * fb_u
+        # upsample 1: once a pixel of the band is opaque, composite straight from the voxel
+        # records (no slice buffer); before, decode the slice into the buffer
+        direct = False
+        if unit and view.skip_opaque:
+            for v in range(v0, v1):
+                if link[v - v0, link.shape[1] - 1] > 0:
+                    direct = True
+                    break
         nd = 0
         for j in range(jlo, jhi + 1):
             if enc.run_ptr[w * nb + j + 1] > enc.run_ptr[w * nb + j]:
-                if unit:
+                if unit and not direct:
                     nd = _decode_row_unit(enc, view, w, j, buf[j - base], cnt, di, dj, v0, v1,
                                           link, dirty, nd, j - base)
-                else:
+                elif not unit:
                     _decode_row(enc, view, w, j, buf[j - base], cnt, shift_a, shift_b, v0, v1,
                                 link)
         if unit:
@@ -656,10 +816,11 @@ def composite_band(bi, enc, view, img, bufs, links, dirties, counters):
                 if enc.run_ptr[s0 + (2 if with_j1 else 1)] == enc.run_ptr[s0]:
                     continue  # neither scanline has a run
             _row_spans(enc, view, w, j0, with_j1, not view.skip_runs, ulo, uhi, img_row, lrow,
-                       cnt, unit, di, w00, w10, w01, w11, shift_a, row0, row1, fb)
-        if unit:
+                       cnt, unit, di, w00, w10, w01, w11, shift_a, row0, row1, fb, direct,
+                       line, stamp, step * (hi_rows + 1) + v)
+        if unit and not direct:
             _clear_intervals(buf, dirty, nd)
-        else:
+        elif not unit:
             for j in range(jlo, jhi + 1):
                 if enc.run_ptr[w * nb + j + 1] > enc.run_ptr[w * nb + j]:
                     _clear_row(enc, w, j, buf[j - base])
@@ -669,8 +830,8 @@ def composite_band(bi, enc, view, img, bufs, links, dirties, counters):
 def composite(enc, view, img, bufs, links, dirties, counters):
     """Composite all slices into the intermediate image ``img`` (float32 ``(H, W, 4)``, need
     not be zeroed: each band zeroes its rows), one band of ``view.band`` rows per work item
-    (``bufs``: all-zero slice buffers, left all zero; ``dirties``: int32 ``(bands, n, 3)``
-    work space for the decoded intervals),
+    (``bufs``: all-zero slice buffers, left all zero, used for ``upsample`` > 1 only;
+    ``dirties``: int32 ``(bands, n, 3)`` work space, ``3 n >= 4 (na + 1)``),
     to be run under ``numba.parallel_chunksize(1)`` (bands differ widely in work; the chunk
     size cannot be set in here without losing the on-disk cache)."""
     for bi in prange(bufs.shape[0]):
