@@ -94,8 +94,8 @@ def renderer_code(registry, names) -> dict[str, str]:
 
 def find_stale_rows(rows: pd.DataFrame, plan, previous: dict[str, Any],
                     registry) -> StaleRows:
-    """The rows of ``rows`` (an earlier run's table) whose renderer's resolved parameters or
-    distribution version no longer match what ``plan`` resolves to.
+    """The rows of ``rows`` (an earlier run's table) whose renderer's resolved parameters,
+    distribution version or code no longer match what ``plan`` resolves to.
 
     A row is stale when its renderer is in the plan (and installed here) and either its
     ``params`` are none of the renderer's planned parameter points, or the renderer's
@@ -122,15 +122,17 @@ def find_stale_rows(rows: pd.DataFrame, plan, previous: dict[str, Any],
         if bad_params.any():
             what += _param_changes(set(sub.loc[bad_params, "params"].astype(str)),
                                    planned[name])
-        bad = bad_params
+        # a changed version or code makes every row of the renderer stale
         dist, version = _distribution(registry, str(name))
         old_version = packages.get(dist) if dist else None
+        whole = None
         if dist and dist in packages and old_version != version:
-            what.append(f"distribution {dist} {old_version} -> {version}")
-            bad = pd.Series(True, index=sub.index)
+            whole = f"distribution {dist} {old_version} -> {version}"
         elif name in old_code and name in code and old_code[name] != code[name]:
-            what.append(f"its code changed (source digest {old_code[name]} -> {code[name]})")
-            bad = pd.Series(True, index=sub.index)
+            whole = f"its code changed (source digest {old_code[name]} -> {code[name]})"
+        if whole:
+            what.append(whole)
+        bad = pd.Series(True, index=sub.index) if whole else bad_params
         if bad.any():
             mask.loc[bad[bad].index] = True
             found.changes[str(name)] = what
