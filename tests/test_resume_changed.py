@@ -11,6 +11,7 @@ import json
 from pathlib import Path
 
 import pytest
+from shell_scene import SCENARIO
 
 from vrbench.results import read_results
 from vrbench.runner import RunError, run_sweep
@@ -41,18 +42,6 @@ class Level(Renderer):
         img[..., 3] = 1.0
         return RenderOutput(img, {{}})
 '''
-
-SCENARIO = """\
-schema_version = 1
-name = "iso/shell"
-[data]
-dataset = "sphere_shell"
-params = { resolution = 16 }
-[classification]
-domain = [0.0, 1.0]
-opacity = [[0.1, 0.0], [1.0, 0.3]]
-color = [[0.0, 0.2, 0.5, 1.0], [1.0, 1.0, 0.8, 0.2]]
-"""
 
 SWEEP = """\
 schema_version = 1
