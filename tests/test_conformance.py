@@ -352,6 +352,20 @@ def test_unavailable_renderer_can_be_skipped(vrbench_check_renderer):
     assert report.skipped and "libfoo1" in report.skipped and report.frames == 0
 
 
+@pytest.mark.parametrize("kit", ["frames", "properties"])
+def test_a_renderer_that_cannot_be_constructed_fails_both_kits_with_the_reason(kit):
+    from vrbench.conformance_properties import check_renderer_properties
+
+    class NeedsArguments(NumpyRaymarcher):
+        def __init__(self):
+            raise RuntimeError("no licence server at port 27000")
+
+    run = check_renderer if kit == "frames" else check_renderer_properties
+    with pytest.raises(AssertionError, match="constructs with no arguments") as info:
+        run(NeedsArguments)
+    assert "no licence server at port 27000" in str(info.value)
+
+
 def test_unknown_name_fails_with_the_registry_hint():
     with pytest.raises(AssertionError, match="Did you mean 'raycast'"):
         check_renderer("raycats")

@@ -66,6 +66,7 @@ from vrbench.scenario import Scenario, scenario_from_dict
 from vrbench.testing import (
     EMPTY_TOLERANCE,
     CheckReport,
+    _available_instance,
     _CallThread,
     _check_contract,
     _check_frame,
@@ -675,21 +676,8 @@ def _run(renderer, params, registry, allow_unavailable, max_examples, seed, incl
         check(f.check, False, f.message)
     if p is None or scratch.report.failures:
         return  # the scenes below rely on the contract (capabilities, params)
-    try:
-        reason = cls.unavailable_reason()
-    except Exception as exc:
-        check("unavailable_reason() does not raise", False, _describe_exception(exc))
-        return
-    if reason is not None:
-        report.skipped = f"unavailable here: {reason}"
-        check("available here", allow_unavailable,
-              f"unavailable_reason() says: {reason} (install what it names, or pass "
-              "allow_unavailable=True to skip)")
-        return
-    try:
-        instance = cls()
-    except Exception as exc:
-        check("constructs with no arguments", False, _describe_exception(exc))
+    instance = _available_instance(cls, allow_unavailable, check, report, "the scenes")
+    if instance is None:
         return
     thread = _CallThread()
     runner = _Runner(cls, instance, p, report, thread, timeout_s)

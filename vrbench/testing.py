@@ -862,6 +862,31 @@ def check_renderer(renderer: str | type[Renderer], *, params: dict | None = None
     return report
 
 
+def _available_instance(cls: type[Renderer], allow_unavailable: bool, check: _Checker,
+                        report: CheckReport, skipped_what: str) -> Renderer | None:
+    """An instance of ``cls`` when it is available here and constructs with no arguments.
+
+    Otherwise ``None``, with the failed check recorded (an unavailable renderer sets
+    ``report.skipped`` and fails only when ``allow_unavailable`` is false).
+    """
+    try:
+        reason = cls.unavailable_reason()
+    except Exception as exc:
+        check("unavailable_reason() does not raise", False, _describe_exception(exc))
+        return None
+    if reason is not None:
+        report.skipped = f"unavailable here: {reason}"
+        check("available here", allow_unavailable,
+              f"unavailable_reason() says: {reason} (install what it names, or pass "
+              f"allow_unavailable=True to skip {skipped_what})")
+        return None
+    try:
+        return cls()
+    except Exception as exc:
+        check("constructs with no arguments", False, _describe_exception(exc))
+        return None
+
+
 def _run_checks(renderer, params, registry, allow_unavailable, views, check: _Checker,
                 report: CheckReport, timeout_s: float) -> None:
     cls = _resolve(renderer, registry, check)
@@ -871,21 +896,8 @@ def _run_checks(renderer, params, registry, allow_unavailable, views, check: _Ch
     p = _check_contract(cls, params, check)
     if p is None:
         return
-    try:
-        reason = cls.unavailable_reason()
-    except Exception as exc:
-        check("unavailable_reason() does not raise", False, _describe_exception(exc))
-        return
-    if reason is not None:
-        report.skipped = f"unavailable here: {reason}"
-        check("available here", allow_unavailable,
-              f"unavailable_reason() says: {reason} (install what it names, or pass "
-              "allow_unavailable=True to skip the frame checks)")
-        return
-    try:
-        instance = cls()
-    except Exception as exc:
-        check("constructs with no arguments", False, _describe_exception(exc))
+    instance = _available_instance(cls, allow_unavailable, check, report, "the frame checks")
+    if instance is None:
         return
 
     volume = sphere_volume()
