@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import pytest
-from shell_scene import SCENARIO
+from shell_scene import SCENARIO, shell_sweep
 
 from vrbench.cli import main
 from vrbench.htmlreport import write_html_report
@@ -26,26 +26,7 @@ from vrbench.htmlreport.tradeoff import pareto_mask
 from vrbench.results import read_results, write_manifest, write_results
 from vrbench.runner import run_sweep
 
-SWEEP = """\
-schema_version = 1
-name = "tiny-report"
-scenarios = ["shell.toml"]
-magnifications = [1.0, 2.0]
-image_sizes = [24, 32]
-repeats = 1
-[reference]
-renderer = "raycast"
-params = { step = 0.25 }
-[[renderers]]
-name = "raycast"
-params = { step = [1.0, 0.5] }
-[[views]]
-name = "a"
-direction = [0.835039249301617, 0.538910542058809, -0.110837176902298]
-[[views]]
-name = "b"
-direction = [0.0, 0.0, 1.0]
-"""
+SWEEP = shell_sweep("tiny-report", magnifications=[1.0, 2.0], image_sizes=[24, 32])
 
 
 @pytest.fixture(scope="module")

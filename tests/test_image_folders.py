@@ -15,7 +15,7 @@ import shutil
 from pathlib import Path
 
 import pytest
-from shell_scene import SCENARIO
+from shell_scene import SCENARIO, shell_sweep
 
 from vrbench.case_images import MAX_PARAMS_NAME, image_folder, params_slug
 from vrbench.htmlreport.data import load_run
@@ -65,26 +65,7 @@ def test_clashing_readable_names_fall_back_to_hashes():
     assert c.image_folder == "r-x=3"
 
 
-SWEEP = """\
-schema_version = 1
-name = "tiny-folders"
-scenarios = ["shell.toml"]
-magnifications = [1.0]
-image_sizes = [16, 24]
-repeats = 1
-[reference]
-renderer = "raycast"
-params = { step = 0.25 }
-[[renderers]]
-name = "raycast"
-params = { step = [1.0, 0.5] }
-[[views]]
-name = "a"
-direction = [0.835039249301617, 0.538910542058809, -0.110837176902298]
-[[views]]
-name = "b"
-direction = [0.0, 0.0, 1.0]
-"""
+SWEEP = shell_sweep("tiny-folders")
 
 
 @pytest.fixture

@@ -14,7 +14,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from shell_scene import SCENARIO
+from shell_scene import SCENARIO, shell_sweep
 
 from vrbench.advise import AdviseError, advise
 from vrbench.cli import main
@@ -25,25 +25,6 @@ from vrbench.runner import RunError, run_sweep
 from vrbench.scenario import ScenarioError
 from vrbench.sweep import sweep_from_dict, sweep_hash
 
-SWEEP = """\
-schema_version = 1
-name = "tiny-timing"
-scenarios = ["shell.toml"]
-magnifications = [1.0]
-image_sizes = [16, 24]
-repeats = 1
-{reference}
-[[renderers]]
-name = "raycast"
-params = {{ step = [1.0, 0.5] }}
-[[views]]
-name = "a"
-direction = [0.835039249301617, 0.538910542058809, -0.110837176902298]
-[[views]]
-name = "b"
-direction = [0.0, 0.0, 1.0]
-"""
-WITH_REFERENCE = '[reference]\nrenderer = "raycast"\nparams = { step = 0.25 }'
 METRICS = ["rmse", "psnr", "ssim", "flip"]
 
 
@@ -53,8 +34,8 @@ def runs(tmp_path_factory) -> dict[str, Path]:
     sweep with a reference run with ``--no-reference`` through the CLI (worker processes)."""
     root = tmp_path_factory.mktemp("timing_only")
     (root / "shell.toml").write_text(SCENARIO)
-    (root / "timing.toml").write_text(SWEEP.format(reference="reference = false"))
-    (root / "with_ref.toml").write_text(SWEEP.format(reference=WITH_REFERENCE))
+    (root / "timing.toml").write_text(shell_sweep("tiny-timing", reference="reference = false"))
+    (root / "with_ref.toml").write_text(shell_sweep("tiny-timing"))
     refs = root / "refs"
     run_sweep(root / "timing.toml", root / "timing", reference_dir=refs, progress=False,
               isolation=False)
