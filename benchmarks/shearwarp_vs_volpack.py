@@ -18,6 +18,10 @@ all views) RMSE and FLIP of each renderer against the ``reference`` renderer at 
 
 ``--cached-references-only`` compares only the views whose reference is already cached (the
 JSON's ``error_views`` lists them) and renders none, which keeps a full run to minutes.
+``--reference-cache`` may name several caches (searched in order; a missing reference is
+rendered into the first). ``--no-timing`` measures errors only: each renderer (shearwarp at
+one thread, VolPack) is prepared once and renders each view once, nothing is timed and the
+JSON has no frame times or ratios.
 
 Usage::
 
@@ -37,6 +41,8 @@ import subprocess
 import sys
 import time
 from pathlib import Path
+
+import numpy as np
 
 HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))
@@ -75,8 +81,11 @@ def _parse_args(argv):
     p.add_argument("--param", action="append", default=[], metavar="KEY=VALUE",
                    help="shearwarp parameter (repeatable; values are JSON)")
     p.add_argument("--no-reference", action="store_true")
-    p.add_argument("--reference-cache", type=Path, default=None, metavar="DIR",
-                   help="reference image cache (default: $VRBENCH_CACHE/references)")
+    p.add_argument("--reference-cache", type=Path, nargs="+", default=None, metavar="DIR",
+                   help="reference image cache(s), searched in order; missing references "
+                        "are rendered into the first (default: $VRBENCH_CACHE/references)")
+    p.add_argument("--no-timing", action="store_true",
+                   help="errors only: render each view once per renderer, time nothing")
     p.add_argument("--cached-references-only", action="store_true",
                    help="compare only the views whose reference is already in the cache "
                         "(render none; the JSON says which views were compared)")
@@ -86,7 +95,21 @@ def _parse_args(argv):
 
 def _reference_images(volume, scenario, cameras, size, cache_dir=None, cached_only=False):
     """The reference images of ``cameras`` (``None`` for a view not cached, with
-    ``cached_only``), rendered and cached where missing."""
+    ``cached_only``), rendered and cached where missing. ``cache_dir`` is one directory or a
+    list searched in order (a rendered image goes into the first)."""
+    if isinstance(cache_dir, (list, tuple)):
+        images = [None] * len(cameras)
+        for d in [*cache_dir, None] if not cached_only else cache_dir:
+            todo = [v for v, img in enumerate(images) if img is None]
+            if not todo:
+                break
+            # the pass after the caches renders what none holds, into the first one
+            found = _reference_images(volume, scenario, [cameras[v] for v in todo], size,
+                                      cache_dir[0] if d is None and cache_dir else d,
+                                      d is not None)
+            for v, img in zip(todo, found, strict=True):
+                images[v] = img
+        return images
     from vrbench.plugins import default_renderer_registry
     from vrbench.reference_cache import (
         ReferenceCache,
@@ -125,7 +148,6 @@ def run_scene(scene, args) -> dict:
     from _bench_support import load_volume, parse_key_values, time_renderers
 
     from vrbench.camera import Camera
-    from vrbench.metrics import compare_images
     from vrbench.plugins import default_renderer_registry
     from vrbench.scenario import load_scenario
     from vrbench.views import random_views
@@ -142,10 +164,17 @@ def run_scene(scene, args) -> dict:
     params = {"shearwarp-1t": sw_params, "shearwarp-2t": sw_params,
               "volpack": vp.make_params({})}
     print(f"[{scene}] {volume.dims} spacing {volume.spacing}", flush=True)
-    timings = time_renderers(renderers, volume, scenario, params, cameras, args.size,
-                             args.size, args.repeats)
     rec = {"scene": scene, "shape_zyx": list(volume.shape), "spacing": list(volume.spacing),
            "views": len(cameras), "renderers": {}}
+    if args.no_timing:
+        timings = _render_once({k: renderers[k] for k in ("shearwarp-1t", "volpack")},
+                               volume, scenario, params, cameras, args.size)
+        for name in timings:
+            rec["renderers"][name] = {"params": params[name].model_dump(mode="json")}
+        _add_errors(rec, timings, volume, scenario, cameras, args)
+        return rec
+    timings = time_renderers(renderers, volume, scenario, params, cameras, args.size,
+                             args.size, args.repeats)
     prep = sw().prepare(volume, scenario, sw_params)
     rec["shearwarp_encoding_bytes"] = prep.nbytes
     rec["raw_float32_bytes"] = int(volume.data.size * 4)
@@ -172,6 +201,28 @@ def run_scene(scene, args) -> dict:
         rec[f"paired_ratio_{name}_over_volpack"] = statistics.median(ratios)
         print(f"  {name} / volpack: median paired ratio {statistics.median(ratios):.3f}",
               flush=True)
+    _add_errors(rec, timings, volume, scenario, cameras, args)
+    return rec
+
+
+def _render_once(renderers, volume, scenario, params, cameras, size) -> dict:
+    """Each renderer prepared once and rendering each view once (``--no-timing``): objects
+    with the rendered ``images`` per view, as :class:`_bench_support.Timing` has them."""
+    from types import SimpleNamespace
+
+    out = {}
+    for name, renderer in renderers.items():
+        prepared = renderer.prepare(volume, scenario, params[name])
+        out[name] = SimpleNamespace(images=[
+            np.asarray(renderer.render(prepared, cam, size, size).image) for cam in cameras])
+    return out
+
+
+def _add_errors(rec, timings, volume, scenario, cameras, args) -> None:
+    """RMSE and FLIP against the reference of shearwarp at one thread and VolPack, per view
+    and their medians, into ``rec`` (nothing with ``--no-reference``)."""
+    from vrbench.metrics import compare_images
+
     if not args.no_reference:
         n = args.error_views or len(cameras)
         t0 = time.perf_counter()
@@ -192,14 +243,14 @@ def run_scene(scene, args) -> dict:
             entry["flip"] = statistics.median(e["flip"] for e in errs)
             print(f"  {name}: RMSE {entry['rmse']:.4f} FLIP {entry['flip']:.4f} "
                   f"({len(compared)} views)", flush=True)
-    return rec
 
 
 def main(argv=None) -> int:
     args = _parse_args(argv)
     load = os.getloadavg()
     uptime = subprocess.run(["uptime"], capture_output=True, text=True).stdout.strip()
-    results = {"settings": {k: (str(v) if isinstance(v, Path) else v)
+    results = {"settings": {k: ([str(p) for p in v] if k == "reference_cache" and v else
+                                (str(v) if isinstance(v, Path) else v))
                             for k, v in vars(args).items()},
                "machine": {"platform": platform.platform(), "cpus": os.cpu_count(),
                            "loadavg_start": load, "uptime_start": uptime},
