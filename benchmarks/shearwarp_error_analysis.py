@@ -106,7 +106,8 @@ def main(argv=None) -> int:
                    "(only those with a cached reference are compared)")
     p.add_argument("--size", type=int, default=256)
     p.add_argument("--param", action="append", default=[], metavar="KEY=VALUE")
-    p.add_argument("--reference-cache", type=Path, required=True)
+    p.add_argument("--reference-cache", type=Path, nargs="+", required=True,
+                   help="reference image cache(s), searched in order (read only)")
     p.add_argument("--edge", type=int, default=2, help="silhouette half-width in pixels")
     p.add_argument("--images", type=Path, default=None)
     p.add_argument("--diff-scale", type=float, default=0.05)
@@ -114,7 +115,9 @@ def main(argv=None) -> int:
     args = p.parse_args(argv)
 
     registry = default_renderer_registry()
-    results = {"settings": {k: (str(v) if isinstance(v, Path) else v)
+    results = {"settings": {k: ([str(p) for p in v] if isinstance(v, list) and v
+                                and isinstance(v[0], Path) else
+                                (str(v) if isinstance(v, Path) else v))
                             for k, v in vars(args).items()}, "scenes": []}
     for scene in args.scenes:
         scenario = load_scenario(HERE.parent / "scenarios" / "paper2000" / f"{scene}.toml")
