@@ -89,7 +89,10 @@ class Lighting(NamedTuple):
     ``ambient`` intensity, ``int_ns`` (:func:`vrbench.kernels.shading.integer_exponent`),
     light directions ``light_dirs`` float32 and ``light_dirs64`` float64 and
     ``light_cols`` float32 (colour times intensity), all ``(L, 3)``; ``gtol2``: the squared
-    gradient length at or below which a sample gets ambient light only."""
+    gradient length at or below which a sample gets ambient light only; ``gvol``: float32
+    ``(nz, ny, nx, 4)`` per-voxel central differences (:func:`gradient_volume`) the shaded
+    samples interpolate, or a ``(1, 1, 1, 4)`` dummy: then each shaded sample evaluates them
+    from its cell's 4x4x4 value neighbourhood."""
 
     shaded: int
     ka: float
@@ -102,6 +105,7 @@ class Lighting(NamedTuple):
     light_dirs64: np.ndarray
     light_cols: np.ndarray
     gtol2: float
+    gvol: np.ndarray
 
 
 class Skipping(NamedTuple):
@@ -173,6 +177,63 @@ def _classify(dens, x, y, z, i0, j0, k0, lut, flo, fscale):
     return transfer.lookup(lut, v, flo, fscale)
 
 
+@njit(cache=True)
+def gradient_volume(data, hx, hy, hz):
+    """Per-voxel central differences of ``data`` (float32 ``(nz, ny, nx)``) as float32
+    ``(nz, ny, nx, 4)`` (``gx, gy, gz, 0``): ``(v[i + 1] - v[i - 1]) / (2 h)``, one-sided
+    ``/ h`` on the border, the differences and denominators of
+    :func:`vrbench.kernels.sampling.central_gradient` (``h`` in float32), so that their
+    trilinear interpolation (:func:`_interpolated_gradient`) is that function's gradient up to
+    the rounding of where the division happens."""
+    nz, ny, nx = data.shape
+    out = np.empty((nz, ny, nx, 4), dtype=np.float32)
+    fhx = np.float32(hx)
+    fhy = np.float32(hy)
+    fhz = np.float32(hz)
+    for k in range(nz):
+        ka = k - 1 if k > 0 else 0
+        kb = k + 1 if k + 1 < nz else nz - 1
+        cz = fhz * np.float32(kb - ka)
+        for j in range(ny):
+            ja = j - 1 if j > 0 else 0
+            jb = j + 1 if j + 1 < ny else ny - 1
+            cy = fhy * np.float32(jb - ja)
+            for i in range(nx):
+                ia = i - 1 if i > 0 else 0
+                ib = i + 1 if i + 1 < nx else nx - 1
+                out[k, j, i, 0] = (data[k, j, ib] - data[k, j, ia]) / (fhx * np.float32(ib - ia))
+                out[k, j, i, 1] = (data[k, jb, i] - data[k, ja, i]) / cy
+                out[k, j, i, 2] = (data[kb, j, i] - data[ka, j, i]) / cz
+                out[k, j, i, 3] = np.float32(0.0)
+    return out
+
+
+@njit(cache=True, inline="always")
+def _interpolated_gradient(gvol, i0, j0, k0, fx, fy, fz):
+    """Trilinear interpolation of the stored differences ``gvol`` at offsets ``(fx, fy, fz)``
+    of cell ``(i0, j0, k0)``, with the weights of ``central_gradient``."""
+    f1 = np.float32(1.0)
+    gx_ = f1 - fx
+    gy_ = f1 - fy
+    gz_ = f1 - fz
+    i1 = i0 + 1
+    j1 = j0 + 1
+    k1 = k0 + 1
+    gx = (gy_ * gz_ * (gx_ * gvol[k0, j0, i0, 0] + fx * gvol[k0, j0, i1, 0])
+          + fy * gz_ * (gx_ * gvol[k0, j1, i0, 0] + fx * gvol[k0, j1, i1, 0])
+          + gy_ * fz * (gx_ * gvol[k1, j0, i0, 0] + fx * gvol[k1, j0, i1, 0])
+          + fy * fz * (gx_ * gvol[k1, j1, i0, 0] + fx * gvol[k1, j1, i1, 0]))
+    gy = (gx_ * gz_ * (gy_ * gvol[k0, j0, i0, 1] + fy * gvol[k0, j1, i0, 1])
+          + fx * gz_ * (gy_ * gvol[k0, j0, i1, 1] + fy * gvol[k0, j1, i1, 1])
+          + gx_ * fz * (gy_ * gvol[k1, j0, i0, 1] + fy * gvol[k1, j1, i0, 1])
+          + fx * fz * (gy_ * gvol[k1, j0, i1, 1] + fy * gvol[k1, j1, i1, 1]))
+    gz = (gx_ * gy_ * (gz_ * gvol[k0, j0, i0, 2] + fz * gvol[k1, j0, i0, 2])
+          + fx * gy_ * (gz_ * gvol[k0, j0, i1, 2] + fz * gvol[k1, j0, i1, 2])
+          + gx_ * fy * (gz_ * gvol[k0, j1, i0, 2] + fz * gvol[k1, j1, i0, 2])
+          + fx * fy * (gz_ * gvol[k0, j1, i1, 2] + fz * gvol[k1, j1, i1, 2]))
+    return gx, gy, gz
+
+
 @njit(cache=True, inline="always")
 def _shade(dens, x, y, z, i0, j0, k0, sr, sg, sb, lit, hv, vx, vy, vz):
     """Eq. 9 of the colour ``(sr, sg, sb)`` at ``(x, y, z)`` of cell ``(i0, j0, k0)`` with the
@@ -181,9 +242,14 @@ def _shade(dens, x, y, z, i0, j0, k0, sr, sg, sb, lit, hv, vx, vy, vz):
     stored gradient volume is three times the data and misses the cache). ``lit`` packs
     ``(hx, hy, hz, ambient, kd, ks, ns, int_ns, g2_min, light_dirs, light_cols)`` in
     float32; ``hv`` are the ray's half vectors, ``(vx, vy, vz)`` its view vector."""
-    hx, hy, hz, amb, kd, ks, ns, ins, g2_min, light_dirs, light_cols = lit
-    gx, gy, gz = sampling.central_gradient(dens, i0, j0, k0, np.float32(x - i0),
-                                           np.float32(y - j0), np.float32(z - k0), hx, hy, hz)
+    hx, hy, hz, amb, kd, ks, ns, ins, g2_min, light_dirs, light_cols, gvol = lit
+    fx = np.float32(x - i0)
+    fy = np.float32(y - j0)
+    fz = np.float32(z - k0)
+    if gvol.shape[0] > 1:
+        gx, gy, gz = _interpolated_gradient(gvol, i0, j0, k0, fx, fy, fz)
+    else:
+        gx, gy, gz = sampling.central_gradient(dens, i0, j0, k0, fx, fy, fz, hx, hy, hz)
     return shading.phong(sr, sg, sb, gx, gy, gz, g2_min, vx, vy, vz, amb, kd, ks, ns, ins,
                          light_dirs, hv, light_cols)
 
@@ -201,7 +267,7 @@ def render_band(q, grid, rays, march, tf, lighting, skipping, aa, image, counter
     ds, alpha_exp, termination, refine, refine_threshold = march
     lut, lut_lo, lut_scale = tf
     (shaded, ka, kd, ks, ns, ambient, int_ns, light_dirs, light_dirs64, light_cols,
-     gtol2) = lighting
+     gtol2, gvol) = lighting
     skip, dist, block, cells, bounded, band, rect, trange, start, members = skipping
     nsub, threshold, neighbours, src, flags = aa
     nz, ny, nx = dens.shape
@@ -223,7 +289,7 @@ def render_band(q, grid, rays, march, tf, lighting, skipping, aa, image, counter
     amb = fka * fia
     nlights = light_dirs.shape[0]
     lit = (np.float32(hx), np.float32(hy), np.float32(hz), amb, fkd, fks, fns, ins, fg2,
-           light_dirs, light_cols)
+           light_dirs, light_cols, gvol)
     nbz, nby, nbx = dist.shape[0], dist.shape[1], dist.shape[2]
     shift = 0
     while (1 << shift) < block:

@@ -10,11 +10,16 @@ One ray per pixel centre (the rays of ``camera.pixel_rays``), in float32 per-sam
   the last lattice point before its exit: samples outside the box contribute nothing.
 - **Reconstruction.** Trilinear value; when the scene is shaded, the central-difference
   gradient at grid points (world units, one-sided at the borders), interpolated trilinearly.
-  The gradient is evaluated from the values at each shaded sample (the 4x4x4 neighbourhood
-  of its cell), not stored: a precomputed gradient volume is three times the data, and its
-  loads miss the cache where the neighbourhood mostly lies in the cache lines the
-  classification has just read (``reports/raycast_design/``). Unshaded
-  scenes compute no gradients (the ``samples_shaded`` counter is 0).
+  Where the gradient comes from is ``gradient_source``: by default (``"auto"``) a volume
+  whose per-voxel differences fit in ``GRADIENT_VOLUME_MAX_BYTES`` (16 bytes per voxel, about
+  a core's L2 cache) stores them at prepare and a shaded sample interpolates the eight of its
+  cell; a larger one evaluates them from the values at each shaded sample (the 4x4x4
+  neighbourhood of its cell), because a stored gradient volume is then four times the data
+  and its loads miss the cache where the neighbourhood mostly lies in the cache lines the
+  classification has just read (``reports/raycast_design/``, ``reports/raycast_speed/``).
+  Both interpolate the same differences with the same weights (bit for bit the same image
+  when the spacings are powers of two). Unshaded scenes compute no gradients (the
+  ``samples_shaded`` counter is 0).
 - **Classification.** The 4096-entry table of :func:`vrbench.classification.build_lookup_table`,
   linearly interpolated; opacity correction ``a' = 1 - (1 - a)^(ds / unit_distance)``.
 - **Shading.** Phong, eq. 9 of the paper, two-sided, summed over the lights; a zero gradient
@@ -104,6 +109,8 @@ BLOCK = 4  # cells per min-max block (empty-space leaping) along each axis
 MAX_BOUND_BOXES = 16384  # depth bounds: the finest bricks (1, 2, 4 blocks) with at most this
 #                          many border bricks (projecting and scattering them costs per view)
 DISTANCE_CAP = 32  # largest block distance stored (leaps of up to 124 cells)
+GRADIENT_VOLUME_MAX_BYTES = 8 << 20  # gradient_source "auto": largest precomputed gradient
+#                                      array (about a core's L2 cache; larger ones miss it)
 BAND = 8  # image rows per parallel work item (each computes its own depth bounds)
 
 
@@ -153,6 +160,13 @@ class RaycastParams(RendererParams):
         "at the pixel centres.")
     filter_sigma: float = Field(0.5, gt=0, le=4, description="pixel_filter 'gaussian': standard "
                                 "deviation in pixels.")
+    gradient_source: Literal["auto", "on-the-fly", "volume"] = Field(
+        "auto", description="Shaded scenes: where a shaded sample's gradient comes from. "
+        "'on-the-fly': the central differences of its cell's 4x4x4 value neighbourhood, "
+        "interpolated; 'volume': the same differences precomputed per voxel at prepare "
+        "(float32, 16 bytes per voxel) and interpolated; 'auto': 'volume' when that array has "
+        "at most GRADIENT_VOLUME_MAX_BYTES bytes, else 'on-the-fly'. The two agree up to "
+        "float rounding. Unshaded scenes compute no gradients either way.")
     filter_radius: float = Field(1.5, gt=0, le=8, description="pixel_filter 'gaussian': radius in "
                                  "pixels beyond which the weight is zero.")
 
@@ -187,6 +201,7 @@ class RaycastPrepared:
     cells: np.ndarray
     boxes: np.ndarray
     gradient_tolerance: float
+    gradients: np.ndarray
 
 
 class RaycastRenderer(Renderer):
@@ -234,7 +249,23 @@ class RaycastRenderer(Renderer):
         span = max(abs(volume.value_range[1] - volume.value_range[0]),
                    float(np.abs(data).max()), 1e-30)
         gtol = 1e-12 * span / volume.voxel
-        return RaycastPrepared(volume, scenario, params, data, lut, distance, cells, boxes, gtol)
+        gradients = np.zeros((1, 1, 1, 4), dtype=np.float32)
+        if scenario.shaded and min(volume.shape) > 1 and self._gradient_volume_wanted(
+                params, volume):
+            from vrbench_renderers import _raycast_kernels as rk
+
+            hx, hy, hz = (float(h) for h in volume.spacing)
+            gradients = rk.gradient_volume(np.ascontiguousarray(data, dtype=np.float32), hx, hy,
+                                           hz)
+        return RaycastPrepared(volume, scenario, params, data, lut, distance, cells, boxes, gtol,
+                               gradients)
+
+    @staticmethod
+    def _gradient_volume_wanted(params, volume) -> bool:
+        """Whether ``gradient_source`` asks for the precomputed gradient volume."""
+        if params.gradient_source == "auto":
+            return 16 * int(np.prod(volume.shape)) <= GRADIENT_VOLUME_MAX_BYTES
+        return params.gradient_source == "volume"
 
     def render(self, prepared: RaycastPrepared, camera, width, height) -> RenderOutput:
         """Render one view; returns the image and the work counters."""
@@ -288,7 +319,8 @@ class RaycastRenderer(Renderer):
                                float(prepared.lut.scale))
         lighting = rk.Lighting(int(sh.shaded), float(sh.ka), float(sh.kd), float(sh.ks),
                                float(sh.ns), float(sh.ambient), integer_exponent(float(sh.ns)),
-                               ldirs, ldirs64, lcols, float(prepared.gradient_tolerance ** 2))
+                               ldirs, ldirs64, lcols, float(prepared.gradient_tolerance ** 2),
+                               prepared.gradients)
 
         def trace(aa, rect, out, counters):
             skipping = rk.Skipping(int(prm.skip_empty), prepared.distance, BLOCK, prepared.cells,
