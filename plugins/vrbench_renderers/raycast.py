@@ -190,6 +190,10 @@ class RaycastPrepared:
         float64 ``(M, 6)`` index-space boxes of the bricks (1, 2 or 4 blocks across, see
         ``MAX_BOUND_BOXES``) on the border of the non-empty blocks (projected per view to bound
         each ray's depth range).
+    gradients : ndarray
+        float32 ``(nz, ny, nx, 4)`` per-voxel central differences
+        (``_raycast_kernels.gradient_volume``) where ``gradient_source`` stores them for a
+        shaded scene, else a ``(1, 1, 1, 4)`` dummy (gradients evaluated on the fly, or none).
     """
 
     volume: Any
@@ -250,8 +254,7 @@ class RaycastRenderer(Renderer):
                    float(np.abs(data).max()), 1e-30)
         gtol = 1e-12 * span / volume.voxel
         gradients = np.zeros((1, 1, 1, 4), dtype=np.float32)
-        if scenario.shaded and min(volume.shape) > 1 and self._gradient_volume_wanted(
-                params, volume):
+        if scenario.shaded and self._gradient_volume_wanted(params, volume):
             from vrbench_renderers import _raycast_kernels as rk
 
             hx, hy, hz = (float(h) for h in volume.spacing)
