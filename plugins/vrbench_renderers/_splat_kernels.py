@@ -354,8 +354,8 @@ def _composite_sheet(sheet, image, opaque, tin, tout, r0, r1, cspan, y0, x0, zf,
 @njit(cache=True, error_model="numpy")
 def render_tile(t, tile, tiles_x, width, height, nkeys, span, sheet_ring, pending_ring,
                 tile_start, tile_bricks, brick_start, bkey0, brect, ijk, affine, axis,
-                ascending, naxis, value, grad, across, along, qscale, radius_px, radius_w,
-                z_start, dz, table_u0, table_du,
+                ascending, naxis, vg, across, along, qscale, radius_px, radius_w,
+                z_start, dz, table_u0, table_du, per_slab,
                 object_aligned, plane_o, plane_inv_d, plane_s0, plane_ds, tin, tout, lut,
                 lut_lo, lut_scale, inv_unit, lighting, ldirs, hvecs, lcols, view, threshold,
                 eliminate, image, counters, sheet_used, volume_gradient, field, porig, pdir):
@@ -408,6 +408,8 @@ def render_tile(t, tile, tiles_x, width, height, nkeys, span, sheet_ring, pendin
     poff = np.empty(side * side, dtype=np.int64)  # one footprint's pixels and weights
     pw = np.empty(side * side, dtype=np.float32)
     qmax = np.float32(across.shape[0] - 1)
+    nalong = along.shape[0]
+    inv_dz = 1.0 / dz
     flat = sheet.reshape(-1)
     plane = ths * tws * nch
     n_footprints = 0
@@ -444,7 +446,7 @@ def render_tile(t, tile, tiles_x, width, height, nkeys, span, sheet_ring, pendin
                 if object_aligned:
                     kq = ijk[q, axis] if ascending else naxis - 1 - ijk[q, axis]
                 else:
-                    kq = int(math.floor((z - radius_w - z_start) / dz))
+                    kq = int(math.floor((z - radius_w - z_start) * inv_dz))
                 if kq < k or kq >= nkeys:
                     continue
                 s = kq & pmask
@@ -460,6 +462,8 @@ def render_tile(t, tile, tiles_x, width, height, nkeys, span, sheet_ring, pendin
         s = k & pmask
         m = head[s]
         head[s] = -1
+        klim = min(k + span, nkeys)  # a voxel's slices: at most span, none past the last key
+        zf0 = z_start + k * dz
         while m >= 0:
             q = vid[m]
             cx = pcx[m]
@@ -475,31 +479,34 @@ def render_tile(t, tile, tiles_x, width, height, nkeys, span, sheet_ring, pendin
                 continue
             nsl = 1
             if not object_aligned:
-                nsl = 0
-                for j in range(span):
-                    if k + j >= nkeys or z_start + (k + j) * dz >= z + radius_w:
-                        break
-                    nsl += 1
+                # the slabs from k on whose front lies before the kernel's back
+                nsl = max(min(int(math.ceil((z + radius_w - z_start) * inv_dz)), klim) - k, 1)
             cnt[C_CULL_PIXELS] += (r1 - r0 + 1) * (c1 - c0 + 1)
             if eliminate and _culled(opaque, r0, r1, c0, c1):
                 cnt[C_CULLED] += nsl
                 continue
-            f = value[q]
-            gx = gy = gz = np.float32(0.0)
-            if shaded and not volume_gradient:
-                gx = grad[q, 0]
-                gy = grad[q, 1]
-                gz = grad[q, 2]
+            f = vg[q, 0]
+            gx = vg[q, 1]
+            gy = vg[q, 2]
+            gz = vg[q, 3]
             npx = _footprint_pixels(cx, cy, r0, r1, c0, c1, qscale, qmax, across, tws, nch,
                                     poff, pw)
+            # the slices' along weights: rows per_slab apart, one interpolation weight
+            u = ((zf0 - z) - table_u0) * table_du
+            u = max(u, 0.0)
+            i0 = int(u)
+            tu = np.float32(u - i0)
             for j in range(nsl):
                 kk = k + j
                 ss = kk & smask
                 if object_aligned:
                     h = along[0]
                 else:
-                    zf = z_start + kk * dz
-                    h = _lookup(along, ((zf - z) - table_u0) * table_du)
+                    ii = i0 + j * per_slab
+                    if ii + 1 >= nalong:
+                        break
+                    a0 = along[ii]
+                    h = a0 + tu * (along[ii + 1] - a0)
                 _add_footprint(flat, ss * plane, h, npx, poff, pw, f, gx, gy, gz, nch == 5)
                 box[ss, 2] = min(box[ss, 2], r0)
                 box[ss, 3] = max(box[ss, 3], r1)
@@ -536,8 +543,8 @@ def render_tile(t, tile, tiles_x, width, height, nkeys, span, sheet_ring, pendin
 @njit(cache=True, parallel=True)
 def render_tiles(tile, tiles_x, tiles_y, width, height, nkeys, span, sheet_ring, pending_ring,
                  tile_start, tile_bricks, brick_start, bkey0, brect, ijk, affine, axis,
-                 ascending, naxis, value, grad, across, along, qscale, radius_px, radius_w,
-                 z_start, dz, table_u0, table_du,
+                 ascending, naxis, vg, across, along, qscale, radius_px, radius_w,
+                 z_start, dz, table_u0, table_du, per_slab,
                  object_aligned, plane_o, plane_inv_d, plane_s0, plane_ds, tin, tout, lut,
                  lut_lo, lut_scale, inv_unit, lighting, ldirs, hvecs, lcols, view, threshold,
                  eliminate, image, counters, sheet_used, volume_gradient, field, porig, pdir):
@@ -546,8 +553,8 @@ def render_tiles(tile, tiles_x, tiles_y, width, height, nkeys, span, sheet_ring,
     for t in prange(tiles_x * tiles_y):
         render_tile(np.int64(t), tile, tiles_x, width, height, nkeys, span, sheet_ring,
                     pending_ring, tile_start, tile_bricks, brick_start, bkey0, brect, ijk,
-                    affine, axis, ascending, naxis, value, grad, across, along, qscale, radius_px,
-                    radius_w, z_start, dz, table_u0, table_du, object_aligned, plane_o,
+                    affine, axis, ascending, naxis, vg, across, along, qscale, radius_px,
+                    radius_w, z_start, dz, table_u0, table_du, per_slab, object_aligned, plane_o,
                     plane_inv_d, plane_s0, plane_ds, tin, tout, lut, lut_lo, lut_scale,
                     inv_unit, lighting, ldirs, hvecs, lcols, view, threshold, eliminate, image,
                     counters, sheet_used, volume_gradient, field, porig, pdir)

@@ -160,10 +160,10 @@ class SplatPrepared:
     ijk : ndarray
         int32 ``(N, 3)`` x, y, z indices of the relevant voxels (in storage order).
     value : ndarray
-        float32 ``(N,)`` their values.
+        float32 ``(N,)`` their values (a view of ``vg``).
     grad : ndarray
-        float32 ``(N, 3)`` their central-difference gradients (world units; ``(1, 3)`` zeros
-        for an unshaded scene).
+        float32 ``(N, 3)`` their central-difference gradients (world units; a view of ``vg``;
+        ``(1, 3)`` zeros where none are splatted).
     across, along : ndarray
         float32 factors of the footprint table (:func:`footprint_table`): over the squared
         radius across the image plane, and over the slab front's offset from the kernel
@@ -186,6 +186,7 @@ class SplatPrepared:
     gradient_tolerance: float
     brick_start: np.ndarray  # int64: the voxels of brick b are [brick_start[b], brick_start[b+1])
     brick_box: np.ndarray  # int64 (B, 6): i0 i1 j0 j1 k0 k1 of the voxels of brick b
+    vg: np.ndarray  # float32 (N, 4): value, gradient x y z (0 unshaded) of each voxel
     source: Any = None  # the grid before resampling (``volume`` itself when not resampled)
 
 
@@ -199,8 +200,9 @@ def footprint_table(radius: float, sigma: float, slab: float | None, resolution:
     ``resolution + 1`` entries) is ``exp(-q / (2 sigma^2))`` at ``q = j * radius^2 /
     resolution``, its last entry (``q = radius^2``) 0; ``along`` (float32) entry ``i`` is the
     integral of ``exp(-z^2 / (2 sigma^2))`` over ``z`` in ``[u, u + slab]`` clipped to
-    ``[-radius, radius]``, ``u = u0 + i / du`` (``footprint_resolution`` entries per kernel
-    radius); ``slab=None`` (object-aligned): two equal entries, the whole chord. Both are looked
+    ``[-radius, radius]``, ``u = u0 + i / du`` (at least ``footprint_resolution`` entries per
+    kernel radius and a whole number ``slab * du`` of them per slab; the entries run one slab
+    past the kernel's back, where they are 0); ``slab=None`` (object-aligned): two equal entries, the whole chord. Both are looked
     up with linear interpolation.
     """
     from scipy.special import erf
@@ -214,9 +216,13 @@ def footprint_table(radius: float, sigma: float, slab: float | None, resolution:
         lo = np.full(2, -radius)
         hi = -lo
     else:
+        # a whole number of rows per slab, so that a kernel's consecutive slices sit the same
+        # fraction of a row apart (one interpolation weight for all of a voxel's slices), and
+        # one slab of zero rows past the kernel's back
+        per_slab = max(int(math.ceil(resolution * slab / radius)), 1)
+        du = per_slab / slab
         span = 2.0 * radius + slab
-        nrow = int(math.ceil(span / radius * resolution)) + 1
-        du = (nrow - 1) / span
+        nrow = int(math.ceil(span * du)) + 2 + per_slab
         u0 = -radius - slab
         u = u0 + np.arange(nrow) / du
         lo = np.maximum(u, -radius)
@@ -415,7 +421,16 @@ class SplatRenderer(Renderer):
                 sk.grid_gradients(np.ascontiguousarray(data, dtype=np.float32), ijk, hx, hy,
                                   hz, grad)
         else:
+            grad = None
+        # one 16-byte record per voxel (value and gradient): one cache line read per splat
+        vg = np.zeros((ijk.shape[0], 4), dtype=np.float32)
+        vg[:, 0] = value
+        if grad is not None:
+            vg[:, 1:] = grad
+            grad = vg[:, 1:]
+        else:
             grad = np.zeros((1, 3), dtype=np.float32)
+        value = vg[:, 0]
         across, along, u0, du = footprint_table(
             params.kernel_radius, params.gaussian_sigma,
             slab_k if params.sheets == "image-aligned" else None, params.footprint_resolution)
@@ -424,7 +439,7 @@ class SplatRenderer(Renderer):
         gtol = 1e-12 * span / volume.voxel
         return SplatPrepared(volume, scenario, params, lut, ijk, value, grad, across, along,
                              u0, du, kunit, int(data.size), gtol, brick_start, brick_box,
-                             source)
+                             vg, source)
 
     def render(self, prepared: SplatPrepared, camera, width, height) -> RenderOutput:
         """Render one view; returns the image and the work counters."""
@@ -458,6 +473,9 @@ class SplatRenderer(Renderer):
                             * (ncol - 1))
 
         n = prepared.ijk.shape[0]
+        # rows of the along table per slab (a whole number, see footprint_table)
+        per_slab = 0 if prm.sheets == "object-aligned" else \
+            int(round(prm.slab_width * vol.voxel / kunit * prepared.table_du))
         affine = projection_affine(spacing, offset, camera, half, width, height)
         ucols, vrows = Camera.ndc_axes(width, height)
         tin = np.empty((height, width), dtype=np.float64)
@@ -546,10 +564,10 @@ class SplatRenderer(Renderer):
             sk.render_tiles(tile, tiles_x, tiles_y, width, height, nkeys, span, sheet_ring,
                             pending_ring, tile_start, tile_bricks, prepared.brick_start, bkey0,
                             brect, prepared.ijk, affine, int(axis), bool(ascending), int(na),
-                            prepared.value, prepared.grad, prepared.across, prepared.along,
+                            prepared.vg, prepared.across, prepared.along,
                             qscale, float(radius_px), float(radius_w),
                             float(z_start), float(dz), prepared.table_u0 * kunit,
-                            prepared.table_du / kunit, object_aligned, plane_o,
+                            prepared.table_du / kunit, per_slab, object_aligned, plane_o,
                             float(plane_inv_d), float(plane_s0), float(plane_ds), tin, tout,
                             prepared.lut.rgba, np.float32(prepared.lut.lo),
                             np.float32(prepared.lut.scale),
