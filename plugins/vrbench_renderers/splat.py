@@ -202,8 +202,8 @@ def footprint_table(radius: float, sigma: float, slab: float | None, resolution:
     integral of ``exp(-z^2 / (2 sigma^2))`` over ``z`` in ``[u, u + slab]`` clipped to
     ``[-radius, radius]``, ``u = u0 + i / du`` (at least ``footprint_resolution`` entries per
     kernel radius and a whole number ``slab * du`` of them per slab; the entries run one slab
-    past the kernel's back, where they are 0); ``slab=None`` (object-aligned): two equal entries, the whole chord. Both are looked
-    up with linear interpolation.
+    past the kernel's back, where they are 0); ``slab=None`` (object-aligned): two equal
+    entries, the whole chord. Both are looked up with linear interpolation.
     """
     from scipy.special import erf
 
