@@ -68,8 +68,9 @@ def _phong(s, g, view, sh, gtol2):
 
 
 def splat_oracle(vol: Volume, sc, cam: Camera, width, height, *, radius=2.0, sigma=0.45,
-                 slab_width=1.0, quadrature=24):
-    """Slow float64 splatting of EVERY voxel: per pixel and slab, the sums of Gaussians
+                 slab_width=1.0, quadrature=24, depth=None):
+    """Slow float64 splatting of EVERY voxel (the kernel's half-length along the view
+    ``depth``, by default ``radius``): per pixel and slab, the sums of Gaussians
     ``sum f h`` and ``sum h`` integrated numerically (midpoint rule) along the pixel's ray over
     the slab, their ratio classified, opacity-corrected for the slab's length inside the
     voxel-centre box, shaded (central-difference gradients splatted the same way) and
@@ -93,7 +94,8 @@ def splat_oracle(vol: Volume, sc, cam: Camera, width, height, *, radius=2.0, sig
     half = cam.half_extent
     pixel = 2 * half / min(width, height)
     stretch = max(1.0, pixel / kunit)
-    rw = radius * kunit
+    depth_k = radius if depth is None else depth
+    rw = depth_k * kunit
     rel = pos - cam.eye
     depth = rel @ cam.forward
     xs = rel @ cam.right
@@ -125,8 +127,8 @@ def splat_oracle(vol: Volume, sc, cam: Camera, width, height, *, radius=2.0, sig
                 dzk = (zs[:, None] - depth[None, near]) / kunit
                 q = d2[None, near] + dzk ** 2
                 # the kernel: the Gaussian truncated to the cylinder of the radius around the
-                # ray (`near`: across it) and half-length the radius along it
-                h = np.where(np.abs(dzk) <= radius, np.exp(-q / (2 * sigma ** 2)), 0.0)
+                # ray (`near`: across it) and half-length depth_k along it
+                h = np.where(np.abs(dzk) <= depth_k, np.exp(-q / (2 * sigma ** 2)), 0.0)
                 w = h.sum()
                 if w <= 0:
                     continue
@@ -161,6 +163,26 @@ def test_matches_numpy_oracle(shaded):
     want = splat_oracle(vol, sc, cam, 12, 10)
     assert want[..., 3].max() > 0.3
     assert np.abs(got - want).max() < 2e-3, np.abs(got - want).max()
+
+
+@pytest.mark.parametrize("oracle_depth", [0.8, None])
+def test_shorter_kernel_depth_matches_the_oracle(oracle_depth):
+    """``kernel_depth`` truncates the kernel along the view: the image is the oracle's with the
+    same truncation (and, the check's own check, far from the untruncated kernel's)."""
+    vol = sphere_shell(8)
+    sc = _scenario(SEMI, shaded=True)
+    cam = _camera(vol, magnification=1.5)
+    got = _render(vol, sc, cam, 12, 10, early_splat_elimination=False, kernel_depth=0.8,
+                  slab_width=0.7).image
+    # the truncation is a step in the integrand: a finer quadrature than the smooth default
+    want = splat_oracle(vol, sc, cam, 12, 10, depth=oracle_depth, slab_width=0.7,
+                        quadrature=96)
+    err = np.abs(got - want).max()
+    if oracle_depth is None:
+        assert err > 1e-2, err
+    else:
+        assert want[..., 3].max() > 0.3
+        assert err < 2e-3, err
 
 
 def test_oracle_check_fails_on_a_different_kernel():

@@ -112,7 +112,7 @@ def _box_depth_row(r, ucols, vrows, cam, half, scale, offset, nx, ny, nz, tin, t
 # -- per view: bricks to tiles ------------------------------------------------------------------
 @njit(cache=True)
 def brick_extents(brick_box, affine, object_aligned, axis, ascending, naxis, nkeys, radius_px,
-                  radius_w, z_start, dz, width, height, bkey0, bkey1, brect):
+                  depth_w, z_start, dz, width, height, bkey0, bkey1, brect):
     """Per brick ``b`` (index bounds ``brick_box[b] = i0 i1 j0 j1 k0 k1``): the pixel rectangle
     ``brect[b] = c0 c1 r0 r1`` (clipped to the image) its footprints can reach, from the
     extremes of the ``affine`` projection (column, row, depth) over its box, and the key range
@@ -148,8 +148,8 @@ def brick_extents(brick_box, affine, object_aligned, axis, ascending, naxis, nke
             k0 = s0 if ascending else naxis - 1 - s1
             k1 = s1 if ascending else naxis - 1 - s0
         else:
-            k0 = int(math.floor((lo[2] - radius_w - z_start) / dz))
-            k1 = int(math.floor((hi[2] - radius_w - z_start) / dz))
+            k0 = int(math.floor((lo[2] - depth_w - z_start) / dz))
+            k1 = int(math.floor((hi[2] - depth_w - z_start) / dz))
         bkey0[b] = min(max(k0 - 1, 0), nkeys - 1)
         bkey1[b] = min(max(k1 + 1, 0), nkeys - 1)
 
@@ -354,7 +354,7 @@ def _composite_sheet(sheet, image, opaque, tin, tout, r0, r1, cspan, y0, x0, zf,
 @njit(cache=True, error_model="numpy")
 def render_tile(t, tile, tiles_x, width, height, nkeys, span, sheet_ring, pending_ring,
                 tile_start, tile_bricks, brick_start, bkey0, brect, ijk, affine, axis,
-                ascending, naxis, vg, across, along, qscale, radius_px, radius_w,
+                ascending, naxis, rec, across, along, qscale, radius_px, depth_w,
                 z_start, dz, table_u0, table_du, per_slab,
                 object_aligned, plane_o, plane_inv_d, plane_s0, plane_ds, tin, tout, lut,
                 lut_lo, lut_scale, inv_unit, lighting, ldirs, hvecs, lcols, view, threshold,
@@ -432,9 +432,11 @@ def render_tile(t, tile, tiles_x, width, height, nkeys, span, sheet_ring, pendin
                 continue
             cnt[C_TILE_VOXELS] += brick_start[b + 1] - brick_start[b]
             for q in range(brick_start[b], brick_start[b + 1]):
-                vi = ijk[q, 0]
-                vj = ijk[q, 1]
-                vk = ijk[q, 2]
+                # the voxel's record: its position now, its value and gradient (likely still
+                # cached, the same 32 bytes) when it splats
+                vi = rec[q, 4]
+                vj = rec[q, 5]
+                vk = rec[q, 6]
                 cx = np.float32(affine[0, 0] + vi * affine[0, 1] + vj * affine[0, 2]
                                 + vk * affine[0, 3] - x0)
                 cy = np.float32(affine[1, 0] + vi * affine[1, 1] + vj * affine[1, 2]
@@ -446,7 +448,7 @@ def render_tile(t, tile, tiles_x, width, height, nkeys, span, sheet_ring, pendin
                 if object_aligned:
                     kq = ijk[q, axis] if ascending else naxis - 1 - ijk[q, axis]
                 else:
-                    kq = int(math.floor((z - radius_w - z_start) * inv_dz))
+                    kq = int(math.floor((z - depth_w - z_start) * inv_dz))
                 if kq < k or kq >= nkeys:
                     continue
                 s = kq & pmask
@@ -480,15 +482,15 @@ def render_tile(t, tile, tiles_x, width, height, nkeys, span, sheet_ring, pendin
             nsl = 1
             if not object_aligned:
                 # the slabs from k on whose front lies before the kernel's back
-                nsl = max(min(int(math.ceil((z + radius_w - z_start) * inv_dz)), klim) - k, 1)
+                nsl = max(min(int(math.ceil((z + depth_w - z_start) * inv_dz)), klim) - k, 1)
             cnt[C_CULL_PIXELS] += (r1 - r0 + 1) * (c1 - c0 + 1)
             if eliminate and _culled(opaque, r0, r1, c0, c1):
                 cnt[C_CULLED] += nsl
                 continue
-            f = vg[q, 0]
-            gx = vg[q, 1]
-            gy = vg[q, 2]
-            gz = vg[q, 3]
+            f = rec[q, 0]
+            gx = rec[q, 1]
+            gy = rec[q, 2]
+            gz = rec[q, 3]
             npx = _footprint_pixels(cx, cy, r0, r1, c0, c1, qscale, qmax, across, tws, nch,
                                     poff, pw)
             # the slices' along weights: rows per_slab apart, one interpolation weight
@@ -543,7 +545,7 @@ def render_tile(t, tile, tiles_x, width, height, nkeys, span, sheet_ring, pendin
 @njit(cache=True, parallel=True)
 def render_tiles(tile, tiles_x, tiles_y, width, height, nkeys, span, sheet_ring, pending_ring,
                  tile_start, tile_bricks, brick_start, bkey0, brect, ijk, affine, axis,
-                 ascending, naxis, vg, across, along, qscale, radius_px, radius_w,
+                 ascending, naxis, rec, across, along, qscale, radius_px, depth_w,
                  z_start, dz, table_u0, table_du, per_slab,
                  object_aligned, plane_o, plane_inv_d, plane_s0, plane_ds, tin, tout, lut,
                  lut_lo, lut_scale, inv_unit, lighting, ldirs, hvecs, lcols, view, threshold,
@@ -553,8 +555,8 @@ def render_tiles(tile, tiles_x, tiles_y, width, height, nkeys, span, sheet_ring,
     for t in prange(tiles_x * tiles_y):
         render_tile(np.int64(t), tile, tiles_x, width, height, nkeys, span, sheet_ring,
                     pending_ring, tile_start, tile_bricks, brick_start, bkey0, brect, ijk,
-                    affine, axis, ascending, naxis, vg, across, along, qscale, radius_px,
-                    radius_w, z_start, dz, table_u0, table_du, per_slab, object_aligned, plane_o,
+                    affine, axis, ascending, naxis, rec, across, along, qscale, radius_px,
+                    depth_w, z_start, dz, table_u0, table_du, per_slab, object_aligned, plane_o,
                     plane_inv_d, plane_s0, plane_ds, tin, tout, lut, lut_lo, lut_scale,
                     inv_unit, lighting, ldirs, hvecs, lcols, view, threshold, eliminate, image,
                     counters, sheet_used, volume_gradient, field, porig, pdir)

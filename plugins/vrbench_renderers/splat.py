@@ -12,14 +12,14 @@ The method, as implemented (numba, float32, orthographic):
   (``gradient_grid = "source"``, the raycaster's estimator): the resampled grid's own
   differences are constant between two source slices and shade iso-surfaces in bands.
 - **Kernel.** Each relevant voxel is a Gaussian ``exp(-d^2 / (2 sigma^2))`` truncated to the
-  cylinder around the pixel's ray of radius ``kernel_radius`` and half-length
-  ``kernel_radius`` along the view (so it factors into a function across the image plane and
-  one along the view), ``d`` measured in kernel units: the largest voxel spacing (of the grid
-  splatted), so the kernels cover an anisotropic grid without gaps. Where the image's pixels
-  are larger than a kernel unit (minification) and ``antialias`` is on, the kernel is
-  stretched across the image plane by their ratio so every footprint covers at least its
-  pixel spacing (the anti-aliasing of Swan et al. 1997, "An anti-aliasing technique for
-  splatting"; ``relevance = "exact"`` holds only without the stretch).
+  cylinder around the pixel's ray of radius ``kernel_radius`` and half-length ``kernel_depth`` (by
+  default ``kernel_radius``) along the view (so it factors into a function across the image plane
+  and one along the view), ``d`` measured in kernel units: the largest voxel spacing (of the grid
+  splatted), so the kernels cover an anisotropic grid without gaps. Where the image's pixels are
+  larger than a kernel unit (minification) and ``antialias`` is on, the kernel is stretched across
+  the image plane by their ratio so every footprint covers at least its pixel spacing (the
+  anti-aliasing of Swan et al. 1997, "An anti-aliasing technique for splatting"; ``relevance =
+  "exact"`` holds only without the stretch).
 - **Footprint table** (prepare, :func:`footprint_table`), its two factors: across the image
   plane, the Gaussian over the squared distance ``r^2`` (``footprint_resolution`` entries);
   image-aligned, along the view, the kernel integrated exactly (``erf``) over a slab of
@@ -99,6 +99,9 @@ class SplatParams(RendererParams):
     kernel_radius: float = Field(2.0, gt=0.5, le=4.0, description="Radius of the Gaussian "
                                  "kernel in kernel units (the largest voxel spacing); 1.58 is "
                                  "the paper's faster option.")
+    kernel_depth: float | None = Field(None, gt=0.2, le=4.0, description="Half-length of the "
+                                       "kernel's cylinder along the view in kernel units (None: "
+                                       "kernel_radius); shorter means fewer slabs per voxel.")
     gaussian_sigma: float = Field(0.45, gt=0.2, le=2.0, description="Standard deviation of "
                                   "the Gaussian kernel in kernel units.")
     footprint_resolution: int = Field(64, ge=4, le=1024, description="Footprint table entries "
@@ -160,9 +163,9 @@ class SplatPrepared:
     ijk : ndarray
         int32 ``(N, 3)`` x, y, z indices of the relevant voxels (in storage order).
     value : ndarray
-        float32 ``(N,)`` their values (a view of ``vg``).
+        float32 ``(N,)`` their values (a view of ``rec``).
     grad : ndarray
-        float32 ``(N, 3)`` their central-difference gradients (world units; a view of ``vg``;
+        float32 ``(N, 3)`` their central-difference gradients (world units; a view of ``rec``;
         ``(1, 3)`` zeros where none are splatted).
     across, along : ndarray
         float32 factors of the footprint table (:func:`footprint_table`): over the squared
@@ -186,34 +189,36 @@ class SplatPrepared:
     gradient_tolerance: float
     brick_start: np.ndarray  # int64: the voxels of brick b are [brick_start[b], brick_start[b+1])
     brick_box: np.ndarray  # int64 (B, 6): i0 i1 j0 j1 k0 k1 of the voxels of brick b
-    vg: np.ndarray  # float32 (N, 4): value, gradient x y z (0 unshaded) of each voxel
+    rec: np.ndarray  # float32 (N, 8): value, gradient x y z (0 unshaded), i j k, 0 per voxel
     source: Any = None  # the grid before resampling (``volume`` itself when not resampled)
 
 
-def footprint_table(radius: float, sigma: float, slab: float | None, resolution: int):
+def footprint_table(radius: float, sigma: float, slab: float | None, resolution: int,
+                    depth: float | None = None):
     """The pre-integrated kernel as its two factors: ``(across, along, u0, du)``.
 
-    The kernel is the Gaussian ``exp(-(q + z^2) / (2 sigma^2))`` truncated to the cylinder
-    ``q < radius^2``, ``|z| <= radius`` around the pixel's ray (``q``: squared distance across
-    the image plane, ``z``: along the view, both in kernel units), so a footprint slice is the
-    product of a function of ``q`` and one of the slab. ``across`` (float32,
-    ``resolution + 1`` entries) is ``exp(-q / (2 sigma^2))`` at ``q = j * radius^2 /
-    resolution``, its last entry (``q = radius^2``) 0; ``along`` (float32) entry ``i`` is the
-    integral of ``exp(-z^2 / (2 sigma^2))`` over ``z`` in ``[u, u + slab]`` clipped to
-    ``[-radius, radius]``, ``u = u0 + i / du`` (at least ``footprint_resolution`` entries per
-    kernel radius and a whole number ``slab * du`` of them per slab; the entries run one slab
-    past the kernel's back, where they are 0); ``slab=None`` (object-aligned): two equal
-    entries, the whole chord. Both are looked up with linear interpolation.
+    The kernel is the Gaussian ``exp(-(q + z^2) / (2 sigma^2))`` truncated to the cylinder ``q <
+    radius^2``, ``|z| <= depth`` (``depth`` None: ``radius``) around the pixel's ray (``q``: squared
+    distance across the image plane, ``z``: along the view, both in kernel units), so a footprint
+    slice is the product of a function of ``q`` and one of the slab. ``across`` (float32,
+    ``resolution + 1`` entries) is ``exp(-q / (2 sigma^2))`` at ``q = j * radius^2 / resolution``,
+    its last entry (``q = radius^2``) 0; ``along`` (float32) entry ``i`` is the integral of
+    ``exp(-z^2 / (2 sigma^2))`` over ``z`` in ``[u, u + slab]`` clipped to ``[-depth, depth]``, ``u
+    = u0 + i / du`` (at least ``footprint_resolution`` entries per kernel radius and a whole number
+    ``slab * du`` of them per slab; the entries run one slab past the kernel's back, where they are
+    0); ``slab=None`` (object-aligned): two equal entries, the whole chord. Both are looked up with
+    linear interpolation.
     """
     from scipy.special import erf
 
+    depth = radius if depth is None else depth
     ncol = resolution + 1
     q = np.linspace(0.0, radius * radius, ncol)
     across = np.exp(-q / (2 * sigma * sigma))
     across[-1] = 0.0
     if slab is None:
-        u0, du = -radius, 1.0
-        lo = np.full(2, -radius)
+        u0, du = -depth, 1.0
+        lo = np.full(2, -depth)
         hi = -lo
     else:
         # a whole number of rows per slab, so that a kernel's consecutive slices sit the same
@@ -221,12 +226,12 @@ def footprint_table(radius: float, sigma: float, slab: float | None, resolution:
         # one slab of zero rows past the kernel's back
         per_slab = max(int(math.ceil(resolution * slab / radius)), 1)
         du = per_slab / slab
-        span = 2.0 * radius + slab
+        span = 2.0 * depth + slab
         nrow = int(math.ceil(span * du)) + 2 + per_slab
-        u0 = -radius - slab
+        u0 = -depth - slab
         u = u0 + np.arange(nrow) / du
-        lo = np.maximum(u, -radius)
-        hi = np.minimum(u + slab, radius)
+        lo = np.maximum(u, -depth)
+        hi = np.minimum(u + slab, depth)
     s2 = sigma * math.sqrt(2.0)
     along = np.where(hi > lo, erf(hi / s2) - erf(np.minimum(lo, hi) / s2), 0.0) \
         * sigma * math.sqrt(math.pi / 2.0)
@@ -253,12 +258,14 @@ def projection_affine(spacing, offset, camera, half, width, height) -> np.ndarra
 
 
 def brick_extents(brick_box, affine, object_aligned, axis, ascending, naxis, nkeys, radius_px,
-                  radius_w, z_start, dz, width, height):
+                  depth_w, z_start, dz, width, height):
     """Per brick (``brick_box``: int ``(B, 6)`` index bounds ``i0 i1 j0 j1 k0 k1`` of its
     voxels), a key range that holds every key of its voxels (one key of margin) and the pixel
     rectangle ``[c0, c1, r0, r1]`` (clipped to the image) its footprints can reach, from its
     box's extremes under the projection ``affine``; ``bkey0 = -1`` where the rectangle misses
-    the image (:func:`vrbench_renderers._splat_kernels.brick_extents`)."""
+    the image (:func:`vrbench_renderers._splat_kernels.brick_extents`); ``radius_px`` is the
+    kernel's radius across the image in pixels, ``depth_w`` its half-length along the view in
+    world units."""
     from vrbench_renderers import _splat_kernels as sk
 
     nb = brick_box.shape[0]
@@ -267,7 +274,7 @@ def brick_extents(brick_box, affine, object_aligned, axis, ascending, naxis, nke
     brect = np.empty((nb, 4), dtype=np.int64)
     sk.brick_extents(np.ascontiguousarray(brick_box, dtype=np.int64), affine,
                      bool(object_aligned), int(axis), bool(ascending), int(naxis), int(nkeys),
-                     float(radius_px), float(radius_w), float(z_start), float(dz), int(width),
+                     float(radius_px), float(depth_w), float(z_start), float(dz), int(width),
                      int(height), bkey0, bkey1, brect)
     return bkey0, bkey1, brect
 
@@ -319,9 +326,10 @@ def neighbourhood(reach: float, spacing, *, ball: bool) -> np.ndarray:
     return dx * dx + dy * dy + dz * dz <= reach * reach * (1 + 1e-9)
 
 
-def slab_layout(volume, camera, radius_w: float, dz: float) -> tuple[float, int]:
+def slab_layout(volume, camera, depth_w: float, dz: float) -> tuple[float, int]:
     """Image-aligned slabs of one view: the front depth of the first and how many, covering
-    the voxel-centre box widened by the kernel radius ``radius_w`` (world units)."""
+    the voxel-centre box widened by the kernel's half-length along the view ``depth_w`` (world
+    units)."""
     from vrbench.camera import world_to_index_transform
 
     nx, ny, nz = volume.dims
@@ -330,8 +338,8 @@ def slab_layout(volume, camera, radius_w: float, dz: float) -> tuple[float, int]
                         for k in (0, nz - 1)], dtype=np.float64)
     depth = ((corners - offset) * np.asarray(volume.spacing, np.float64) - camera.eye) \
         @ camera.forward
-    z_start = float(depth.min()) - radius_w
-    return z_start, int((float(depth.max()) + radius_w - z_start) / dz) + 1
+    z_start = float(depth.min()) - depth_w
+    return z_start, int((float(depth.max()) + depth_w - z_start) / dz) + 1
 
 
 class SplatRenderer(Renderer):
@@ -367,14 +375,15 @@ class SplatRenderer(Renderer):
         data = volume.data
         kunit = float(max(volume.spacing))
         slab_k = params.slab_width * volume.voxel / kunit
+        depth_k = params.kernel_radius if params.kernel_depth is None else params.kernel_depth
         if params.relevance == "kernel":
             reach = params.kernel_radius
         elif params.sheets == "image-aligned":
-            # two kernels (cylinders of radius r and half-length r along the view) that meet
-            # on one sheet pixel are at most 2r apart across the view and 2r + slab along it
-            reach = math.hypot(2.0 * params.kernel_radius, 2.0 * params.kernel_radius + slab_k)
+            # two kernels (cylinders of radius r and half-length d along the view) that meet
+            # on one sheet pixel are at most 2r apart across the view and 2d + slab along it
+            reach = math.hypot(2.0 * params.kernel_radius, 2.0 * depth_k + slab_k)
         else:
-            reach = 2.0 * math.sqrt(3.0) * params.kernel_radius
+            reach = 2.0 * math.sqrt(3.0) * max(params.kernel_radius, depth_k)
         # a box of voxels around each voxel covering the ball of radius `reach`, z y x order
         footprint = neighbourhood(reach * kunit, volume.spacing,
                                   ball=params.relevance == "kernel")
@@ -422,24 +431,27 @@ class SplatRenderer(Renderer):
                                   hz, grad)
         else:
             grad = None
-        # one 16-byte record per voxel (value and gradient): one cache line read per splat
-        vg = np.zeros((ijk.shape[0], 4), dtype=np.float32)
-        vg[:, 0] = value
+        # one 32-byte record per voxel (value, gradient, position): the position read when its
+        # brick is projected brings the value and gradient into the cache for its splat
+        rec = np.zeros((ijk.shape[0], 8), dtype=np.float32)
+        rec[:, 0] = value
+        rec[:, 4:7] = ijk
         if grad is not None:
-            vg[:, 1:] = grad
-            grad = vg[:, 1:]
+            rec[:, 1:4] = grad
+            grad = rec[:, 1:4]
         else:
             grad = np.zeros((1, 3), dtype=np.float32)
-        value = vg[:, 0]
+        value = rec[:, 0]
         across, along, u0, du = footprint_table(
             params.kernel_radius, params.gaussian_sigma,
-            slab_k if params.sheets == "image-aligned" else None, params.footprint_resolution)
+            slab_k if params.sheets == "image-aligned" else None, params.footprint_resolution,
+            depth_k)
         span = max(abs(volume.value_range[1] - volume.value_range[0]),
                    float(np.abs(data).max()), 1e-30)
         gtol = 1e-12 * span / volume.voxel
         return SplatPrepared(volume, scenario, params, lut, ijk, value, grad, across, along,
                              u0, du, kunit, int(data.size), gtol, brick_start, brick_box,
-                             vg, source)
+                             rec, source)
 
     def render(self, prepared: SplatPrepared, camera, width, height) -> RenderOutput:
         """Render one view; returns the image and the work counters."""
@@ -466,6 +478,8 @@ class SplatRenderer(Renderer):
         kunit = prepared.kunit
         stretch = max(1.0, pixel / kunit) if prm.antialias else 1.0
         radius_w = prm.kernel_radius * kunit
+        # the kernel's half-length along the view (world units)
+        depth_w = (prm.kernel_radius if prm.kernel_depth is None else prm.kernel_depth) * kunit
         radius_px = radius_w * stretch / pixel
         # table column of a squared pixel distance: (r_px * pixel / (kunit * stretch))^2 ...
         ncol = prepared.across.shape[0]
@@ -505,15 +519,15 @@ class SplatRenderer(Renderer):
             dz = prm.slab_width * vol.voxel
             # slabs from the voxel-centre box's front minus a kernel radius (the layout does
             # not depend on which voxels are relevant)
-            z_start, nkeys = slab_layout(vol, camera, radius_w, dz)
-            span = int(math.floor(2.0 * radius_w / dz)) + 2
+            z_start, nkeys = slab_layout(vol, camera, depth_w, dz)
+            span = int(math.floor(2.0 * depth_w / dz)) + 2
             plane_o = np.zeros((1, 1), dtype=np.float64)
             plane_inv_d = plane_s0 = plane_ds = 0.0
         if not object_aligned:
             axis, ascending, na = 0, True, 0
         bkey0, bkey1, brect = brick_extents(prepared.brick_box, affine, object_aligned, axis,
                                             ascending, na, nkeys, float(radius_px),
-                                            float(radius_w), float(z_start), float(dz), width,
+                                            float(depth_w), float(z_start), float(dz), width,
                                             height)
         live = bkey0 >= 0
         ext = int((bkey1[live] - bkey0[live]).max()) if live.any() else 0
@@ -564,8 +578,8 @@ class SplatRenderer(Renderer):
             sk.render_tiles(tile, tiles_x, tiles_y, width, height, nkeys, span, sheet_ring,
                             pending_ring, tile_start, tile_bricks, prepared.brick_start, bkey0,
                             brect, prepared.ijk, affine, int(axis), bool(ascending), int(na),
-                            prepared.vg, prepared.across, prepared.along,
-                            qscale, float(radius_px), float(radius_w),
+                            prepared.rec, prepared.across, prepared.along,
+                            qscale, float(radius_px), float(depth_w),
                             float(z_start), float(dz), prepared.table_u0 * kunit,
                             prepared.table_du / kunit, per_slab, object_aligned, plane_o,
                             float(plane_inv_d), float(plane_s0), float(plane_ds), tin, tout,
