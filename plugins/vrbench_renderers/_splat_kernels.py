@@ -274,7 +274,7 @@ def _field_gradient(field, x, y, z, pdir):
 def _composite_sheet(sheet, image, opaque, tin, tout, r0, r1, cspan, y0, x0, zf, zb,
                      object_aligned, plane_o, plane_inv_d, plane_s, lut, lut_lo, lut_scale,
                      inv_unit, lighting, ldirs, hvecs, lcols, vx, vy, vz, threshold, eliminate,
-                     counters, volume_gradient, field, porig, pdir):
+                     counters, volume_gradient, field, porig, pdir, vlo, vhi):
     """Classify, shade and composite the sheet's pixels in the tile-local rows ``r0..r1``,
     columns ``cspan[r, 0]..cspan[r, 1]`` of row ``r`` (the tile's corner at image row ``y0``,
     column ``x0``), then clear them. Image-aligned: the slab
@@ -285,7 +285,8 @@ def _composite_sheet(sheet, image, opaque, tin, tout, r0, r1, cspan, y0, x0, zf,
     (:func:`vrbench.kernels.sampling.central_gradient`) at the pixel's ray (index-space origin
     ``porig[r, c]``, direction ``pdir[:3]`` per world unit of depth) in the middle of the slab's
     part inside the box (object-aligned: where it meets the sheet's plane), ``pdir[3:]`` the
-    spacings; otherwise the splatted gradient. Returns how many pixels became opaque."""
+    spacings; otherwise the splatted gradient. Values ``<= vlo`` or ``>= vhi`` classify to
+    zero opacity without a table lookup. Returns how many pixels became opaque."""
     shaded = lighting[0] > 0.0
     newly = 0
     for r in range(r0, r1 + 1):
@@ -305,6 +306,10 @@ def _composite_sheet(sheet, image, opaque, tin, tout, r0, r1, cspan, y0, x0, zf,
                 sheet[r, c, ch] = 0.0
             if eliminate and opaque[r, c]:
                 counters[C_SKIPPED] += 1
+                continue
+            if v <= vlo or v >= vhi:
+                # outside the values of non-zero opacity: transparent, no table lookup needed
+                counters[C_CLASSIFIED] += 1
                 continue
             t0 = tin[ir, ic]
             t1 = tout[ir, ic]
@@ -358,7 +363,8 @@ def render_tile(t, tile, tiles_x, width, height, nkeys, span, sheet_ring, pendin
                 z_start, dz, table_u0, table_du, per_slab,
                 object_aligned, plane_o, plane_inv_d, plane_s0, plane_ds, tin, tout, lut,
                 lut_lo, lut_scale, inv_unit, lighting, ldirs, hvecs, lcols, view, threshold,
-                eliminate, image, counters, sheet_used, volume_gradient, field, porig, pdir):
+                eliminate, image, counters, sheet_used, volume_gradient, field, porig, pdir, vlo,
+                 vhi):
     """Render the tile ``t``: its sheets front to back (see the module).
 
     Its bricks come in the order of their first key; a brick is opened at the sheet of its
@@ -532,7 +538,7 @@ def render_tile(t, tile, tiles_x, width, height, nkeys, span, sheet_ring, pendin
                                     plane_o, plane_inv_d, plane_s0 + k * plane_ds, lut, lut_lo,
                                     lut_scale, inv_unit, lighting, ldirs, hvecs, lcols, view[0],
                                     view[1], view[2], threshold, eliminate, cnt,
-                                    volume_gradient, field, porig, pdir)
+                                    volume_gradient, field, porig, pdir, vlo, vhi)
         for r in range(box[ss, 2], box[ss, 3] + 1):
             cspan[ss, r, 0] = tws
             cspan[ss, r, 1] = -1
@@ -549,7 +555,8 @@ def render_tiles(tile, tiles_x, tiles_y, width, height, nkeys, span, sheet_ring,
                  z_start, dz, table_u0, table_du, per_slab,
                  object_aligned, plane_o, plane_inv_d, plane_s0, plane_ds, tin, tout, lut,
                  lut_lo, lut_scale, inv_unit, lighting, ldirs, hvecs, lcols, view, threshold,
-                 eliminate, image, counters, sheet_used, volume_gradient, field, porig, pdir):
+                 eliminate, image, counters, sheet_used, volume_gradient, field, porig, pdir, vlo,
+                 vhi):
     """Every tile in parallel (:func:`render_tile`); ``image`` starts at zero;
     ``sheet_used[k]`` is set to 1 where some tile composited sheet ``k``."""
     for t in prange(tiles_x * tiles_y):
@@ -559,4 +566,4 @@ def render_tiles(tile, tiles_x, tiles_y, width, height, nkeys, span, sheet_ring,
                     depth_w, z_start, dz, table_u0, table_du, per_slab, object_aligned, plane_o,
                     plane_inv_d, plane_s0, plane_ds, tin, tout, lut, lut_lo, lut_scale,
                     inv_unit, lighting, ldirs, hvecs, lcols, view, threshold, eliminate, image,
-                    counters, sheet_used, volume_gradient, field, porig, pdir)
+                    counters, sheet_used, volume_gradient, field, porig, pdir, vlo, vhi)

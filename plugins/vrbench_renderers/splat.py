@@ -572,6 +572,20 @@ class SplatRenderer(Renderer):
             field = np.zeros((2, 2, 2), dtype=np.float32)
             porig = np.zeros((1, 1, 3), dtype=np.float64)
             pdir = np.zeros(6, dtype=np.float64)
+        # the values of non-zero opacity lie strictly inside (vlo, vhi): the table is linear
+        # between entries, so half an entry of margin beyond the first and last non-zero ones
+        # (lookups clamp to the first and last entries: no bound on that side where they are
+        # non-zero)
+        lut = prepared.lut
+        nz = np.flatnonzero(lut.rgba[:, 3] > 0)
+        vlo, vhi = np.float32(-np.inf), np.float32(np.inf)
+        if nz.size == 0:
+            vlo = vhi = np.float32(0.0)
+        elif lut.scale > 0:
+            if nz[0] > 0:
+                vlo = np.float32(lut.lo + (nz[0] - 1.5) / lut.scale)
+            if nz[-1] < lut.rgba.shape[0] - 1:
+                vhi = np.float32(lut.lo + (nz[-1] + 1.5) / lut.scale)
         counters = np.zeros((tiles_x * tiles_y, sk.N_COUNTERS), dtype=np.int64)
         sheet_used = np.zeros(nkeys, dtype=np.uint8)
         with parallel_chunksize(1):
@@ -588,7 +602,7 @@ class SplatRenderer(Renderer):
                             float(1.0 / prepared.lut.unit_distance), lighting, ldirs, hvecs,
                             lcols, view, float(prm.occlusion_threshold),
                             bool(prm.early_splat_elimination), image, counters, sheet_used,
-                            volume_gradient, field, porig, pdir)
+                            volume_gradient, field, porig, pdir, vlo, vhi)
         total = counters.sum(axis=0)
         return RenderOutput(image=image, counters={
             "voxels_projected": float(n),
