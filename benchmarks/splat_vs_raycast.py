@@ -13,7 +13,8 @@ view): ``raycast`` at its defaults and the ``splat`` variants of ``--variants``:
 - ``splat-object``: the object-aligned sheets;
 - ``splat-fast``: the target configuration ``FAST`` (kernel radius 1.3, sigma 0.45, relevance
   'kernel', slab 0.7), and ``splat-fast-r1.58``, ``-r2.0``, ``-no-ese``, ``-object``, each
-  changing one thing of it.
+  changing one thing of it; the ``...-d0.85`` and ``...-d0.7`` variants shorten the kernel along
+  the view (``kernel_depth``).
 
 Reported per renderer: median frame time over views and repeats, the ratio to raycast's median,
 the RMSE (linear RGB over the scene's background, ``vrbench.metrics.compare_images``) against
@@ -62,6 +63,12 @@ VARIANTS = {
     "splat-fast-resampled-grad": {**FAST, "gradient_grid": "resampled"},
     "splat-fast-s0.55-slab0.6": {**FAST, "gaussian_sigma": 0.55, "slab_width": 0.6},
     "splat-fast-r1.2-s0.5": {**FAST, "kernel_radius": 1.2, "gaussian_sigma": 0.5},
+    # the kernel's cylinder shortened along the view (kernel_depth): fewer slabs per voxel
+    "splat-fast-s0.55-slab0.6-d0.85": {**FAST, "gaussian_sigma": 0.55, "slab_width": 0.6,
+                                       "kernel_depth": 0.85},
+    "splat-fast-s0.55-slab0.6-d0.7": {**FAST, "gaussian_sigma": 0.55, "slab_width": 0.6,
+                                      "kernel_depth": 0.7},
+    "splat-fast-d0.85": {**FAST, "kernel_depth": 0.85},
     "splat-r1.58": {"kernel_radius": 1.58},
     "splat-kernel": {"relevance": "kernel"},
     "splat-no-ese": {"early_splat_elimination": False},
