@@ -59,7 +59,9 @@ The method, as implemented (numba, float32, orthographic):
   between slices along the ray (object-aligned: the sheet counts where its plane meets the
   ray inside the box), shaded with eq. 9 (:func:`vrbench.kernels.shading.phong`, two-sided; a
   zero gradient gives ambient only) and composited front to back. Per row of the tile's sheet,
-  only the span of columns that footprint rectangles touched is visited.
+  only the span of columns that footprint rectangles touched is visited; a value outside the
+  range of the table's non-zero opacities (with half an entry of margin) is transparent
+  without a table lookup (still counted as classified).
 - **Early splat elimination** (``early_splat_elimination``). A pixel whose opacity reaches
   ``occlusion_threshold`` is marked in the tile's occlusion map and composited no more; a
   brick, or a voxel, every pixel of whose rectangle is marked when its first sheet comes is
