@@ -380,7 +380,10 @@ def render_tile(t, tile, tiles_x, width, height, nkeys, span, sheet_ring, pendin
     pend = tile_start[t + 1]
     if p == pend:
         return
-    cnt = counters[t]
+    # the tile's counters in its own array, copied out at the end: the rows of `counters` of
+    # neighbouring tiles share cache lines, and two threads incrementing them per voxel
+    # would take the lines from each other
+    cnt = np.zeros(counters.shape[1], dtype=np.int64)
     shaded = lighting[0] > 0.0
     nch = 5 if shaded and not volume_gradient else 2
     pmask = pending_ring - 1  # both rings hold a power of two of entries
@@ -532,7 +535,7 @@ def render_tile(t, tile, tiles_x, width, height, nkeys, span, sheet_ring, pendin
         cnt[C_SHEETS] += 1
         for r in range(box[ss, 2], box[ss, 3] + 1):
             cnt[C_SHEET_VISITS] += max(cspan[ss, r, 1] - cspan[ss, r, 0] + 1, 0)
-        sheet_used[k] = 1
+        sheet_used[t, k] = 1
         nopaque += _composite_sheet(sheet[ss], image, opaque, tin, tout, box[ss, 2], box[ss, 3],
                                     cspan[ss], y0, x0, zf, zf + dz, object_aligned,
                                     plane_o, plane_inv_d, plane_s0 + k * plane_ds, lut, lut_lo,
@@ -546,6 +549,8 @@ def render_tile(t, tile, tiles_x, width, height, nkeys, span, sheet_ring, pendin
         box[ss, 3] = -1
     cnt[C_FOOTPRINTS] += n_footprints
     cnt[C_FOOTPRINT_PIXELS] += n_footprint_pixels
+    for i in range(cnt.shape[0]):
+        counters[t, i] = cnt[i]
 
 
 @njit(cache=True, parallel=True)
@@ -558,7 +563,8 @@ def render_tiles(tile, tiles_x, tiles_y, width, height, nkeys, span, sheet_ring,
                  eliminate, image, counters, sheet_used, volume_gradient, field, porig, pdir, vlo,
                  vhi):
     """Every tile in parallel (:func:`render_tile`); ``image`` starts at zero;
-    ``sheet_used[k]`` is set to 1 where some tile composited sheet ``k``."""
+    ``sheet_used[t, k]`` is set to 1 where tile ``t`` composited sheet ``k``; ``counters[t]``
+    is tile ``t``'s counters."""
     for t in prange(tiles_x * tiles_y):
         render_tile(np.int64(t), tile, tiles_x, width, height, nkeys, span, sheet_ring,
                     pending_ring, tile_start, tile_bricks, brick_start, bkey0, brect, ijk,

@@ -589,7 +589,7 @@ class SplatRenderer(Renderer):
             if nz[-1] < lut.rgba.shape[0] - 1:
                 vhi = np.float32(lut.lo + (nz[-1] + 1.5) / lut.scale)
         counters = np.zeros((tiles_x * tiles_y, sk.N_COUNTERS), dtype=np.int64)
-        sheet_used = np.zeros(nkeys, dtype=np.uint8)
+        sheet_used = np.zeros((tiles_x * tiles_y, nkeys), dtype=np.uint8)
         with parallel_chunksize(1):
             sk.render_tiles(tile, tiles_x, tiles_y, width, height, nkeys, span, sheet_ring,
                             pending_ring, tile_start, tile_bricks, prepared.brick_start, bkey0,
@@ -614,7 +614,7 @@ class SplatRenderer(Renderer):
             "footprints_culled": float(total[sk.C_CULLED]),
             "splat_voxels_culled_by_blocks": float(total[sk.C_BLOCK_CULLED]),
             "splat_footprint_pixels": float(total[sk.C_FOOTPRINT_PIXELS]),
-            "slices": float(sheet_used.sum()),
+            "slices": float(sheet_used.any(axis=0).sum()),
             "splat_sheet_pieces": float(total[sk.C_SHEETS]),
             "splat_sheet_pixels_classified": float(total[sk.C_CLASSIFIED]),
             "fragments": float(total[sk.C_COMPOSITED]),
