@@ -1,4 +1,5 @@
-"""Old against new ``splat`` in one process: 1-thread CPU time, alternating, per view.
+"""Old against new ``splat`` in one process: 1-thread CPU time (or ``--threads``, ``--wall``),
+alternating, per view.
 
 The old renderer is loaded from another checkout's ``plugins/vrbench_renderers`` (``--old``,
 e.g. ``/work/main``): its ``splat.py`` and ``_splat_kernels.py`` are copied into a temporary
@@ -57,8 +58,12 @@ def main(argv=None) -> int:
     p.add_argument("--repeats", type=int, default=3)
     p.add_argument("--params", default=FAST, help="splat parameters K=V,K=V of both")
     p.add_argument("--new-params", default="", help="extra parameters of the new one only")
+    p.add_argument("--threads", type=int, default=1, help="numba threads (default 1)")
+    p.add_argument("--wall", action="store_true", help="wall time instead of process CPU time "
+                   "(for --threads > 1, where CPU time adds the threads up)")
     p.add_argument("--out", type=Path)
     args = p.parse_args(argv)
+    clock = time.perf_counter if args.wall else time.process_time
 
     import numba
     from _bench_support import load_volume, parse_key_values, view_directions
@@ -68,7 +73,7 @@ def main(argv=None) -> int:
     from vrbench.metrics import composite_over, root_mean_square_error
     from vrbench.scenario import load_scenario
 
-    numba.set_num_threads(1)
+    numba.set_num_threads(args.threads)
     keep = Path(os.environ.get("VRBENCH_CACHE", "/tmp/vrcache")) / "splat_ab_old"
     old_cls = load_old(args.old, keep if keep.parent.exists() else Path(tempfile.mkdtemp()))
     kv = parse_key_values([x for x in args.params.split(",") if x], "--params")
@@ -76,6 +81,7 @@ def main(argv=None) -> int:
                                        "--new-params")}
     refs_dir = Path(os.environ.get("VRBENCH_CACHE", "/tmp/vrcache")) / "splat_dev_refs"
     result = {"load_before": os.getloadavg(), "old": str(args.old), "params": kv,
+              "threads": args.threads, "clock": "wall" if args.wall else "process CPU",
               "new_params": kv_new, "scenes": {}}
     for scene in args.scenes.split(","):
         sc = load_scenario(HERE.parent / "scenarios" / "paper2000" / f"{scene}.toml")
@@ -96,9 +102,9 @@ def main(argv=None) -> int:
                 best[n] = float("inf")
             for rep in range(args.repeats):
                 for n in (("old", "new") if (rep + i) % 2 == 0 else ("new", "old")):
-                    t0 = time.process_time()
+                    t0 = clock()
                     rends[n].render(preps[n], cam, args.size, args.size)
-                    best[n] = min(best[n], time.process_time() - t0)
+                    best[n] = min(best[n], clock() - t0)
             ref = refs_dir / f"{scene}_{args.size}_ss2_v{i}.npy"
             for n in rends:
                 times[n].append(best[n])
