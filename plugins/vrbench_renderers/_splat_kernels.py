@@ -112,7 +112,7 @@ def _box_depth_row(r, ucols, vrows, cam, half, scale, offset, nx, ny, nz, tin, t
 # -- per view: bricks to tiles ------------------------------------------------------------------
 @njit(cache=True)
 def brick_extents(brick_box, affine, object_aligned, axis, ascending, naxis, nkeys, radius_px,
-                  radius_w, z_start, dz, width, height, bkey0, bkey1, brect):
+                  depth_w, z_start, dz, width, height, bkey0, bkey1, brect):
     """Per brick ``b`` (index bounds ``brick_box[b] = i0 i1 j0 j1 k0 k1``): the pixel rectangle
     ``brect[b] = c0 c1 r0 r1`` (clipped to the image) its footprints can reach, from the
     extremes of the ``affine`` projection (column, row, depth) over its box, and the key range
@@ -148,8 +148,8 @@ def brick_extents(brick_box, affine, object_aligned, axis, ascending, naxis, nke
             k0 = s0 if ascending else naxis - 1 - s1
             k1 = s1 if ascending else naxis - 1 - s0
         else:
-            k0 = int(math.floor((lo[2] - radius_w - z_start) / dz))
-            k1 = int(math.floor((hi[2] - radius_w - z_start) / dz))
+            k0 = int(math.floor((lo[2] - depth_w - z_start) / dz))
+            k1 = int(math.floor((hi[2] - depth_w - z_start) / dz))
         bkey0[b] = min(max(k0 - 1, 0), nkeys - 1)
         bkey1[b] = min(max(k1 + 1, 0), nkeys - 1)
 
@@ -274,7 +274,7 @@ def _field_gradient(field, x, y, z, pdir):
 def _composite_sheet(sheet, image, opaque, tin, tout, r0, r1, cspan, y0, x0, zf, zb,
                      object_aligned, plane_o, plane_inv_d, plane_s, lut, lut_lo, lut_scale,
                      inv_unit, lighting, ldirs, hvecs, lcols, vx, vy, vz, threshold, eliminate,
-                     counters, volume_gradient, field, porig, pdir):
+                     counters, volume_gradient, field, porig, pdir, vlo, vhi):
     """Classify, shade and composite the sheet's pixels in the tile-local rows ``r0..r1``,
     columns ``cspan[r, 0]..cspan[r, 1]`` of row ``r`` (the tile's corner at image row ``y0``,
     column ``x0``), then clear them. Image-aligned: the slab
@@ -285,7 +285,8 @@ def _composite_sheet(sheet, image, opaque, tin, tout, r0, r1, cspan, y0, x0, zf,
     (:func:`vrbench.kernels.sampling.central_gradient`) at the pixel's ray (index-space origin
     ``porig[r, c]``, direction ``pdir[:3]`` per world unit of depth) in the middle of the slab's
     part inside the box (object-aligned: where it meets the sheet's plane), ``pdir[3:]`` the
-    spacings; otherwise the splatted gradient. Returns how many pixels became opaque."""
+    spacings; otherwise the splatted gradient. Values ``<= vlo`` or ``>= vhi`` classify to
+    zero opacity without a table lookup. Returns how many pixels became opaque."""
     shaded = lighting[0] > 0.0
     newly = 0
     for r in range(r0, r1 + 1):
@@ -305,6 +306,10 @@ def _composite_sheet(sheet, image, opaque, tin, tout, r0, r1, cspan, y0, x0, zf,
                 sheet[r, c, ch] = 0.0
             if eliminate and opaque[r, c]:
                 counters[C_SKIPPED] += 1
+                continue
+            if v <= vlo or v >= vhi:
+                # outside the values of non-zero opacity: transparent, no table lookup needed
+                counters[C_CLASSIFIED] += 1
                 continue
             t0 = tin[ir, ic]
             t1 = tout[ir, ic]
@@ -354,11 +359,12 @@ def _composite_sheet(sheet, image, opaque, tin, tout, r0, r1, cspan, y0, x0, zf,
 @njit(cache=True, error_model="numpy")
 def render_tile(t, tile, tiles_x, width, height, nkeys, span, sheet_ring, pending_ring,
                 tile_start, tile_bricks, brick_start, bkey0, brect, ijk, affine, axis,
-                ascending, naxis, value, grad, across, along, qscale, radius_px, radius_w,
-                z_start, dz, table_u0, table_du,
+                ascending, naxis, rec, across, along, qscale, radius_px, depth_w,
+                z_start, dz, table_u0, table_du, per_slab,
                 object_aligned, plane_o, plane_inv_d, plane_s0, plane_ds, tin, tout, lut,
                 lut_lo, lut_scale, inv_unit, lighting, ldirs, hvecs, lcols, view, threshold,
-                eliminate, image, counters, sheet_used, volume_gradient, field, porig, pdir):
+                eliminate, image, counters, sheet_used, volume_gradient, field, porig, pdir, vlo,
+                 vhi):
     """Render the tile ``t``: its sheets front to back (see the module).
 
     Its bricks come in the order of their first key; a brick is opened at the sheet of its
@@ -374,7 +380,10 @@ def render_tile(t, tile, tiles_x, width, height, nkeys, span, sheet_ring, pendin
     pend = tile_start[t + 1]
     if p == pend:
         return
-    cnt = counters[t]
+    # the tile's counters in its own array, copied out at the end: the rows of `counters` of
+    # neighbouring tiles share cache lines, and two threads incrementing them per voxel
+    # would take the lines from each other
+    cnt = np.zeros(counters.shape[1], dtype=np.int64)
     shaded = lighting[0] > 0.0
     nch = 5 if shaded and not volume_gradient else 2
     pmask = pending_ring - 1  # both rings hold a power of two of entries
@@ -408,6 +417,8 @@ def render_tile(t, tile, tiles_x, width, height, nkeys, span, sheet_ring, pendin
     poff = np.empty(side * side, dtype=np.int64)  # one footprint's pixels and weights
     pw = np.empty(side * side, dtype=np.float32)
     qmax = np.float32(across.shape[0] - 1)
+    nalong = along.shape[0]
+    inv_dz = 1.0 / dz
     flat = sheet.reshape(-1)
     plane = ths * tws * nch
     n_footprints = 0
@@ -430,9 +441,11 @@ def render_tile(t, tile, tiles_x, width, height, nkeys, span, sheet_ring, pendin
                 continue
             cnt[C_TILE_VOXELS] += brick_start[b + 1] - brick_start[b]
             for q in range(brick_start[b], brick_start[b + 1]):
-                vi = ijk[q, 0]
-                vj = ijk[q, 1]
-                vk = ijk[q, 2]
+                # the voxel's record: its position now, its value and gradient (likely still
+                # cached, the same 32 bytes) when it splats
+                vi = rec[q, 4]
+                vj = rec[q, 5]
+                vk = rec[q, 6]
                 cx = np.float32(affine[0, 0] + vi * affine[0, 1] + vj * affine[0, 2]
                                 + vk * affine[0, 3] - x0)
                 cy = np.float32(affine[1, 0] + vi * affine[1, 1] + vj * affine[1, 2]
@@ -444,7 +457,7 @@ def render_tile(t, tile, tiles_x, width, height, nkeys, span, sheet_ring, pendin
                 if object_aligned:
                     kq = ijk[q, axis] if ascending else naxis - 1 - ijk[q, axis]
                 else:
-                    kq = int(math.floor((z - radius_w - z_start) / dz))
+                    kq = int(math.floor((z - depth_w - z_start) * inv_dz))
                 if kq < k or kq >= nkeys:
                     continue
                 s = kq & pmask
@@ -460,6 +473,8 @@ def render_tile(t, tile, tiles_x, width, height, nkeys, span, sheet_ring, pendin
         s = k & pmask
         m = head[s]
         head[s] = -1
+        klim = min(k + span, nkeys)  # a voxel's slices: at most span, none past the last key
+        zf0 = z_start + k * dz
         while m >= 0:
             q = vid[m]
             cx = pcx[m]
@@ -475,31 +490,34 @@ def render_tile(t, tile, tiles_x, width, height, nkeys, span, sheet_ring, pendin
                 continue
             nsl = 1
             if not object_aligned:
-                nsl = 0
-                for j in range(span):
-                    if k + j >= nkeys or z_start + (k + j) * dz >= z + radius_w:
-                        break
-                    nsl += 1
+                # the slabs from k on whose front lies before the kernel's back
+                nsl = max(min(int(math.ceil((z + depth_w - z_start) * inv_dz)), klim) - k, 1)
             cnt[C_CULL_PIXELS] += (r1 - r0 + 1) * (c1 - c0 + 1)
             if eliminate and _culled(opaque, r0, r1, c0, c1):
                 cnt[C_CULLED] += nsl
                 continue
-            f = value[q]
-            gx = gy = gz = np.float32(0.0)
-            if shaded and not volume_gradient:
-                gx = grad[q, 0]
-                gy = grad[q, 1]
-                gz = grad[q, 2]
+            f = rec[q, 0]
+            gx = rec[q, 1]
+            gy = rec[q, 2]
+            gz = rec[q, 3]
             npx = _footprint_pixels(cx, cy, r0, r1, c0, c1, qscale, qmax, across, tws, nch,
                                     poff, pw)
+            # the slices' along weights: rows per_slab apart, one interpolation weight
+            u = ((zf0 - z) - table_u0) * table_du
+            u = max(u, 0.0)
+            i0 = int(u)
+            tu = np.float32(u - i0)
             for j in range(nsl):
                 kk = k + j
                 ss = kk & smask
                 if object_aligned:
                     h = along[0]
                 else:
-                    zf = z_start + kk * dz
-                    h = _lookup(along, ((zf - z) - table_u0) * table_du)
+                    ii = i0 + j * per_slab
+                    if ii + 1 >= nalong:
+                        break
+                    a0 = along[ii]
+                    h = a0 + tu * (along[ii + 1] - a0)
                 _add_footprint(flat, ss * plane, h, npx, poff, pw, f, gx, gy, gz, nch == 5)
                 box[ss, 2] = min(box[ss, 2], r0)
                 box[ss, 3] = max(box[ss, 3], r1)
@@ -517,13 +535,13 @@ def render_tile(t, tile, tiles_x, width, height, nkeys, span, sheet_ring, pendin
         cnt[C_SHEETS] += 1
         for r in range(box[ss, 2], box[ss, 3] + 1):
             cnt[C_SHEET_VISITS] += max(cspan[ss, r, 1] - cspan[ss, r, 0] + 1, 0)
-        sheet_used[k] = 1
+        sheet_used[t, k] = 1
         nopaque += _composite_sheet(sheet[ss], image, opaque, tin, tout, box[ss, 2], box[ss, 3],
                                     cspan[ss], y0, x0, zf, zf + dz, object_aligned,
                                     plane_o, plane_inv_d, plane_s0 + k * plane_ds, lut, lut_lo,
                                     lut_scale, inv_unit, lighting, ldirs, hvecs, lcols, view[0],
                                     view[1], view[2], threshold, eliminate, cnt,
-                                    volume_gradient, field, porig, pdir)
+                                    volume_gradient, field, porig, pdir, vlo, vhi)
         for r in range(box[ss, 2], box[ss, 3] + 1):
             cspan[ss, r, 0] = tws
             cspan[ss, r, 1] = -1
@@ -531,23 +549,27 @@ def render_tile(t, tile, tiles_x, width, height, nkeys, span, sheet_ring, pendin
         box[ss, 3] = -1
     cnt[C_FOOTPRINTS] += n_footprints
     cnt[C_FOOTPRINT_PIXELS] += n_footprint_pixels
+    for i in range(cnt.shape[0]):
+        counters[t, i] = cnt[i]
 
 
 @njit(cache=True, parallel=True)
 def render_tiles(tile, tiles_x, tiles_y, width, height, nkeys, span, sheet_ring, pending_ring,
                  tile_start, tile_bricks, brick_start, bkey0, brect, ijk, affine, axis,
-                 ascending, naxis, value, grad, across, along, qscale, radius_px, radius_w,
-                 z_start, dz, table_u0, table_du,
+                 ascending, naxis, rec, across, along, qscale, radius_px, depth_w,
+                 z_start, dz, table_u0, table_du, per_slab,
                  object_aligned, plane_o, plane_inv_d, plane_s0, plane_ds, tin, tout, lut,
                  lut_lo, lut_scale, inv_unit, lighting, ldirs, hvecs, lcols, view, threshold,
-                 eliminate, image, counters, sheet_used, volume_gradient, field, porig, pdir):
+                 eliminate, image, counters, sheet_used, volume_gradient, field, porig, pdir, vlo,
+                 vhi):
     """Every tile in parallel (:func:`render_tile`); ``image`` starts at zero;
-    ``sheet_used[k]`` is set to 1 where some tile composited sheet ``k``."""
+    ``sheet_used[t, k]`` is set to 1 where tile ``t`` composited sheet ``k``; ``counters[t]``
+    is tile ``t``'s counters."""
     for t in prange(tiles_x * tiles_y):
         render_tile(np.int64(t), tile, tiles_x, width, height, nkeys, span, sheet_ring,
                     pending_ring, tile_start, tile_bricks, brick_start, bkey0, brect, ijk,
-                    affine, axis, ascending, naxis, value, grad, across, along, qscale, radius_px,
-                    radius_w, z_start, dz, table_u0, table_du, object_aligned, plane_o,
+                    affine, axis, ascending, naxis, rec, across, along, qscale, radius_px,
+                    depth_w, z_start, dz, table_u0, table_du, per_slab, object_aligned, plane_o,
                     plane_inv_d, plane_s0, plane_ds, tin, tout, lut, lut_lo, lut_scale,
                     inv_unit, lighting, ldirs, hvecs, lcols, view, threshold, eliminate, image,
-                    counters, sheet_used, volume_gradient, field, porig, pdir)
+                    counters, sheet_used, volume_gradient, field, porig, pdir, vlo, vhi)
