@@ -156,51 +156,61 @@ def quantised_normals(data, alpha, min_alpha, hx, hy, hz, g2_min, res, out):
 
 
 # ---------------------------------------------------------------------------------- per view
+@njit(cache=True, inline="always")
+def _shade_entry(t, res, shaded, vx, vy, vz, ambient, kd, ks, ns, int_ns, light_dirs,
+                 half_vecs, light_cols, shade):
+    """Row ``t`` of :func:`shade_table`."""
+    f0 = np.float32(0.0)
+    f1 = np.float32(1.0)
+    if not shaded:
+        shade[t, 0] = f1
+        shade[t, 1] = f1
+        shade[t, 2] = f1
+        shade[t, 4] = f0
+        shade[t, 5] = f0
+        shade[t, 6] = f0
+        return
+    if t == 0:
+        gx = f0
+        gy = f0
+        gz = f0
+    else:
+        nx, ny, nz = octahedral_normal(t, res)
+        gx = np.float32(nx)
+        gy = np.float32(ny)
+        gz = np.float32(nz)
+    sr, sg, sb = shading.phong(f0, f0, f0, gx, gy, gz, np.float32(0.5), vx, vy, vz, ambient,
+                               kd, ks, ns, int_ns, light_dirs, half_vecs, light_cols)
+    tr, tg, tb = shading.phong(f1, f1, f1, gx, gy, gz, np.float32(0.5), vx, vy, vz, ambient,
+                               kd, ks, ns, int_ns, light_dirs, half_vecs, light_cols)
+    shade[t, 4] = sr
+    shade[t, 5] = sg
+    shade[t, 6] = sb
+    shade[t, 0] = tr - sr
+    shade[t, 1] = tg - sg
+    shade[t, 2] = tb - sb
+
+
 @njit(cache=True)
 def shade_table(res, shaded, vx, vy, vz, ambient, kd, ks, ns, int_ns, light_dirs, half_vecs,
                 light_cols, shade):
     """Per normal index ``t``: the factor of the colour (ambient + diffuse, ``shade[t, 0:3]``)
     and the specular term (``shade[t, 4:7]``) of eq. 9 for this view (index 0, no normal:
     ambient only; unshaded: factor 1, no specular)."""
-    f0 = np.float32(0.0)
-    f1 = np.float32(1.0)
-    n = shade.shape[0]
-    for t in range(n):
-        if not shaded:
-            shade[t, 0] = f1
-            shade[t, 1] = f1
-            shade[t, 2] = f1
-            shade[t, 4] = f0
-            shade[t, 5] = f0
-            shade[t, 6] = f0
-            continue
-        if t == 0:
-            gx = f0
-            gy = f0
-            gz = f0
-        else:
-            nx, ny, nz = octahedral_normal(t, res)
-            gx = np.float32(nx)
-            gy = np.float32(ny)
-            gz = np.float32(nz)
-        sr, sg, sb = shading.phong(f0, f0, f0, gx, gy, gz, np.float32(0.5), vx, vy, vz, ambient,
-                                   kd, ks, ns, int_ns, light_dirs, half_vecs, light_cols)
-        tr, tg, tb = shading.phong(f1, f1, f1, gx, gy, gz, np.float32(0.5), vx, vy, vz, ambient,
-                                   kd, ks, ns, int_ns, light_dirs, half_vecs, light_cols)
-        shade[t, 4] = sr
-        shade[t, 5] = sg
-        shade[t, 6] = sb
-        shade[t, 0] = tr - sr
-        shade[t, 1] = tg - sg
-        shade[t, 2] = tb - sb
+    for t in range(shade.shape[0]):
+        _shade_entry(t, res, shaded, vx, vy, vz, ambient, kd, ks, ns, int_ns, light_dirs,
+                     half_vecs, light_cols, shade)
 
 
-@njit(cache=True)
-def view_tables(res, shaded, vx, vy, vz, ambient, kd, ks, ns, int_ns, light_dirs, half_vecs,
-                light_cols, shade, exponent, corr, class_alpha, class_rgb, classes):
-    """:func:`shade_table`, :func:`correction_table` and :func:`class_table` in one call."""
-    shade_table(res, shaded, vx, vy, vz, ambient, kd, ks, ns, int_ns, light_dirs, half_vecs,
-                light_cols, shade)
+@njit(cache=True, parallel=True)
+def view_tables(rows, res, shaded, vx, vy, vz, ambient, kd, ks, ns, int_ns, light_dirs,
+                half_vecs, light_cols, shade, exponent, corr, class_alpha, class_rgb, classes):
+    """The rows ``rows`` (the normal indices the volume uses; the others are never read) of
+    :func:`shade_table`, in parallel, then :func:`correction_table` and
+    :func:`class_table`."""
+    for k in prange(rows.shape[0]):
+        _shade_entry(np.int64(rows[k]), res, shaded, vx, vy, vz, ambient, kd, ks, ns, int_ns,
+                     light_dirs, half_vecs, light_cols, shade)
     correction_table(corr.shape[0], exponent, corr)
     class_table(class_alpha, class_rgb, corr, classes)
 
@@ -827,15 +837,21 @@ def composite_band(bi, enc, view, img, bufs, links, dirties, counters):
 
 
 @njit(cache=True, parallel=True)
-def composite(enc, view, img, bufs, links, dirties, counters):
+def composite(enc, view, img, bufs, links, dirties, counters, workers):
     """Composite all slices into the intermediate image ``img`` (float32 ``(H, W, 4)``, need
-    not be zeroed: each band zeroes its rows), one band of ``view.band`` rows per work item
+    not be zeroed: each band zeroes its rows), one band of ``view.band`` rows at a time
     (``bufs``: all-zero slice buffers, left all zero, used for ``upsample`` > 1 only;
-    ``dirties``: int32 ``(bands, n, 3)`` work space, ``3 n >= 4 (na + 1)``),
-    to be run under ``numba.parallel_chunksize(1)`` (bands differ widely in work; the chunk
-    size cannot be set in here without losing the on-disk cache)."""
-    for bi in prange(bufs.shape[0]):
-        composite_band(np.int64(bi), enc, view, img, bufs, links, dirties, counters)
+    ``dirties``: int32 ``(bands, n, 3)`` work space, ``3 n >= 4 (na + 1)``).
+    ``workers`` work items (the numba thread count), each taking every ``workers``-th band:
+    bands differ widely in work (an opaque object fills few of them), and numba's OpenMP
+    layer splits a ``prange`` into contiguous blocks even under ``parallel_chunksize(1)``,
+    so one band per work item would hand one thread the top half of the image and the other
+    the bottom half; interleaved, neighbouring bands (of similar work) go to different
+    threads."""
+    nbands = bufs.shape[0]
+    for k in prange(workers):
+        for bi in range(k, nbands, workers):
+            composite_band(np.int64(bi), enc, view, img, bufs, links, dirties, counters)
 
 
 # ---------------------------------------------------------------------------------- warp

@@ -157,6 +157,9 @@ class ShearWarpPrepared:
     encodings: list
     lut: Any
     non_transparent: int
+    #: the normal indices the voxels use (int64, sorted): the rows of the per-view shade
+    #: table that are computed (``[0]`` for an unshaded scene)
+    shade_rows: Any = None
 
     scratch: Any = None
 
@@ -280,12 +283,14 @@ class ShearWarpRenderer(Renderer):
                                  int(params.normal_resolution), normals)
         encodings = [encode_axis(c, data, alpha, normals, lut, float(min_alpha))
                      for c in range(3)]
+        rows = (np.unique(encodings[2].voxels & 0xFFFF).astype(np.int64) if scenario.shaded
+                else np.zeros(1, dtype=np.int64))
         return ShearWarpPrepared(volume, scenario, params, encodings, lut,
-                                 int(encodings[2].voxels.shape[0]))
+                                 int(encodings[2].voxels.shape[0]), rows)
 
     def render(self, prepared: ShearWarpPrepared, camera, width, height) -> RenderOutput:
         """Shear, composite the slices into the intermediate image, warp it to the image."""
-        from numba import parallel_chunksize
+        from numba import get_num_threads, parallel_chunksize
 
         from vrbench.camera import Camera, world_to_index_transform
         from vrbench.classification import shading_arrays
@@ -330,10 +335,10 @@ class ShearWarpRenderer(Renderer):
         f32 = np.float32
         corr = np.empty(CORRECTION_ENTRIES, dtype=np.float32)
         classes = np.empty((enc.class_alpha.shape[0], 4), dtype=np.float32)
-        sk.view_tables(res, int(sh.shaded), v[0], v[1], v[2], f32(sh.ka * sh.ambient),
-                       f32(sh.kd), f32(sh.ks), f32(sh.ns), integer_exponent(float(sh.ns)),
-                       ldirs, halves, lcols, shade, float(exponent), corr,
-                       enc.class_alpha, enc.class_rgb, classes)
+        sk.view_tables(prepared.shade_rows, res, int(sh.shaded), v[0], v[1], v[2],
+                       f32(sh.ka * sh.ambient), f32(sh.kd), f32(sh.ks), f32(sh.ns),
+                       integer_exponent(float(sh.ns)), ldirs, halves, lcols, shade,
+                       float(exponent), corr, enc.class_alpha, enc.class_rgb, classes)
 
         band = BAND
         view = sk.View(float(si), float(sj), float(ua), float(vb), 1.0 / up, float(up),
@@ -348,7 +353,8 @@ class ShearWarpRenderer(Renderer):
                                                                 na)
         counters = np.zeros((nbands, sk.COUNTER_STRIDE), dtype=np.int64)
         with parallel_chunksize(1):
-            sk.composite(kenc, view, img, bufs, links, dirties, counters)
+            sk.composite(kenc, view, img, bufs, links, dirties, counters,
+                         max(min(get_num_threads(), nbands), 1))
 
         coef = self._warp_coefficients(camera, vol, spacing, rdir, c, a_ax, b_ax, ua, vb, up,
                                        width, height, Camera, world_to_index_transform)
