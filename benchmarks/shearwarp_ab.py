@@ -5,7 +5,8 @@ temporary folder as its own pair of modules (``shearwarp_<tag>``, ``_shearwarp_k
 so both run side by side on the same prepared scenes. Per scene and view the two take turns
 (order reversed every view, so each follows itself half the time): one warm-up render, then
 the minimum of ``--repeats`` renders, in thread CPU time (``time.thread_time``) at one numba
-thread. Reported: per-scene medians, the median over views of the per-view ratio B / A, and the
+thread (``--threads`` above 1: wall-clock time, ``time.perf_counter``, which a loaded machine
+inflates). Reported: per-scene medians, the median over views of the per-view ratio B / A, and the
 largest pixel difference of the two images (0: bit-identical).
 
 The version that renders first in the process runs faster for the rest of it: in A/A runs
@@ -68,6 +69,9 @@ def main(argv=None) -> int:
     p.add_argument("--views", type=int, default=24)
     p.add_argument("--repeats", type=int, default=5)
     p.add_argument("--size", type=int, default=256)
+    p.add_argument("--threads", type=int, default=1,
+                   help="numba threads; above 1 the renders are timed in wall-clock time "
+                        "(time.perf_counter), since thread CPU time misses the other threads")
     p.add_argument("--first", choices=("a", "b"), default="a",
                    help="which version prepares and renders first (see above)")
     p.add_argument("--folder", type=Path, default=None,
@@ -78,7 +82,8 @@ def main(argv=None) -> int:
 
     import numba
 
-    numba.set_num_threads(1)
+    numba.set_num_threads(args.threads)
+    clock = time.thread_time if args.threads == 1 else time.perf_counter
     folder = args.folder or Path(tempfile.mkdtemp(prefix="shearwarp_ab_"))
     folder.mkdir(parents=True, exist_ok=True)
     names = {"a": write_version(args.a, "a", folder), "b": write_version(args.b, "b", folder)}
@@ -94,7 +99,8 @@ def main(argv=None) -> int:
 
     mods = {k: importlib.import_module(names[k]) for k in ("a", "b")}
     load = os.getloadavg()
-    results = {"a": args.a, "b": args.b, "first": args.first, "loadavg_start": load,
+    results = {"a": args.a, "b": args.b, "first": args.first, "threads": args.threads,
+               "clock": clock.__name__, "loadavg_start": load,
                "scenes": {}}
     print(f"A = {args.a}, B = {args.b}, load average {load}", flush=True)
     for scene in args.scenes:
@@ -113,9 +119,9 @@ def main(argv=None) -> int:
                 rs[k].render(ps[k], cam, args.size, args.size)
                 best = float("inf")
                 for _ in range(args.repeats):
-                    t0 = time.thread_time()
+                    t0 = clock()
                     out = rs[k].render(ps[k], cam, args.size, args.size)
-                    best = min(best, time.thread_time() - t0)
+                    best = min(best, clock() - t0)
                 t[k].append(best)
                 images[k] = out.image
             diff = max(diff, float(np.abs(images["a"] - images["b"]).max()))

@@ -871,7 +871,7 @@ def _inside_columns(c, b, lo, hi, col_lo, col_hi):
 
 
 @njit(cache=True, error_model="numpy")
-def _warp_row(row, img, coef, out):
+def _warp_row(row, img, coef, out, skip_empty):
     x_row = coef[1] * row + coef[2]
     y_row = coef[4] * row + coef[5]
     width = out.shape[1]
@@ -905,6 +905,14 @@ def _warp_row(row, img, coef, out):
             w11 = fx * fy
             x1 = x0 + 1
             y1 = y0 + 1
+            if skip_empty and (img[y0, x0, 3] == 0.0 and img[y0, x1, 3] == 0.0
+                               and img[y1, x0, 3] == 0.0 and img[y1, x1, 3] == 0.0):
+                # four empty taps: the sample is exactly zero (weights >= 0)
+                out[row, col, 0] = 0.0
+                out[row, col, 1] = 0.0
+                out[row, col, 2] = 0.0
+                out[row, col, 3] = 0.0
+                continue
             out[row, col, 0] = (w00 * img[y0, x0, 0] + w10 * img[y0, x1, 0]
                                 + w01 * img[y1, x0, 0] + w11 * img[y1, x1, 0])
             out[row, col, 1] = (w00 * img[y0, x0, 1] + w10 * img[y0, x1, 1]
@@ -922,9 +930,13 @@ def _warp_row(row, img, coef, out):
 
 
 @njit(cache=True, parallel=True)
-def warp(img, coef, out):
+def warp(img, coef, out, skip_empty):
     """The 2-D warp: ``out[row, col]`` = bilinear sample of the intermediate image at column
     ``coef[0] * col + coef[1] * row + coef[2]``, row ``coef[3] * col + coef[4] * row + coef[5]``
-    (zero outside it)."""
+    (zero outside it). ``skip_empty``: the intermediate image's colour is zero wherever its
+    opacity is (true of the float32 compositing, which blends only samples of opacity > 0,
+    and so never leaves a pixel at opacity 0 once it has blended one; not of ``uint8``, which
+    can round a faint pixel's opacity to 0 but not its colour), so a sample whose four
+    interior taps have opacity 0 is written as zero without reading their colours."""
     for row in prange(out.shape[0]):
-        _warp_row(np.int64(row), img, coef, out)
+        _warp_row(np.int64(row), img, coef, out, skip_empty)

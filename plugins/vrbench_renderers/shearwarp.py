@@ -359,7 +359,7 @@ class ShearWarpRenderer(Renderer):
         coef = self._warp_coefficients(camera, vol, spacing, rdir, c, a_ax, b_ax, ua, vb, up,
                                        width, height, Camera, world_to_index_transform)
         image = np.empty((height, width, 4), dtype=np.float32)
-        sk.warp(img, coef, image)
+        sk.warp(img, coef, image, prm.precision != "uint8")
         prepared.give_back_scratch(held)
         total = counters.sum(axis=0)
         return RenderOutput(image=image, counters={
