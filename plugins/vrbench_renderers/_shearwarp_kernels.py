@@ -240,14 +240,16 @@ def class_table(class_alpha, class_rgb, corr, out):
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def _find(link, u):
-    """First pixel at or after ``u`` that is not opaque (path-compressing skip links)."""
+def _find(link, lv, u):
+    """First pixel at or after ``u`` of skip-link row ``lv`` that is not opaque
+    (path-compressing skip links). Rows are passed as a 2-D array and an index, not as a
+    view: a view made per row costs an NRT incref/decref pair in the row loop."""
     r = u
-    while link[r] != r:
-        r = link[r]
-    while link[u] != r:
-        nxt = link[u]
-        link[u] = r
+    while link[lv, r] != r:
+        r = link[lv, r]
+    while link[lv, u] != r:
+        nxt = link[lv, u]
+        link[lv, u] = r
         u = nxt
     return r
 
@@ -261,29 +263,29 @@ def _run_hidden(view, s, e, shift_a, vlo, vhi, v0, link):
         lo = min(max(p, 0), link.shape[1] - 2)  # entry wi: the find sentinel
         if lo > q:
             continue
-        if _find(link[v - v0], lo) <= q:
+        if _find(link, v - v0, lo) <= q:
             return False
     return True
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def _decode_voxel(voxels, classes, shade, q, row, i):
+def _decode_voxel(voxels, classes, shade, q, buf, brow, i):
     """Shade compact voxel ``q`` (one record: class and normal index) and store it
-    opacity-weighted in ``row[i]`` (its class' opacity is already corrected for the slice
+    opacity-weighted in ``buf[brow, i]`` (its class' opacity is already corrected for the slice
     distance)."""
     rec = voxels[q]
     c = rec >> 16
     t = rec & 0xFFFF
     a = classes[c, 0]
-    row[i, 0] = a * (classes[c, 1] * shade[t, 0] + shade[t, 4])
-    row[i, 1] = a * (classes[c, 2] * shade[t, 1] + shade[t, 5])
-    row[i, 2] = a * (classes[c, 3] * shade[t, 2] + shade[t, 6])
-    row[i, 3] = a
+    buf[brow, i, 0] = a * (classes[c, 1] * shade[t, 0] + shade[t, 4])
+    buf[brow, i, 1] = a * (classes[c, 2] * shade[t, 1] + shade[t, 5])
+    buf[brow, i, 2] = a * (classes[c, 3] * shade[t, 2] + shade[t, 6])
+    buf[brow, i, 3] = a
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def _decode_row(enc, view, w, j, row, counters, shift_a, shift_b, v0, v1, link):
-    """Shade and premultiply the non-transparent voxels of scanline ``(w, j)`` into ``row``,
+def _decode_row(enc, view, w, j, buf, brow, counters, shift_a, shift_b, v0, v1, link):
+    """Shade and premultiply the non-transparent voxels of scanline ``(w, j)`` into ``buf[brow]``,
     leaving out the runs whose pixels in this band's rows ``v0 .. v1 - 1`` are all opaque."""
     s = w * enc.nb + j
     # the rows whose bilinear footprint reaches scanline j: b in [j - 1, j + 1)
@@ -295,20 +297,20 @@ def _decode_row(enc, view, w, j, row, counters, shift_a, shift_b, v0, v1, link):
             continue
         q = enc.run_vox[r]
         for i in range(enc.runs[r, 0], enc.runs[r, 1]):
-            _decode_voxel(enc.voxels, view.classes, view.shade, q, row, i)
+            _decode_voxel(enc.voxels, view.classes, view.shade, q, buf, brow, i)
             q += 1
         counters[C_PROJECTED] += enc.runs[r, 1] - enc.runs[r, 0]
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def _clear_row(enc, w, j, row):
+def _clear_row(enc, w, j, buf, brow):
     s = w * enc.nb + j
     for r in range(enc.run_ptr[s], enc.run_ptr[s + 1]):
         for i in range(enc.runs[r, 0], enc.runs[r, 1]):
-            row[i, 0] = 0.0
-            row[i, 1] = 0.0
-            row[i, 2] = 0.0
-            row[i, 3] = 0.0
+            buf[brow, i, 0] = 0.0
+            buf[brow, i, 1] = 0.0
+            buf[brow, i, 2] = 0.0
+            buf[brow, i, 3] = 0.0
 
 
 @njit(cache=True, error_model="numpy", inline="always")
@@ -317,33 +319,34 @@ def _quantise8(x):
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def _blend(img_row, u, sr, sg, sb, sa, quant8, max_opacity):
+def _blend(img, v, u, sr, sg, sb, sa, quant8, max_opacity):
     """Composite the resampled sample ``(sr, sg, sb, sa)`` (opacity-weighted, opacity already
-    corrected for the slice distance), ``sa > 0``, behind intermediate pixel ``u``; whether
+    corrected for the slice distance), ``sa > 0``, behind intermediate pixel ``(u, v)``; whether
     the pixel is now opaque."""
     inv = np.float32(1.0) / sa
     cr, cg, cb, ca = compositing.over_front_to_back(
-        img_row[u, 0], img_row[u, 1], img_row[u, 2], img_row[u, 3], sr * inv, sg * inv,
+        img[v, u, 0], img[v, u, 1], img[v, u, 2], img[v, u, 3], sr * inv, sg * inv,
         sb * inv, sa)
     if quant8:
         cr = _quantise8(cr)
         cg = _quantise8(cg)
         cb = _quantise8(cb)
         ca = _quantise8(ca)
-    img_row[u, 0] = cr
-    img_row[u, 1] = cg
-    img_row[u, 2] = cb
-    img_row[u, 3] = ca
+    img[v, u, 0] = cr
+    img[v, u, 1] = cg
+    img[v, u, 2] = cb
+    img[v, u, 3] = ca
     return compositing.terminated(ca, max_opacity)
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def _composite_span(view, p, q, shift_a, row0, row1, fb, img_row, link, counters):
-    """Composite the resampled slice into the intermediate pixels ``p .. q`` of one row."""
+def _composite_span(view, p, q, shift_a, buf, b0, b1, fb, img, v, link, lv, counters):
+    """Composite the resampled slice into the intermediate pixels ``p .. q`` of row ``v``
+    (skip-link row ``lv``) from the buffered scanlines ``buf[b0]``, ``buf[b1]``."""
     f0 = np.float32(0.0)
     f1 = np.float32(1.0)
     gb = f1 - fb
-    u = _find(link, p) if view.skip_opaque else p
+    u = _find(link, lv, p) if view.skip_opaque else p
     if view.skip_opaque:
         counters[C_PIXELS_SKIPPED] += u - p
     done = 0
@@ -356,37 +359,37 @@ def _composite_span(view, p, q, shift_a, row0, row1, fb, img_row, link, counters
         w10 = fa * gb
         w01 = ga * fb
         w11 = fa * fb
-        sa = (w00 * row0[i0, 3] + w10 * row0[i0 + 1, 3] + w01 * row1[i0, 3]
-              + w11 * row1[i0 + 1, 3])
-        if sa > f0 and img_row[u, 3] < view.max_opacity:
-            sr = (w00 * row0[i0, 0] + w10 * row0[i0 + 1, 0] + w01 * row1[i0, 0]
-                  + w11 * row1[i0 + 1, 0])
-            sg = (w00 * row0[i0, 1] + w10 * row0[i0 + 1, 1] + w01 * row1[i0, 1]
-                  + w11 * row1[i0 + 1, 1])
-            sb = (w00 * row0[i0, 2] + w10 * row0[i0 + 1, 2] + w01 * row1[i0, 2]
-                  + w11 * row1[i0 + 1, 2])
+        sa = (w00 * buf[b0, i0, 3] + w10 * buf[b0, i0 + 1, 3] + w01 * buf[b1, i0, 3]
+              + w11 * buf[b1, i0 + 1, 3])
+        if sa > f0 and img[v, u, 3] < view.max_opacity:
+            sr = (w00 * buf[b0, i0, 0] + w10 * buf[b0, i0 + 1, 0] + w01 * buf[b1, i0, 0]
+                  + w11 * buf[b1, i0 + 1, 0])
+            sg = (w00 * buf[b0, i0, 1] + w10 * buf[b0, i0 + 1, 1] + w01 * buf[b1, i0, 1]
+                  + w11 * buf[b1, i0 + 1, 1])
+            sb = (w00 * buf[b0, i0, 2] + w10 * buf[b0, i0 + 1, 2] + w01 * buf[b1, i0, 2]
+                  + w11 * buf[b1, i0 + 1, 2])
             done += 1
-            if _blend(img_row, u, sr, sg, sb, sa, view.quant8, view.max_opacity):
+            if _blend(img, v, u, sr, sg, sb, sa, view.quant8, view.max_opacity):
                 counters[C_OPAQUE] += 1
                 if view.skip_opaque:
-                    link[u] = u + 1
-                    link[link.shape[0] - 1] += 1
+                    link[lv, u] = u + 1
+                    link[lv, link.shape[1] - 1] += 1
         u += 1
-        if view.skip_opaque and link[u] != u:
-            nxt = _find(link, u)
+        if view.skip_opaque and link[lv, u] != u:
+            nxt = _find(link, lv, u)
             counters[C_PIXELS_SKIPPED] += nxt - u
             u = nxt
     counters[C_COMPOSITED] += done
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def _next_open(link, u):
+def _next_open(link, lv, u):
     """:func:`_find` with the common case (``u`` itself open) first."""
-    return u if link[u] == u else _find(link, u)
+    return u if link[lv, u] == u else _find(link, lv, u)
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def _decode_row_unit(enc, view, w, j, row, counters, di, dj, v0, v1, links, dirty, nd, brow):
+def _decode_row_unit(enc, view, w, j, buf, counters, di, dj, v0, v1, links, dirty, nd, brow):
     """:func:`_decode_row` for ``upsample`` 1, voxel-exact: with ``skip_opaque``, only the
     voxels that an open (not opaque) pixel of this band reads are shaded. Voxel ``i`` of
     scanline ``j`` is read by the pixels ``u = i - di - 1, i - di`` of rows
@@ -399,11 +402,11 @@ def _decode_row_unit(enc, view, w, j, row, counters, di, dj, v0, v1, links, dirt
     vb = j - dj
     use_a = va >= v0 and va < v1
     use_b = vb >= v0 and vb < v1
-    la = links[va - v0] if use_a else links[0]
-    lb = links[vb - v0] if use_b else links[0]
-    last_px = la.shape[0] - 3  # skip-link rows: wi links, the sentinel, the opaque count
-    some_opaque = view.skip_opaque and ((use_a and la[last_px + 2] > 0)
-                                        or (use_b and lb[last_px + 2] > 0))
+    la = va - v0 if use_a else 0  # skip-link rows of the two pixel rows
+    lb = vb - v0 if use_b else 0
+    last_px = links.shape[1] - 3  # skip-link rows: wi links, the sentinel, the opaque count
+    some_opaque = view.skip_opaque and ((use_a and links[la, last_px + 2] > 0)
+                                        or (use_b and links[lb, last_px + 2] > 0))
     voxels, classes = enc.voxels, view.classes
     shade = view.shade
     decoded = 0
@@ -414,7 +417,7 @@ def _decode_row_unit(enc, view, w, j, row, counters, di, dj, v0, v1, links, dirt
         q0 = enc.run_vox[r] - rs
         if not some_opaque:
             for i in range(rs, re):
-                _decode_voxel(voxels, classes, shade, q0 + i, row, i)
+                _decode_voxel(voxels, classes, shade, q0 + i, buf, brow, i)
             decoded += re - rs
             dirty[nd, 0] = brow
             dirty[nd, 1] = rs
@@ -425,8 +428,8 @@ def _decode_row_unit(enc, view, w, j, row, counters, di, dj, v0, v1, links, dirt
         pq = min(re - 1 - di, last_px)
         if p > pq:
             continue
-        ua = _next_open(la, p) if use_a else far
-        ub = _next_open(lb, p) if use_b else far
+        ua = _next_open(links, la, p) if use_a else far
+        ub = _next_open(links, lb, p) if use_b else far
         done = rs - 1  # voxels up to here are decoded
         while True:
             u = min(ua, ub)
@@ -435,7 +438,7 @@ def _decode_row_unit(enc, view, w, j, row, counters, di, dj, v0, v1, links, dirt
             i_lo = max(u + di, done + 1)
             i_hi = min(u + di + 1, re - 1)
             for i in range(i_lo, i_hi + 1):
-                _decode_voxel(voxels, classes, shade, q0 + i, row, i)
+                _decode_voxel(voxels, classes, shade, q0 + i, buf, brow, i)
             if i_hi >= i_lo:
                 decoded += i_hi - i_lo + 1
                 done = i_hi
@@ -447,9 +450,9 @@ def _decode_row_unit(enc, view, w, j, row, counters, di, dj, v0, v1, links, dirt
                     dirty[nd, 2] = i_hi
                     nd += 1
             if ua == u:
-                ua = _next_open(la, u + 1)
+                ua = _next_open(links, la, u + 1)
             if ub == u:
-                ub = _next_open(lb, u + 1)
+                ub = _next_open(links, lb, u + 1)
     counters[C_PROJECTED] += decoded
     return nd
 
@@ -458,44 +461,44 @@ def _decode_row_unit(enc, view, w, j, row, counters, di, dj, v0, v1, links, dirt
 def _clear_intervals(buf, dirty, nd):
     """Zero the buffer voxels of the ``nd`` intervals ``dirty[k] = (row, first, last)``."""
     for k in range(nd):
-        row = buf[dirty[k, 0]]
+        brow = dirty[k, 0]
         for i in range(dirty[k, 1], dirty[k, 2] + 1):
-            row[i, 0] = 0.0
-            row[i, 1] = 0.0
-            row[i, 2] = 0.0
-            row[i, 3] = 0.0
+            buf[brow, i, 0] = 0.0
+            buf[brow, i, 1] = 0.0
+            buf[brow, i, 2] = 0.0
+            buf[brow, i, 3] = 0.0
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def _composite_span_unit(view, p, q, di, w00, w10, w01, w11, row0, row1, img_row, link,
+def _composite_span_unit(view, p, q, di, w00, w10, w01, w11, buf, b0, b1, img, v, link, lv,
                          counters):
     """:func:`_composite_span` for ``upsample`` 1: pixel ``u`` reads voxels ``u + di`` and
     ``u + di + 1`` with the slice's constant bilinear weights."""
     f0 = np.float32(0.0)
-    u = _find(link, p) if view.skip_opaque else p
+    u = _find(link, lv, p) if view.skip_opaque else p
     if view.skip_opaque:
         counters[C_PIXELS_SKIPPED] += u - p
     done = 0
     while u <= q:
         i0 = u + di
-        sa = (w00 * row0[i0, 3] + w10 * row0[i0 + 1, 3] + w01 * row1[i0, 3]
-              + w11 * row1[i0 + 1, 3])
-        if sa > f0 and img_row[u, 3] < view.max_opacity:
-            sr = (w00 * row0[i0, 0] + w10 * row0[i0 + 1, 0] + w01 * row1[i0, 0]
-                  + w11 * row1[i0 + 1, 0])
-            sg = (w00 * row0[i0, 1] + w10 * row0[i0 + 1, 1] + w01 * row1[i0, 1]
-                  + w11 * row1[i0 + 1, 1])
-            sb = (w00 * row0[i0, 2] + w10 * row0[i0 + 1, 2] + w01 * row1[i0, 2]
-                  + w11 * row1[i0 + 1, 2])
+        sa = (w00 * buf[b0, i0, 3] + w10 * buf[b0, i0 + 1, 3] + w01 * buf[b1, i0, 3]
+              + w11 * buf[b1, i0 + 1, 3])
+        if sa > f0 and img[v, u, 3] < view.max_opacity:
+            sr = (w00 * buf[b0, i0, 0] + w10 * buf[b0, i0 + 1, 0] + w01 * buf[b1, i0, 0]
+                  + w11 * buf[b1, i0 + 1, 0])
+            sg = (w00 * buf[b0, i0, 1] + w10 * buf[b0, i0 + 1, 1] + w01 * buf[b1, i0, 1]
+                  + w11 * buf[b1, i0 + 1, 1])
+            sb = (w00 * buf[b0, i0, 2] + w10 * buf[b0, i0 + 1, 2] + w01 * buf[b1, i0, 2]
+                  + w11 * buf[b1, i0 + 1, 2])
             done += 1
-            if _blend(img_row, u, sr, sg, sb, sa, view.quant8, view.max_opacity):
+            if _blend(img, v, u, sr, sg, sb, sa, view.quant8, view.max_opacity):
                 counters[C_OPAQUE] += 1
                 if view.skip_opaque:
-                    link[u] = u + 1
-                    link[link.shape[0] - 1] += 1
+                    link[lv, u] = u + 1
+                    link[lv, link.shape[1] - 1] += 1
         u += 1
-        if view.skip_opaque and link[u] != u:
-            nxt = _find(link, u)
+        if view.skip_opaque and link[lv, u] != u:
+            nxt = _find(link, lv, u)
             counters[C_PIXELS_SKIPPED] += nxt - u
             u = nxt
     counters[C_COMPOSITED] += done
@@ -524,7 +527,7 @@ def _shaded(classes, shade, a, c, t, k):
 
 @njit(cache=True, error_model="numpy", inline="always")
 def _composite_span_direct(enc, view, p, q, di, w00, w10, w01, w11, r0, r0e, r1, r1e,
-                           img_row, link, counters, line, stamp, key):
+                           img, v, link, lv, counters, line, stamp, key):
     """Composite the slice into the intermediate pixels ``p .. q`` of one row, ``upsample`` 1
     (the slice's constant bilinear weights ``w00 .. w11``), reading the voxels straight from
     the records of the two scanlines (runs ``r0 .. r0e - 1`` and ``r1 .. r1e - 1``; an empty
@@ -539,7 +542,7 @@ def _composite_span_direct(enc, view, p, q, di, w00, w10, w01, w11, r0, r0e, r1,
     f0 = np.float32(0.0)
     classes = view.classes
     shade = view.shade
-    u = _find(link, p) if view.skip_opaque else p
+    u = _find(link, lv, p) if view.skip_opaque else p
     if view.skip_opaque:
         counters[C_PIXELS_SKIPPED] += u - p
     done = 0
@@ -571,7 +574,7 @@ def _composite_span_direct(enc, view, p, q, di, w00, w10, w01, w11, r0, r0e, r1,
         r1, a11, c11, t11 = _tap(enc, classes, r1, r1e, i0 + 1)
         prev = u
         sa = w00 * a00 + w10 * a10 + w01 * a01 + w11 * a11
-        if sa > f0 and img_row[u, 3] < view.max_opacity:
+        if sa > f0 and img[v, u, 3] < view.max_opacity:
             kp = key - 1
             if carried and have:  # the left taps' colours: the last pixel's right taps'
                 x00r, x00g, x00b = x10r, x10g, x10b
@@ -613,16 +616,16 @@ def _composite_span_direct(enc, view, p, q, di, w00, w10, w01, w11, r0, r0e, r1,
             sg = w00 * x00g + w10 * x10g + w01 * x01g + w11 * x11g
             sb = w00 * x00b + w10 * x10b + w01 * x01b + w11 * x11b
             done += 1
-            if _blend(img_row, u, sr, sg, sb, sa, view.quant8, view.max_opacity):
+            if _blend(img, v, u, sr, sg, sb, sa, view.quant8, view.max_opacity):
                 counters[C_OPAQUE] += 1
                 if view.skip_opaque:
-                    link[u] = u + 1
-                    link[link.shape[0] - 1] += 1
+                    link[lv, u] = u + 1
+                    link[lv, link.shape[1] - 1] += 1
         else:
             have = False
         u += 1
-        if view.skip_opaque and link[u] != u:
-            nxt = _find(link, u)
+        if view.skip_opaque and link[lv, u] != u:
+            nxt = _find(link, lv, u)
             counters[C_PIXELS_SKIPPED] += nxt - u
             u = nxt
     counters[C_COMPOSITED] += done
@@ -653,8 +656,8 @@ def _start_band(img, link, v0, v1):
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def _row_spans(enc, view, w, j0, with_j1, whole, ulo, uhi, img_row, lrow, cnt, unit, di,
-               w00, w10, w01, w11, shift_a, row0, row1, fb, direct, line, stamp, key):
+def _row_spans(enc, view, w, j0, with_j1, whole, ulo, uhi, img, v, link, lv, cnt, unit, di,
+               w00, w10, w01, w11, shift_a, buf, b0, b1, fb, direct, line, stamp, key):
     """Composite one intermediate row for slice ``w``: pixels ``ulo .. uhi`` where ``whole``,
     else the pixel spans of the runs of scanlines ``j0`` (and ``j0 + 1`` where ``with_j1``),
     merged where they overlap. A run ``[s, e)`` reaches pixels ``s - 1 - di .. e - 1 - di``
@@ -714,14 +717,14 @@ def _row_spans(enc, view, w, j0, with_j1, whole, ulo, uhi, img_row, lrow, cnt, u
             finished = True
         if lo_ <= hi_:
             if unit and not direct:
-                _composite_span_unit(view, lo_, hi_, di, w00, w10, w01, w11, row0, row1,
-                                     img_row, lrow, cnt)
+                _composite_span_unit(view, lo_, hi_, di, w00, w10, w01, w11, buf, b0, b1,
+                                     img, v, link, lv, cnt)
             elif unit:
                 d0, d1 = _composite_span_direct(enc, view, lo_, hi_, di, w00, w10, w01, w11,
-                                                d0, d0e, d1, d1e, img_row, lrow, cnt, line,
+                                                d0, d0e, d1, d1e, img, v, link, lv, cnt, line,
                                                 stamp, key if with_j1 else -3)
             else:
-                _composite_span(view, lo_, hi_, shift_a, row0, row1, fb, img_row, lrow, cnt)
+                _composite_span(view, lo_, hi_, shift_a, buf, b0, b1, fb, img, v, link, lv, cnt)
 
 
 @njit(cache=True, error_model="numpy")
@@ -790,10 +793,10 @@ def composite_band(bi, enc, view, img, bufs, links, dirties, counters):
         for j in range(jlo, jhi + 1):
             if enc.run_ptr[w * nb + j + 1] > enc.run_ptr[w * nb + j]:
                 if unit and not direct:
-                    nd = _decode_row_unit(enc, view, w, j, buf[j - base], cnt, di, dj, v0, v1,
+                    nd = _decode_row_unit(enc, view, w, j, buf, cnt, di, dj, v0, v1,
                                           link, dirty, nd, j - base)
                 elif not unit:
-                    _decode_row(enc, view, w, j, buf[j - base], cnt, shift_a, shift_b, v0, v1,
+                    _decode_row(enc, view, w, j, buf, j - base, cnt, shift_a, shift_b, v0, v1,
                                 link)
         if unit:
             ulo = max(-di, 0)
@@ -815,25 +818,23 @@ def composite_band(bi, enc, view, img, bufs, links, dirties, counters):
                 fb = np.float32(b - j0)
             if view.skip_runs and (j0 + 1 < jlo or j0 > jhi):
                 continue  # neither contributing scanline has a run
-            row0 = buf[j0 - base]
+            b0 = j0 - base  # the buffer rows of the two scanlines (no views: see _find)
             has1 = j0 + 1 <= jhi_all
-            row1 = buf[j0 + 1 - base] if has1 else buf[zero_row]
-            img_row = img[v]
-            lrow = link[v - v0]
+            b1 = j0 + 1 - base if has1 else zero_row
             with_j1 = has1 and fb > 0.0
             if view.skip_runs:
                 s0 = w * nb + j0
                 if enc.run_ptr[s0 + (2 if with_j1 else 1)] == enc.run_ptr[s0]:
                     continue  # neither scanline has a run
-            _row_spans(enc, view, w, j0, with_j1, not view.skip_runs, ulo, uhi, img_row, lrow,
-                       cnt, unit, di, w00, w10, w01, w11, shift_a, row0, row1, fb, direct,
+            _row_spans(enc, view, w, j0, with_j1, not view.skip_runs, ulo, uhi, img, v, link,
+                       v - v0, cnt, unit, di, w00, w10, w01, w11, shift_a, buf, b0, b1, fb, direct,
                        line, stamp, step * (hi_rows + 1) + v)
         if unit and not direct:
             _clear_intervals(buf, dirty, nd)
         elif not unit:
             for j in range(jlo, jhi + 1):
                 if enc.run_ptr[w * nb + j + 1] > enc.run_ptr[w * nb + j]:
-                    _clear_row(enc, w, j, buf[j - base])
+                    _clear_row(enc, w, j, buf, j - base)
 
 
 @njit(cache=True, parallel=True)
