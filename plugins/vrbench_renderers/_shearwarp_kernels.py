@@ -936,8 +936,8 @@ def warp(img, coef, out, skip_empty):
     ``coef[0] * col + coef[1] * row + coef[2]``, row ``coef[3] * col + coef[4] * row + coef[5]``
     (zero outside it). ``skip_empty``: the intermediate image's colour is zero wherever its
     opacity is (true of the float32 compositing, which blends only samples of opacity > 0,
-    and so never leaves a pixel at opacity 0 once it has blended one; not of ``uint8``, which
-    can round a faint pixel's opacity to 0 but not its colour), so a sample whose four
-    interior taps have opacity 0 is written as zero without reading their colours."""
+    and so never leaves a pixel at opacity 0 once it has blended one; not guaranteed by
+    ``uint8``, which rounds a faint pixel's opacity and colours separately), so a sample whose
+    four interior taps have opacity 0 is written as zero without reading their colours."""
     for row in prange(out.shape[0]):
         _warp_row(np.int64(row), img, coef, out, skip_empty)

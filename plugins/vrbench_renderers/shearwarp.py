@@ -44,8 +44,10 @@ Rendering (per view; nothing is re-classified)
     *Warp.* The intermediate image is mapped affinely onto the requested image and resampled
     bilinearly (:func:`vrbench.kernels.sampling.bilinear_rgba`), which is where magnification
     blurs (``upsample`` > 1 samples the slices finer, the known remedy).
-    *Parallelism.* The intermediate image is cut into bands of ``BAND`` scanlines, one work
-    item each; a band walks all slices. With ``upsample`` 1 each row of the band is composited
+    *Parallelism.* The intermediate image is cut into bands of ``BAND`` scanlines; a band
+    walks all slices. With ``T`` numba threads, thread ``k`` takes bands ``k, k + T, ...``
+    (interleaved, so that an object filling few bands is shared); the per-view shade table
+    and the warp are parallel too. With ``upsample`` 1 each row of the band is composited
     straight from the run-length voxel records of its two scanlines (each sample's four voxels
     shaded on the fly, as VolPack does); otherwise the band decodes (shades, premultiplies) the
     voxel scanlines it needs for each slice into a private buffer first.
