@@ -202,13 +202,14 @@ def shade_table(res, shaded, vx, vy, vz, ambient, kd, ks, ns, int_ns, light_dirs
                      half_vecs, light_cols, shade)
 
 
-@njit(cache=True, parallel=True)
+@njit(cache=True)
 def view_tables(rows, res, shaded, vx, vy, vz, ambient, kd, ks, ns, int_ns, light_dirs,
                 half_vecs, light_cols, shade, exponent, corr, class_alpha, class_rgb, classes):
     """The rows ``rows`` (the normal indices the volume uses; the others are never read) of
-    :func:`shade_table`, in parallel, then :func:`correction_table` and
-    :func:`class_table`."""
-    for k in prange(rows.shape[0]):
+    :func:`shade_table`, then :func:`correction_table` and :func:`class_table`. Serial: a
+    parallel region of its own would be one more point per frame where a two-thread render
+    waits for a thread the scheduler has preempted, and costs compile time."""
+    for k in range(rows.shape[0]):
         _shade_entry(np.int64(rows[k]), res, shaded, vx, vy, vz, ambient, kd, ks, ns, int_ns,
                      light_dirs, half_vecs, light_cols, shade)
     correction_table(corr.shape[0], exponent, corr)

@@ -46,8 +46,8 @@ Rendering (per view; nothing is re-classified)
     blurs (``upsample`` > 1 samples the slices finer, the known remedy).
     *Parallelism.* The intermediate image is cut into bands of ``BAND`` scanlines; a band
     walks all slices. With ``T`` numba threads, thread ``k`` takes bands ``k, k + T, ...``
-    (interleaved, so that an object filling few bands is shared); the per-view shade table
-    and the warp are parallel too. With ``upsample`` 1 each row of the band is composited
+    (interleaved, so that an object filling few bands is shared); the warp is parallel
+    over image rows. With ``upsample`` 1 each row of the band is composited
     straight from the run-length voxel records of its two scanlines (each sample's four voxels
     shaded on the fly, as VolPack does); otherwise the band decodes (shades, premultiplies) the
     voxel scanlines it needs for each slice into a private buffer first.
