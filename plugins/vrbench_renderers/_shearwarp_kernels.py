@@ -157,9 +157,30 @@ def quantised_normals(data, alpha, min_alpha, hx, hy, hz, g2_min, res, out):
 
 # ---------------------------------------------------------------------------------- per view
 @njit(cache=True, inline="always")
-def _shade_entry(t, res, shaded, vx, vy, vz, ambient, kd, ks, ns, int_ns, light_dirs,
-                 half_vecs, light_cols, shade):
-    """Row ``t`` of :func:`shade_table`."""
+def _shade_normal(t, res):
+    """The float32 normal of shade-table row ``t`` (row 0: the zero vector, no normal)."""
+    f0 = np.float32(0.0)
+    if t == 0:
+        return f0, f0, f0
+    nx, ny, nz = octahedral_normal(t, res)
+    return np.float32(nx), np.float32(ny), np.float32(nz)
+
+
+@njit(cache=True)
+def shade_normals(rows, res, out):
+    """``out[k]`` = :func:`_shade_normal` of row ``rows[k]`` (float32 ``(len(rows), 3)``): the
+    normals of the shade table's rows, which do not depend on the view (computed once, at
+    preparation)."""
+    for k in range(rows.shape[0]):
+        out[k, 0], out[k, 1], out[k, 2] = _shade_normal(np.int64(rows[k]), res)
+
+
+@njit(cache=True, inline="always")
+def _shade_entry(t, gx, gy, gz, shaded, vx, vy, vz, ambient, kd, ks, ns, int_ns, light_dirs,
+                 half_vecs, light_cols, grey, shade):
+    """Row ``t`` of :func:`shade_table`, whose normal is ``(gx, gy, gz)``
+    (:func:`_shade_normal`); ``grey``: every light's colour has equal channels (one Phong
+    evaluation instead of two, the same values)."""
     f0 = np.float32(0.0)
     f1 = np.float32(1.0)
     if not shaded:
@@ -170,19 +191,22 @@ def _shade_entry(t, res, shaded, vx, vy, vz, ambient, kd, ks, ns, int_ns, light_
         shade[t, 5] = f0
         shade[t, 6] = f0
         return
-    if t == 0:
-        gx = f0
-        gy = f0
-        gz = f0
+    if grey:
+        # grey lights: the three channels' arithmetic is the same, so one call gives the
+        # specular term (colour 0) in r and colour 1's result in g, b (bit for bit)
+        sr, tg, tb = shading.phong(f0, f1, f1, gx, gy, gz, np.float32(0.5), vx, vy, vz,
+                                   ambient, kd, ks, ns, int_ns, light_dirs, half_vecs,
+                                   light_cols)
+        sg = sr
+        sb = sr
+        tr = tg
     else:
-        nx, ny, nz = octahedral_normal(t, res)
-        gx = np.float32(nx)
-        gy = np.float32(ny)
-        gz = np.float32(nz)
-    sr, sg, sb = shading.phong(f0, f0, f0, gx, gy, gz, np.float32(0.5), vx, vy, vz, ambient,
-                               kd, ks, ns, int_ns, light_dirs, half_vecs, light_cols)
-    tr, tg, tb = shading.phong(f1, f1, f1, gx, gy, gz, np.float32(0.5), vx, vy, vz, ambient,
-                               kd, ks, ns, int_ns, light_dirs, half_vecs, light_cols)
+        sr, sg, sb = shading.phong(f0, f0, f0, gx, gy, gz, np.float32(0.5), vx, vy, vz,
+                                   ambient, kd, ks, ns, int_ns, light_dirs, half_vecs,
+                                   light_cols)
+        tr, tg, tb = shading.phong(f1, f1, f1, gx, gy, gz, np.float32(0.5), vx, vy, vz,
+                                   ambient, kd, ks, ns, int_ns, light_dirs, half_vecs,
+                                   light_cols)
     shade[t, 4] = sr
     shade[t, 5] = sg
     shade[t, 6] = sb
@@ -198,21 +222,38 @@ def shade_table(res, shaded, vx, vy, vz, ambient, kd, ks, ns, int_ns, light_dirs
     and the specular term (``shade[t, 4:7]``) of eq. 9 for this view (index 0, no normal:
     ambient only; unshaded: factor 1, no specular)."""
     for t in range(shade.shape[0]):
-        _shade_entry(t, res, shaded, vx, vy, vz, ambient, kd, ks, ns, int_ns, light_dirs,
-                     half_vecs, light_cols, shade)
+        gx, gy, gz = _shade_normal(t, res)
+        _shade_entry(t, gx, gy, gz, shaded, vx, vy, vz, ambient, kd, ks, ns, int_ns,
+                     light_dirs, half_vecs, light_cols, False, shade)
 
 
 @njit(cache=True)
-def view_tables(rows, res, shaded, vx, vy, vz, ambient, kd, ks, ns, int_ns, light_dirs,
+def view_tables(rows, normals, shaded, vx, vy, vz, ambient, kd, ks, ns, int_ns, light_dirs,
                 half_vecs, light_cols, shade, exponent, corr, class_alpha, class_rgb, classes):
     """The rows ``rows`` (the normal indices the volume uses; the others are never read) of
-    :func:`shade_table`, then :func:`correction_table` and :func:`class_table`. Serial: a
+    :func:`shade_table`, their normals ``normals`` (:func:`shade_normals`), then the entries of
+    :func:`correction_table` that :func:`class_table` reads (the others are left at -1) and
+    :func:`class_table`. Serial: a
     parallel region of its own would be one more point per frame where a two-thread render
     waits for a thread the scheduler has preempted, and costs compile time."""
+    grey = True
+    for li in range(light_cols.shape[0]):
+        if light_cols[li, 0] != light_cols[li, 1] or light_cols[li, 0] != light_cols[li, 2]:
+            grey = False
     for k in range(rows.shape[0]):
-        _shade_entry(np.int64(rows[k]), res, shaded, vx, vy, vz, ambient, kd, ks, ns, int_ns,
-                     light_dirs, half_vecs, light_cols, shade)
-    correction_table(corr.shape[0], exponent, corr)
+        _shade_entry(np.int64(rows[k]), normals[k, 0], normals[k, 1], normals[k, 2], shaded,
+                     vx, vy, vz, ambient, kd, ks, ns, int_ns, light_dirs, half_vecs,
+                     light_cols, grey, shade)
+    # only the correction-table entries the classes interpolate between (the same values
+    # as :func:`correction_table`; a volume has far fewer classes than entries, mostly)
+    m = corr.shape[0]
+    for k in range(m):
+        corr[k] = -1.0
+    for c in range(class_alpha.shape[0]):
+        k = min(int(class_alpha[c] * np.float32(m - 1)), m - 2)
+        for kk in range(k, k + 2):
+            if corr[kk] < 0.0:
+                corr[kk] = transfer.correct_opacity(np.float32(kk / (m - 1)), np.float32(exponent))
     class_table(class_alpha, class_rgb, corr, classes)
 
 

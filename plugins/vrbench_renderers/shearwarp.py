@@ -162,6 +162,9 @@ class ShearWarpPrepared:
     #: the normal indices the voxels use (int64, sorted): the rows of the per-view shade
     #: table that are computed (``[0]`` for an unshaded scene)
     shade_rows: Any = None
+    #: float32 ``(len(shade_rows), 3)``: the normals of those rows
+    #: (:func:`~vrbench_renderers._shearwarp_kernels.shade_normals`)
+    shade_normals: Any = None
 
     scratch: Any = None
 
@@ -287,8 +290,10 @@ class ShearWarpRenderer(Renderer):
                      for c in range(3)]
         rows = (np.unique(encodings[2].voxels & 0xFFFF).astype(np.int64) if scenario.shaded
                 else np.zeros(1, dtype=np.int64))
+        row_normals = np.empty((rows.shape[0], 3), dtype=np.float32)
+        sk.shade_normals(rows, int(params.normal_resolution), row_normals)
         return ShearWarpPrepared(volume, scenario, params, encodings, lut,
-                                 int(encodings[2].voxels.shape[0]), rows)
+                                 int(encodings[2].voxels.shape[0]), rows, row_normals)
 
     def render(self, prepared: ShearWarpPrepared, camera, width, height) -> RenderOutput:
         """Shear, composite the slices into the intermediate image, warp it to the image."""
@@ -337,7 +342,8 @@ class ShearWarpRenderer(Renderer):
         f32 = np.float32
         corr = np.empty(CORRECTION_ENTRIES, dtype=np.float32)
         classes = np.empty((enc.class_alpha.shape[0], 4), dtype=np.float32)
-        sk.view_tables(prepared.shade_rows, res, int(sh.shaded), v[0], v[1], v[2],
+        sk.view_tables(prepared.shade_rows, prepared.shade_normals, int(sh.shaded),
+                       v[0], v[1], v[2],
                        f32(sh.ka * sh.ambient), f32(sh.kd), f32(sh.ks), f32(sh.ns),
                        integer_exponent(float(sh.ns)), ldirs, halves, lcols, shade,
                        float(exponent), corr, enc.class_alpha, enc.class_rgb, classes)
