@@ -378,3 +378,43 @@ def test_int64_voxel_records_match_oracle():
     ref = shearwarp_oracle(vol, sc, cam, 16, 16)
     assert ref[..., 3].max() > 0.5
     np.testing.assert_allclose(out.image, ref, atol=2e-5, rtol=0)
+
+
+@pytest.mark.parametrize("light_cols", [[[1.0, 1.0, 1.0]], [[0.7, 0.7, 0.7], [1.0, 0.5, 0.5]]])
+def test_view_tables_equal_the_full_tables_bit_for_bit(light_cols):
+    """``view_tables`` (one Phong call per row for grey lights, normals from prepare, only the
+    correction entries the classes read) gives the values of ``shade_table``,
+    ``correction_table`` and ``class_table`` computed in full."""
+    from vrbench_renderers import _shearwarp_kernels as sk
+
+    from vrbench.kernels.shading import half_vectors, integer_exponent
+
+    res = 16
+    rows = np.arange(0, 1 + res * res, 3, dtype=np.int64)
+    normals = np.empty((rows.shape[0], 3), dtype=np.float32)
+    sk.shade_normals(rows, res, normals)
+    lcols = np.asarray(light_cols, dtype=np.float32)
+    ldirs64 = np.array([[0.0, 0.0, 1.0], [0.6, 0.0, 0.8]])[:lcols.shape[0]]
+    halves = np.zeros(ldirs64.shape, dtype=np.float32)
+    fwd = np.array([0.3, -0.2, -0.93])
+    half_vectors(ldirs64, fwd[0], fwd[1], fwd[2], halves)
+    v = (-fwd).astype(np.float32)
+    f32 = np.float32
+    args = (1, v[0], v[1], v[2], f32(0.1), f32(0.6), f32(0.4), f32(20.0), integer_exponent(20.0),
+            ldirs64.astype(np.float32), halves, lcols)
+    rng = np.random.default_rng(3)
+    class_alpha = np.sort(rng.random(40, dtype=np.float32))
+    class_alpha[-1] = 1.0
+    class_rgb = rng.random((40, 3), dtype=np.float32)
+    shade = np.zeros((1 + res * res, 8), dtype=np.float32)
+    corr = np.empty(4096, dtype=np.float32)
+    classes = np.empty((40, 4), dtype=np.float32)
+    sk.view_tables(rows, normals, *args, shade, 1.3, corr, class_alpha, class_rgb, classes)
+    full = np.zeros_like(shade)
+    sk.shade_table(res, *args, full)
+    full_corr = np.empty_like(corr)
+    sk.correction_table(4096, 1.3, full_corr)
+    full_classes = np.empty_like(classes)
+    sk.class_table(class_alpha, class_rgb, full_corr, full_classes)
+    assert np.array_equal(shade[rows].view(np.uint32), full[rows].view(np.uint32))
+    assert np.array_equal(classes.view(np.uint32), full_classes.view(np.uint32))
