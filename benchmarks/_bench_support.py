@@ -68,6 +68,20 @@ def load_volume(scenario, *, data_dir: Path | None = None):
         raise MissingData(str(exc)) from exc
 
 
+def paper_scene(scene: str, views: int):
+    """``(scenario, volume, cameras)`` of ``scenarios/paper2000/<scene>.toml``: cameras looking
+    at the whole volume along the first ``views`` of the sweeps' 24 random views."""
+    from vrbench.camera import Camera
+    from vrbench.scenario import load_scenario
+    from vrbench.views import random_views
+
+    scenario = load_scenario(SCENARIO_DIR / f"{scene}.toml")
+    volume = load_volume(scenario)
+    cameras = [Camera.looking_at_volume(d, volume.shape, volume.spacing, up=scenario.camera.up)
+               for d in random_views(24)[:views]]
+    return scenario, volume, cameras
+
+
 def view_directions(count: int, *, seed: int = 2000) -> list[np.ndarray]:
     """``count`` fixed pseudo-random unit view directions (uniform on the sphere)."""
     rng = np.random.default_rng(seed)

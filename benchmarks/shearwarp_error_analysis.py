@@ -91,14 +91,11 @@ def _png(path: Path, rgb: np.ndarray) -> None:
 
 
 def main(argv=None) -> int:
-    from _bench_support import load_volume, parse_key_values
+    from _bench_support import paper_scene, parse_key_values
     from shearwarp_vs_volpack import _reference_images
 
-    from vrbench.camera import Camera
     from vrbench.metrics import linear_to_srgb
     from vrbench.plugins import default_renderer_registry
-    from vrbench.scenario import load_scenario
-    from vrbench.views import random_views
 
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--scenes", nargs="*", default=list(SCENES), choices=SCENES)
@@ -120,11 +117,7 @@ def main(argv=None) -> int:
                                 (str(v) if isinstance(v, Path) else v))
                             for k, v in vars(args).items()}, "scenes": []}
     for scene in args.scenes:
-        scenario = load_scenario(HERE.parent / "scenarios" / "paper2000" / f"{scene}.toml")
-        volume = load_volume(scenario)
-        cams = [Camera.looking_at_volume(d, volume.shape, volume.spacing,
-                                         up=scenario.camera.up)
-                for d in random_views(24)[:args.views]]
+        scenario, volume, cams = paper_scene(scene, args.views)
         refs = _reference_images(volume, scenario, cams, args.size, args.reference_cache, True)
         views = [v for v, r in enumerate(refs) if r is not None]
         rec = {"scene": scene, "views": views, "renderers": {}}

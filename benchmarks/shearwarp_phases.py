@@ -37,14 +37,11 @@ def main(argv=None) -> int:
 
     import numba
     import numpy as np
-    from _bench_support import load_volume
+    from _bench_support import paper_scene
     from vrbench_renderers import _shearwarp_kernels as sk
     from vrbench_renderers import shearwarp as swmod
 
     import vrbench.classification as cls
-    from vrbench.camera import Camera
-    from vrbench.scenario import load_scenario
-    from vrbench.views import random_views
 
     numba.set_num_threads(args.threads)
     acc: dict[str, float] = {}
@@ -69,12 +66,9 @@ def main(argv=None) -> int:
 
     out = {"threads": args.threads, "views": args.views, "repeats": args.repeats, "scenes": {}}
     for scene in args.scenes:
-        sc = load_scenario(HERE.parent / "scenarios" / "paper2000" / f"{scene}.toml")
-        vol = load_volume(sc)
+        sc, vol, cams = paper_scene(scene, args.views)
         r = swmod.ShearWarpRenderer()
         prep = r.prepare(vol, sc, r.make_params({}))
-        cams = [Camera.looking_at_volume(d, vol.shape, vol.spacing, up=sc.camera.up)
-                for d in random_views(24)[:args.views]]
         for cam in cams:
             r.render(prep, cam, args.size, args.size)
         rows = []

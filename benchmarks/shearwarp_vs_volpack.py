@@ -145,18 +145,12 @@ def _reference_images(volume, scenario, cameras, size, cache_dir=None, cached_on
 
 
 def run_scene(scene, args) -> dict:
-    from _bench_support import load_volume, parse_key_values, time_renderers
+    from _bench_support import paper_scene, parse_key_values, time_renderers
 
-    from vrbench.camera import Camera
     from vrbench.plugins import default_renderer_registry
-    from vrbench.scenario import load_scenario
-    from vrbench.views import random_views
 
     registry = default_renderer_registry()
-    scenario = load_scenario(HERE.parent / "scenarios" / "paper2000" / f"{scene}.toml")
-    volume = load_volume(scenario)
-    cameras = [Camera.looking_at_volume(d, volume.shape, volume.spacing, up=scenario.camera.up)
-               for d in random_views(24)[:args.views]]
+    scenario, volume, cameras = paper_scene(scene, args.views)
     sw, vp = registry.get("shearwarp"), registry.get("volpack")
     sw_params = sw.make_params(parse_key_values(args.param, "--param"))
     renderers = {"shearwarp-1t": Threaded(sw(), 1), "volpack": Threaded(vp(), 1),

@@ -61,15 +61,12 @@ def warp_cubic(img, coef, height, width, kind, a=-0.5):
 
 
 def main(argv=None) -> int:
-    from _bench_support import load_volume
+    from _bench_support import paper_scene
     from shearwarp_vs_volpack import _reference_images
     from vrbench_renderers import _shearwarp_kernels as sk
 
-    from vrbench.camera import Camera
     from vrbench.metrics import compare_images
     from vrbench.plugins import default_renderer_registry
-    from vrbench.scenario import load_scenario
-    from vrbench.views import random_views
 
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--scenes", nargs="*", default=["fuel", "marschner_lobb"])
@@ -81,18 +78,14 @@ def main(argv=None) -> int:
     captured = {}
     bilinear_warp = sk.warp
 
-    def capturing_warp(img, coef, out):
+    def capturing_warp(img, coef, out, *rest):
         captured["img"], captured["coef"] = img.copy(), coef.copy()
-        bilinear_warp(img, coef, out)
+        bilinear_warp(img, coef, out, *rest)
 
     sk.warp = capturing_warp
     registry = default_renderer_registry()
     for scene in args.scenes:
-        scenario = load_scenario(HERE.parent / "scenarios" / "paper2000" / f"{scene}.toml")
-        volume = load_volume(scenario)
-        cams = [Camera.looking_at_volume(d, volume.shape, volume.spacing,
-                                         up=scenario.camera.up)
-                for d in random_views(24)[:args.views]]
+        scenario, volume, cams = paper_scene(scene, args.views)
         refs = _reference_images(volume, scenario, cams, args.size, args.reference_cache, True)
         sw, vp = registry.get("shearwarp"), registry.get("volpack")
         rs, rv = sw(), vp()
