@@ -237,11 +237,11 @@ def _interpolated_gradient(gvol, i0, j0, k0, fx, fy, fz):
 @njit(cache=True, inline="always")
 def _shade(dens, x, y, z, i0, j0, k0, sr, sg, sb, lit, hv, vx, vy, vz):
     """Eq. 9 of the colour ``(sr, sg, sb)`` at ``(x, y, z)`` of cell ``(i0, j0, k0)`` with the
-    interpolated central-difference gradient, evaluated from ``dens`` (the 4x4x4
-    neighbourhood mostly lies in the cache lines the classification just read, where a
-    stored gradient volume is three times the data and misses the cache). ``lit`` packs
-    ``(hx, hy, hz, ambient, kd, ks, ns, int_ns, g2_min, light_dirs, light_cols)`` in
-    float32; ``hv`` are the ray's half vectors, ``(vx, vy, vz)`` its view vector."""
+    interpolated central-difference gradient: from the stored differences ``gvol`` when it
+    is a real gradient volume, else evaluated from ``dens`` (the cell's 4x4x4 neighbourhood).
+    ``lit`` packs ``(hx, hy, hz, ambient, kd, ks, ns, int_ns, g2_min, light_dirs, light_cols,
+    gvol)`` (scalars float32); ``hv`` are the ray's half vectors, ``(vx, vy, vz)`` its view
+    vector."""
     hx, hy, hz, amb, kd, ks, ns, ins, g2_min, light_dirs, light_cols, gvol = lit
     fx = np.float32(x - i0)
     fy = np.float32(y - j0)

@@ -109,6 +109,7 @@ BLOCK = 4  # cells per min-max block (empty-space leaping) along each axis
 MAX_BOUND_BOXES = 16384  # depth bounds: the finest bricks (1, 2, 4 blocks) with at most this
 #                          many border bricks (projecting and scattering them costs per view)
 DISTANCE_CAP = 32  # largest block distance stored (leaps of up to 124 cells)
+GRADIENT_VOLUME_BYTES_PER_VOXEL = 16  # float32 gx, gy, gz and a pad (gradient_volume)
 GRADIENT_VOLUME_MAX_BYTES = 8 << 20  # gradient_source "auto": largest precomputed gradient
 #                                      array (about a core's L2 cache; larger ones miss it)
 BAND = 8  # image rows per parallel work item (each computes its own depth bounds)
@@ -267,7 +268,8 @@ class RaycastRenderer(Renderer):
     def _gradient_volume_wanted(params, volume) -> bool:
         """Whether ``gradient_source`` asks for the precomputed gradient volume."""
         if params.gradient_source == "auto":
-            return 16 * int(np.prod(volume.shape)) <= GRADIENT_VOLUME_MAX_BYTES
+            nbytes = GRADIENT_VOLUME_BYTES_PER_VOXEL * int(np.prod(volume.shape))
+            return nbytes <= GRADIENT_VOLUME_MAX_BYTES
         return params.gradient_source == "volume"
 
     def render(self, prepared: RaycastPrepared, camera, width, height) -> RenderOutput:
