@@ -250,10 +250,10 @@ def view_tables(rows, normals, shaded, vx, vy, vz, ambient, kd, ks, ns, int_ns, 
     for k in range(m):
         corr[k] = -1.0
     for c in range(class_alpha.shape[0]):
-        k = min(int(class_alpha[c] * np.float32(m - 1)), m - 2)
+        k = _class_cell(class_alpha[c], m)[0]
         for kk in range(k, k + 2):
             if corr[kk] < 0.0:
-                corr[kk] = transfer.correct_opacity(np.float32(kk / (m - 1)), np.float32(exponent))
+                corr[kk] = _correction_entry(kk, m, exponent)
     class_table(class_alpha, class_rgb, corr, classes)
 
 
@@ -262,7 +262,21 @@ def correction_table(n, exponent, out):
     """``out[k]`` = opacity correction of ``k / (n - 1)`` for a step of ``exponent`` unit
     distances (float32)."""
     for k in range(n):
-        out[k] = transfer.correct_opacity(np.float32(k / (n - 1)), np.float32(exponent))
+        out[k] = _correction_entry(k, n, exponent)
+
+
+@njit(cache=True, inline="always")
+def _correction_entry(k, n, exponent):
+    """Entry ``k`` of the ``n``-entry :func:`correction_table`."""
+    return transfer.correct_opacity(np.float32(k / (n - 1)), np.float32(exponent))
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _class_cell(alpha, m):
+    """``(k, x)``: the entries ``k, k + 1`` of an ``m``-entry correction table that
+    :func:`class_table` interpolates between for opacity ``alpha``, at position ``x``."""
+    x = alpha * np.float32(m - 1)
+    return min(int(x), m - 2), x
 
 
 @njit(cache=True, error_model="numpy")
@@ -273,8 +287,7 @@ def class_table(class_alpha, class_rgb, corr, out):
     opacity-weighted voxels are interpolated."""
     m = corr.shape[0]
     for c in range(class_alpha.shape[0]):
-        x = class_alpha[c] * np.float32(m - 1)
-        k = min(int(x), m - 2)
+        k, x = _class_cell(class_alpha[c], m)
         out[c, 0] = corr[k] + (x - np.float32(k)) * (corr[k + 1] - corr[k])
         out[c, 1] = class_rgb[c, 0]
         out[c, 2] = class_rgb[c, 1]
