@@ -184,19 +184,6 @@ def bin_bricks(order, bkey0, brect, tile, tiles_x, tiles_y):
 
 # -- per tile -----------------------------------------------------------------------------------
 @njit(cache=True)
-def _lookup(along, u):
-    """``along`` linearly interpolated at the (clamped) entry coordinate ``u``."""
-    n = along.shape[0]
-    if u <= 0.0:
-        return along[0]
-    if u >= n - 1:
-        return along[n - 1]
-    i = int(u)
-    t = np.float32(u - i)
-    return along[i] + t * (along[i + 1] - along[i])
-
-
-@njit(cache=True)
 def _culled(opaque, r0, r1, c0, c1):
     """Whether every pixel of the tile-local rectangle is already opaque."""
     for r in range(r0, r1 + 1):
