@@ -155,6 +155,12 @@ class SplatParams(RendererParams):
     antialias: bool = Field(False, description="Stretch the kernel across the image plane when "
                             "pixels are larger than a kernel unit.")
 
+    @property
+    def kernel_half_length(self) -> float:
+        """The kernel cylinder's half-length along the view in kernel units: ``kernel_depth``,
+        or ``kernel_radius`` when that is None."""
+        return self.kernel_radius if self.kernel_depth is None else self.kernel_depth
+
 
 @dataclass
 class SplatPrepared:
@@ -377,7 +383,7 @@ class SplatRenderer(Renderer):
         data = volume.data
         kunit = float(max(volume.spacing))
         slab_k = params.slab_width * volume.voxel / kunit
-        depth_k = params.kernel_radius if params.kernel_depth is None else params.kernel_depth
+        depth_k = params.kernel_half_length
         if params.relevance == "kernel":
             reach = params.kernel_radius
         elif params.sheets == "image-aligned":
@@ -481,7 +487,7 @@ class SplatRenderer(Renderer):
         stretch = max(1.0, pixel / kunit) if prm.antialias else 1.0
         radius_w = prm.kernel_radius * kunit
         # the kernel's half-length along the view (world units)
-        depth_w = (prm.kernel_radius if prm.kernel_depth is None else prm.kernel_depth) * kunit
+        depth_w = prm.kernel_half_length * kunit
         radius_px = radius_w * stretch / pixel
         # table column of a squared pixel distance: (r_px * pixel / (kunit * stretch))^2 ...
         ncol = prepared.across.shape[0]
