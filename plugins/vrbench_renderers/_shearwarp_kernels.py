@@ -710,78 +710,6 @@ def _start_band(img, link, v0, v1):
         link[v - v0, link.shape[1] - 1] = 0
 
 
-@njit(cache=True, error_model="numpy", inline="always")
-def _row_spans(enc, view, w, j0, with_j1, whole, ulo, uhi, img, v, link, lv, cnt, unit, di,
-               w00, w10, w01, w11, shift_a, buf, b0, b1, fb, direct, line, stamp, key):
-    """Composite one intermediate row for slice ``w``: pixels ``ulo .. uhi`` where ``whole``,
-    else the pixel spans of the runs of scanlines ``j0`` (and ``j0 + 1`` where ``with_j1``),
-    merged where they overlap. A run ``[s, e)`` reaches pixels ``s - 1 - di .. e - 1 - di``
-    (``upsample`` 1, ``unit``) or :func:`_pixel_span`."""
-    s0 = w * enc.nb + j0
-    if whole:
-        r0 = 0
-        r0e = 0
-        cur_lo = ulo
-        cur_hi = uhi
-    else:
-        r0 = enc.run_ptr[s0]
-        r0e = enc.run_ptr[s0 + 1]
-        cur_lo = 0
-        cur_hi = -2
-    if with_j1 and not whole:
-        r1 = enc.run_ptr[s0 + 1]
-        r1e = enc.run_ptr[s0 + 2]
-    else:
-        r1 = 0
-        r1e = 0
-    # the direct path's run cursors into scanlines j0 and j0 + 1
-    d0 = enc.run_ptr[s0]
-    d0e = enc.run_ptr[s0 + 1]
-    if with_j1:
-        d1 = enc.run_ptr[s0 + 1]
-        d1e = enc.run_ptr[s0 + 2]
-    else:
-        d1 = 0
-        d1e = 0
-    finished = False
-    while not finished:
-        if r0 < r0e or r1 < r1e:
-            if r1 >= r1e or (r0 < r0e and enc.runs[r0, 0] <= enc.runs[r1, 0]):
-                rs = enc.runs[r0, 0]
-                re = enc.runs[r0, 1]
-                r0 += 1
-            else:
-                rs = enc.runs[r1, 0]
-                re = enc.runs[r1, 1]
-                r1 += 1
-            if unit:
-                p = rs - 1 - di
-                q = re - 1 - di
-            else:
-                p, q = _pixel_span(view, rs, re, shift_a)
-            if p <= cur_hi + 1:
-                cur_hi = max(cur_hi, q)
-                continue
-            lo_ = max(cur_lo, ulo)
-            hi_ = min(cur_hi, uhi)
-            cur_lo = p
-            cur_hi = q
-        else:
-            lo_ = max(cur_lo, ulo)
-            hi_ = min(cur_hi, uhi)
-            finished = True
-        if lo_ <= hi_:
-            if unit and not direct:
-                _composite_span_unit(view, lo_, hi_, di, w00, w10, w01, w11, buf, b0, b1,
-                                     img, v, link, lv, cnt)
-            elif unit:
-                d0, d1 = _composite_span_direct(enc, view, lo_, hi_, di, w00, w10, w01, w11,
-                                                d0, d0e, d1, d1e, img, v, link, lv, cnt, line,
-                                                stamp, key if with_j1 else -3)
-            else:
-                _composite_span(view, lo_, hi_, shift_a, buf, b0, b1, fb, img, v, link, lv, cnt)
-
-
 @njit(cache=True, error_model="numpy")
 def composite_band(bi, enc, view, img, bufs, links, dirties, counters):
     """Composite every slice, front to back, into the intermediate rows of band ``bi`` (the
@@ -881,9 +809,79 @@ def composite_band(bi, enc, view, img, bufs, links, dirties, counters):
                 s0 = w * nb + j0
                 if enc.run_ptr[s0 + (2 if with_j1 else 1)] == enc.run_ptr[s0]:
                     continue  # neither scanline has a run
-            _row_spans(enc, view, w, j0, with_j1, not view.skip_runs, ulo, uhi, img, v, link,
-                       v - v0, cnt, unit, di, w00, w10, w01, w11, shift_a, buf, b0, b1, fb, direct,
-                       line, stamp, step * (hi_rows + 1) + v)
+            # the row's spans (written out here, not as an inlined helper: every array an
+            # inlined call takes is reference-counted on entry and exit, a pair of atomic
+            # NRT calls per array and row). Pixels ulo .. uhi where whole, else the pixel
+            # spans of the runs of scanlines j0 (and j0 + 1 where with_j1), merged where they
+            # overlap. A run [s, e) reaches pixels s - 1 - di .. e - 1 - di (upsample 1,
+            # unit) or _pixel_span.
+            whole = not view.skip_runs
+            lv = v - v0
+            key = step * (hi_rows + 1) + v
+            s0 = w * nb + j0
+            if whole:
+                r0 = 0
+                r0e = 0
+                cur_lo = ulo
+                cur_hi = uhi
+            else:
+                r0 = enc.run_ptr[s0]
+                r0e = enc.run_ptr[s0 + 1]
+                cur_lo = 0
+                cur_hi = -2
+            if with_j1 and not whole:
+                r1 = enc.run_ptr[s0 + 1]
+                r1e = enc.run_ptr[s0 + 2]
+            else:
+                r1 = 0
+                r1e = 0
+            # the direct path's run cursors into scanlines j0 and j0 + 1
+            d0 = enc.run_ptr[s0]
+            d0e = enc.run_ptr[s0 + 1]
+            if with_j1:
+                d1 = enc.run_ptr[s0 + 1]
+                d1e = enc.run_ptr[s0 + 2]
+            else:
+                d1 = 0
+                d1e = 0
+            finished = False
+            while not finished:
+                if r0 < r0e or r1 < r1e:
+                    if r1 >= r1e or (r0 < r0e and enc.runs[r0, 0] <= enc.runs[r1, 0]):
+                        rs = enc.runs[r0, 0]
+                        re = enc.runs[r0, 1]
+                        r0 += 1
+                    else:
+                        rs = enc.runs[r1, 0]
+                        re = enc.runs[r1, 1]
+                        r1 += 1
+                    if unit:
+                        p = rs - 1 - di
+                        q = re - 1 - di
+                    else:
+                        p, q = _pixel_span(view, rs, re, shift_a)
+                    if p <= cur_hi + 1:
+                        cur_hi = max(cur_hi, q)
+                        continue
+                    lo_ = max(cur_lo, ulo)
+                    hi_ = min(cur_hi, uhi)
+                    cur_lo = p
+                    cur_hi = q
+                else:
+                    lo_ = max(cur_lo, ulo)
+                    hi_ = min(cur_hi, uhi)
+                    finished = True
+                if lo_ <= hi_:
+                    if unit and not direct:
+                        _composite_span_unit(view, lo_, hi_, di, w00, w10, w01, w11, buf, b0,
+                                             b1, img, v, link, lv, cnt)
+                    elif unit:
+                        d0, d1 = _composite_span_direct(
+                            enc, view, lo_, hi_, di, w00, w10, w01, w11, d0, d0e, d1, d1e, img,
+                            v, link, lv, cnt, line, stamp, key if with_j1 else -3)
+                    else:
+                        _composite_span(view, lo_, hi_, shift_a, buf, b0, b1, fb, img, v, link,
+                                        lv, cnt)
         if unit and not direct:
             _clear_intervals(buf, dirty, nd)
         elif not unit:
