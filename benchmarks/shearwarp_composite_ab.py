@@ -8,12 +8,19 @@ of the same shapes), alternating call by call for ``--rounds`` rounds, in thread
 Reported per scene: the median over views of each version's per-view minimum (ms), the
 median per-view ratio B / A, and the largest difference of the two intermediate images
 (0: bit-identical) and of the counters. Without the warp, the tables and Python around it,
-this resolves effects of a few per cent that whole-frame A/B runs do not; the order bias
-of :mod:`shearwarp_ab` (the version that runs first is faster) still applies, so run both
-``--first a`` and ``--first b`` and take the geometric mean::
+this resolves effects of a few per cent that whole-frame A/B runs do not. Both versions
+share one set of scratch arrays (``--own-scratch``: each its own).
 
-    python benchmarks/shearwarp_composite_ab.py --a HEAD --b worktree --first a
-    python benchmarks/shearwarp_composite_ab.py --a HEAD --b worktree --first b
+Two copies in one process are *not* a fair comparison: code numba compiles in the process
+runs slower than the same code loaded from numba's cache (the two machine codes of
+``composite_band`` differ: another stack frame and register allocation), and of two copies
+the one compiled first runs faster even when both come from the cache. ``--processes N`` avoids both: each child process
+loads one version (``--only``) from the cache in ``--folder`` (warmed by one untimed process
+per version), alternating A B / B A for N pairs, as a render in a fresh process would run::
+
+    python benchmarks/shearwarp_composite_ab.py --a HEAD~1 --b HEAD --processes 4 \
+        --folder /tmp/cab --out reports/shearwarp/composite_ab.json
+    python benchmarks/shearwarp_composite_ab.py --a HEAD --b HEAD --first a   # in-process A/A
 """
 
 from __future__ import annotations
@@ -46,6 +53,57 @@ def _write_if_changed(rev, tag, folder, write_version):
     return name
 
 
+def _processes(args, argv) -> int:
+    """The ``--processes`` driver: child processes of this script with ``--only``."""
+    import subprocess
+
+    folder = args.folder or Path(tempfile.mkdtemp(prefix="shearwarp_cab_"))
+    keep = []
+    skip = False
+    for item in argv:  # the child's arguments: ours less --processes, --out, --folder
+        if skip:
+            skip = False
+            continue
+        if item in ("--processes", "--out", "--folder", "--only"):
+            skip = True
+            continue
+        if item.startswith(("--processes=", "--out=", "--folder=", "--only=")):
+            continue
+        keep.append(item)
+
+    def child(tag: str, out: Path | None):
+        cmd = [sys.executable, str(Path(__file__).resolve()), *keep, "--only", tag,
+               "--folder", str(folder)]
+        if out is not None:
+            cmd += ["--out", str(out)]
+        subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL)
+        return json.loads(out.read_text()) if out is not None else None
+
+    for tag in ("a", "b"):  # compile into the cache (a process that compiles runs slower)
+        child(tag, None)
+    runs: dict[str, list] = {"a": [], "b": []}
+    tmp = Path(tempfile.mkdtemp(prefix="shearwarp_cab_runs_"))
+    for i in range(args.processes):
+        for tag in (("a", "b") if i % 2 == 0 else ("b", "a")):
+            load = os.getloadavg()[0]
+            res = child(tag, tmp / f"{i}_{tag}.json")
+            med = {sc: statistics.median(v[f"{tag}_s"]) for sc, v in res["scenes"].items()}
+            runs[tag].append({"loadavg": load, "median_s": med})
+            print(f"pair {i} {tag.upper()} load {load:.2f} "
+                  + " ".join(f"{sc} {t * 1e3:.3f} ms" for sc, t in med.items()), flush=True)
+    out = {"a": args.a, "b": args.b, "processes": args.processes, "views": args.views,
+           "rounds": args.rounds, "runs": runs, "scenes": {}}
+    for sc in runs["a"][0]["median_s"]:
+        ma = statistics.median(r["median_s"][sc] for r in runs["a"])
+        mb = statistics.median(r["median_s"][sc] for r in runs["b"])
+        out["scenes"][sc] = {"a_ms": ma * 1e3, "b_ms": mb * 1e3, "ratio_b_over_a": mb / ma}
+        print(f"{sc:15s} A {ma * 1e3:6.3f} ms  B {mb * 1e3:6.3f} ms  B/A {mb / ma:.3f} "
+              f"(medians over {args.processes} processes each)", flush=True)
+    if args.out:
+        args.out.write_text(json.dumps(out, indent=1))
+    return 0
+
+
 def main(argv=None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--a", default="HEAD", help="git revision of A, or 'worktree'")
@@ -61,10 +119,17 @@ def main(argv=None) -> int:
     p.add_argument("--folder", type=Path, default=None,
                    help="where to write the versions (reuse one to keep numba's cache, so "
                         "that separate processes load the same compiled code)")
+    p.add_argument("--processes", type=int, default=0,
+                   help="N > 0: run N pairs of child processes, each loading one version "
+                        "(--only) from numba's cache in --folder (warmed by one untimed "
+                        "process per version first), alternating a b / b a; reports the "
+                        "median over processes of each version's median and the ratio")
     p.add_argument("--own-scratch", dest="shared_scratch", action="store_false",
                    help="each version its own scratch arrays (default: both share one set)")
     p.add_argument("--out", type=Path, default=None)
     args = p.parse_args(argv)
+    if args.processes:
+        return _processes(args, argv if argv is not None else sys.argv[1:])
 
     import importlib
 
