@@ -14,9 +14,10 @@ share one set of scratch arrays (``--own-scratch``: each its own).
 Two copies in one process are *not* a fair comparison: code numba compiles in the process
 runs slower than the same code loaded from numba's cache (the two machine codes of
 ``composite_band`` differ: another stack frame and register allocation), and of two copies
-the one compiled first runs faster even when both come from the cache. ``--processes N`` avoids both: each child process
-loads one version (``--only``) from the cache in ``--folder`` (warmed by one untimed process
-per version), alternating A B / B A for N pairs, as a render in a fresh process would run::
+the one compiled first runs faster even when both come from the cache. ``--processes N``
+avoids both: each child process loads one version (``--only``) from the cache in
+``--folder`` (warmed by one untimed process per version), alternating A B / B A for N pairs,
+as a render in a fresh process would run::
 
     python benchmarks/shearwarp_composite_ab.py --a HEAD~1 --b HEAD --processes 4 \
         --folder /tmp/cab --out reports/shearwarp/composite_ab.json
@@ -53,23 +54,33 @@ def _write_if_changed(rev, tag, folder, write_version):
     return name
 
 
+DRIVER_OPTIONS = ("--processes", "--out", "--folder", "--only")
+
+
+def child_arguments(argv: list[str]) -> list[str]:
+    """The driver's command line less the options it sets per child (``DRIVER_OPTIONS``,
+    as ``--opt value`` or ``--opt=value``)."""
+    keep = []
+    skip = False
+    for item in argv:
+        if skip:
+            skip = False
+            continue
+        if item in DRIVER_OPTIONS:
+            skip = True
+            continue
+        if item.startswith(tuple(o + "=" for o in DRIVER_OPTIONS)):
+            continue
+        keep.append(item)
+    return keep
+
+
 def _processes(args, argv) -> int:
     """The ``--processes`` driver: child processes of this script with ``--only``."""
     import subprocess
 
     folder = args.folder or Path(tempfile.mkdtemp(prefix="shearwarp_cab_"))
-    keep = []
-    skip = False
-    for item in argv:  # the child's arguments: ours less --processes, --out, --folder
-        if skip:
-            skip = False
-            continue
-        if item in ("--processes", "--out", "--folder", "--only"):
-            skip = True
-            continue
-        if item.startswith(("--processes=", "--out=", "--folder=", "--only=")):
-            continue
-        keep.append(item)
+    keep = child_arguments(argv)
 
     def child(tag: str, out: Path | None):
         cmd = [sys.executable, str(Path(__file__).resolve()), *keep, "--only", tag,
