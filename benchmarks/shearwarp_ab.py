@@ -18,6 +18,12 @@ the geometric mean of the two B / A ratios::
     python benchmarks/shearwarp_ab.py --a HEAD --b HEAD --first a --scenes fuel   # A/A control
     python benchmarks/shearwarp_ab.py --a HEAD~1 --b worktree --first a --out /tmp/ab_a.json
     python benchmarks/shearwarp_ab.py --a HEAD~1 --b worktree --first b --out /tmp/ab_b.json
+
+Both copies are compiled in this process (new temporary modules), and code numba compiles in
+the process can run slower than the same code loaded from its cache (on the paper scenes'
+``composite``, 17-21 % for one commit, 0-5 % for the next), so these ratios describe freshly
+compiled code. For what a render in a process with a warm cache runs, compare one version
+per process: ``benchmarks/shearwarp_composite_ab.py --processes N``.
 """
 
 from __future__ import annotations
