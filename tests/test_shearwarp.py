@@ -7,7 +7,12 @@ import numba
 import numpy as np
 import pytest
 from naive import gradient_volume, trilinear
-from vrbench_renderers.shearwarp import AXES, ShearWarpRenderer, principal_axis
+from vrbench_renderers.shearwarp import (
+    AXES,
+    ShearWarpRenderer,
+    post_classified_mask,
+    principal_axis,
+)
 
 from vrbench.camera import Camera, bounding_radius, world_to_index_transform
 from vrbench.classification import build_lookup_table, shading_arrays
@@ -93,13 +98,18 @@ def _phong(colour, normal, camera, sh):
 
 
 def shearwarp_oracle(vol, sc, cam, width, height, *, min_voxel_opacity=0.002,
-                     max_ray_opacity=0.99, upsample=1, normal_resolution=64):
-    """The shear-warp algorithm of :mod:`vrbench_renderers.shearwarp`, dense, float64."""
+                     max_ray_opacity=0.99, upsample=1, normal_resolution=64,
+                     classification="pre"):
+    """The shear-warp algorithm of :mod:`vrbench_renderers.shearwarp`, dense, float64.
+    ``classification="post"``: each slice sample classifies the bilinearly interpolated value
+    and takes the interpolated shading terms (colour factor, specular) of its four voxels."""
     lut = build_lookup_table(sc.classification, vol)
     data = vol.data.astype(np.float64)
     rgba = _lookup(lut, data)
     alpha = np.where(rgba[..., 3] > min_voxel_opacity, rgba[..., 3], 0.0)
     colour = rgba[..., :3]
+    # the shading terms of each voxel: colour factor and specular term
+    terms = np.concatenate([np.ones(data.shape + (3,)), np.zeros(data.shape + (3,))], -1)
     if sc.shaded:
         g = gradient_volume(vol.data, vol.spacing)
         gn = np.linalg.norm(g, axis=-1)
@@ -108,6 +118,9 @@ def shearwarp_oracle(vol, sc, cam, width, height, *, min_voxel_opacity=0.002,
         normal = np.where((idx > 0)[..., None], _octahedral_normal(np.maximum(idx, 1),
                                                                    normal_resolution), 0.0)
         colour = _phong(colour, normal, cam, shading_arrays(sc, cam))
+        spec = _phong(np.zeros(data.shape + (3,)), normal, cam, shading_arrays(sc, cam))
+        factor = _phong(np.ones(data.shape + (3,)), normal, cam, shading_arrays(sc, cam)) - spec
+        terms = np.concatenate([factor, spec], -1)
     spacing = np.asarray(vol.spacing, dtype=np.float64)
     r = cam.forward / spacing
     c = principal_axis(r)
@@ -120,6 +133,9 @@ def shearwarp_oracle(vol, sc, cam, width, height, *, min_voxel_opacity=0.002,
     order = {0: (2, 0, 1), 1: (1, 0, 2), 2: (0, 1, 2)}[c]
     vox = np.transpose(premult, order + (3,))  # (nc, nb, na, 4)
     nc, nb, na = vox.shape[:3]
+    # post: the value and the six shading terms of each voxel, in the same order
+    post = np.zeros((nc, nb + 1, na + 1, 7))
+    post[:, :nb, :na] = np.transpose(np.concatenate([data[..., None], terms], -1), order + (3,))
     si, sj = r[a_ax] / r[c], r[b_ax] / r[c]
     ua, vb = min(0.0, -si * (nc - 1)), min(0.0, -sj * (nc - 1))
     wi = int(np.floor(((na - 1) + abs(si) * (nc - 1)) * upsample + 1e-9)) + 2
@@ -136,8 +152,14 @@ def shearwarp_oracle(vol, sc, cam, width, height, *, min_voxel_opacity=0.002,
         a, b = np.where(ok, a, 0.0), np.where(ok, b, 0.0)
         i0, j0 = np.minimum(a.astype(int), na - 1), np.minimum(b.astype(int), nb - 1)
         fa, fb = (a - i0)[..., None], (b - j0)[..., None]
-        s = ((1 - fa) * (1 - fb) * padded[w, j0, i0] + fa * (1 - fb) * padded[w, j0, i0 + 1]
-             + (1 - fa) * fb * padded[w, j0 + 1, i0] + fa * fb * padded[w, j0 + 1, i0 + 1])
+        field = padded if classification == "pre" else post
+        s = ((1 - fa) * (1 - fb) * field[w, j0, i0] + fa * (1 - fb) * field[w, j0, i0 + 1]
+             + (1 - fa) * fb * field[w, j0 + 1, i0] + fa * fb * field[w, j0 + 1, i0 + 1])
+        if classification == "post":
+            cls = _lookup(lut, s[..., 0])
+            ok = ok & (cls[..., 3] > min_voxel_opacity)
+            sa = (1 - (1 - cls[..., 3]) ** exponent)[..., None]
+            s = np.concatenate([sa * (cls[..., :3] * s[..., 1:4] + s[..., 4:7]), sa], -1)
         s = np.where(ok[..., None], s, 0.0)
         sa = s[..., 3]
         live = (sa > 0) & (img[..., 3] < max_ray_opacity)
@@ -177,6 +199,61 @@ def test_matches_numpy_oracle(shaded, view, upsample):
     assert out.image.dtype == np.float32 and out.image.shape == (14, 18, 4)
     assert ref[..., 3].max() > 0.5
     np.testing.assert_allclose(out.image, ref, atol=2e-5, rtol=0)
+
+
+@pytest.mark.parametrize("shaded", [False, True])
+@pytest.mark.parametrize("view", [(0.3, -0.8, 0.5), (0.5, 0.45, -0.74), (0, 0, 1)])
+def test_post_classification_matches_numpy_oracle(shaded, view):
+    vol = sphere_shell(11)
+    sc = _scenario(shaded=shaded)
+    cam = _camera(vol, view)
+    out = _render(vol, sc, cam, 18, 14, classification="post")
+    ref = shearwarp_oracle(vol, sc, cam, 18, 14, classification="post")
+    assert ref[..., 3].max() > 0.5
+    np.testing.assert_allclose(out.image, ref, atol=2e-5, rtol=0)
+    # off axis it is not the pre-classified image (SEMI has a kink at 0.3); axis-on the
+    # samples lie on the voxels and the two are the same
+    pre = shearwarp_oracle(vol, sc, cam, 18, 14)
+    if np.count_nonzero(view) > 1:
+        assert np.abs(out.image - pre).max() > 1e-3
+    else:
+        np.testing.assert_allclose(out.image, pre, atol=2e-5, rtol=0)
+
+
+def test_post_classification_skipping_does_not_change_the_image():
+    vol = sphere_shell(16)
+    sc = _scenario([[0.3, 0.0], [0.6, 0.9], [1.0, 1.0]], shaded=True)
+    cam = _camera(vol, (0.3, -0.8, 0.5))
+    images = [_render(vol, sc, cam, 24, 24, classification="post", skip_transparent=st,
+                      skip_opaque=so, max_ray_opacity=0.9).image
+              for st in (True, False) for so in (True, False)]
+    assert images[0][..., 3].max() > 0.5
+    for im in images[1:]:
+        assert np.array_equal(im, images[0])
+
+
+def test_post_classification_needs_upsample_1():
+    with pytest.raises(ValueError, match="upsample 1 only"):
+        ShearWarpRenderer.make_params({"classification": "post", "upsample": 2})
+
+
+def test_post_classified_mask_keeps_every_cell_that_can_be_visible():
+    """Every in-slice cell some value of whose range the table maps above the threshold has
+    all four corners stored (brute force over the cell's value range)."""
+    rng = np.random.default_rng(3)
+    vol = Volume("noise", rng.uniform(0, 1, (3, 7, 9)).astype(np.float32))
+    sc = _scenario([[0.0, 0.0], [0.45, 0.0], [0.5, 0.4], [0.55, 0.0], [1.0, 0.0]])
+    lut = build_lookup_table(sc.classification, vol)
+    mask = post_classified_mask(vol.data, lut, 0.002)
+    assert 0 < mask.sum() < mask.size
+    v = vol.data.astype(np.float64)
+    for k in range(v.shape[0]):
+        for j in range(v.shape[1] - 1):
+            for i in range(v.shape[2] - 1):
+                quad = v[k, j:j + 2, i:i + 2]
+                values = np.linspace(quad.min(), quad.max(), 2001)
+                if (_lookup(lut, values)[..., 3] > 0.002).any():
+                    assert mask[k, j:j + 2, i:i + 2].all(), (k, j, i)
 
 
 def test_anisotropic_spacing_matches_oracle():

@@ -58,6 +58,12 @@ class View(NamedTuple):
     skip_runs: int
     skip_opaque: int
     quant8: int
+    post: int              # 1: post-classified (classes[c, 0] is the class' data value)
+    lut: np.ndarray        # float32 (M, 4): the lookup table (post)
+    lut_lo: np.float32
+    lut_scale: np.float32
+    corr: np.ndarray       # float32 (N,): the whole opacity-correction table (post)
+    min_opacity: np.float32  # post: samples at or below this opacity are not composited
 
 
 # ---------------------------------------------------------------------------------- prepare
@@ -689,6 +695,88 @@ def _composite_span_direct(enc, view, p, q, di, w00, w10, w01, w11, r0, r0e, r1,
 
 
 @njit(cache=True, error_model="numpy", inline="always")
+def _post_tap(enc, r, re_, i):
+    """Voxel ``i`` of a scanline whose runs are ``r .. re_ - 1`` (as :func:`_tap`): the advanced
+    ``r``, whether the voxel is stored, its class and normal index (0, 0 where it is not)."""
+    while r < re_ and enc.runs[r, 1] <= i:
+        r += 1
+    if r < re_ and enc.runs[r, 0] <= i:
+        rec = enc.voxels[enc.run_vox[r] + i - enc.runs[r, 0]]
+        return r, True, np.int64(rec >> 16), np.int64(rec & 0xFFFF)
+    return r, False, np.int64(0), np.int64(0)
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def post_sample(view, w00, w10, w01, w11, c00, c10, c01, c11, t00, t10, t01, t11):
+    """The post-classified sample of four voxels (classes ``c..``, normal indices ``t..``) with
+    bilinear weights ``w..``: the interpolated data value classified through ``view.lut``, its
+    opacity corrected for the slice distance (``view.corr``, linearly interpolated), its colour
+    times the interpolated shading terms of the four voxels (the colour factor and the
+    specular term of their shade-table rows: Gouraud shading). Returns the opacity-weighted
+    ``(r, g, b, a)``, ``a = 0`` where the classified opacity is at or below
+    ``view.min_opacity``."""
+    classes = view.classes
+    shade = view.shade
+    f0 = np.float32(0.0)
+    val = (w00 * classes[c00, 0] + w10 * classes[c10, 0] + w01 * classes[c01, 0]
+           + w11 * classes[c11, 0])
+    a, r, g, b = transfer.lookup(view.lut, val, view.lut_lo, view.lut_scale)
+    if a <= view.min_opacity:
+        return f0, f0, f0, f0
+    k, x = _class_cell(a, view.corr.shape[0])
+    ac = view.corr[k] + (x - np.float32(k)) * (view.corr[k + 1] - view.corr[k])
+    fr = w00 * shade[t00, 0] + w10 * shade[t10, 0] + w01 * shade[t01, 0] + w11 * shade[t11, 0]
+    fg = w00 * shade[t00, 1] + w10 * shade[t10, 1] + w01 * shade[t01, 1] + w11 * shade[t11, 1]
+    fb = w00 * shade[t00, 2] + w10 * shade[t10, 2] + w01 * shade[t01, 2] + w11 * shade[t11, 2]
+    sr = w00 * shade[t00, 4] + w10 * shade[t10, 4] + w01 * shade[t01, 4] + w11 * shade[t11, 4]
+    sg = w00 * shade[t00, 5] + w10 * shade[t10, 5] + w01 * shade[t01, 5] + w11 * shade[t11, 5]
+    sb = w00 * shade[t00, 6] + w10 * shade[t10, 6] + w01 * shade[t01, 6] + w11 * shade[t11, 6]
+    return ac * (r * fr + sr), ac * (g * fg + sg), ac * (b * fb + sb), ac
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _composite_span_post(enc, view, p, q, di, w00, w10, w01, w11, r0, r0e, r1, r1e, img, v,
+                         link, lv, counters):
+    """Composite the slice into the intermediate pixels ``p .. q`` of one row, ``upsample`` 1,
+    post-classified (:func:`post_sample`), reading the voxels from the records of the two
+    scanlines (runs ``r0 .. r0e - 1`` and ``r1 .. r1e - 1``, as
+    :func:`_composite_span_direct`). A pixel one of whose taps of non-zero weight is not
+    stored receives nothing: the encoding stores every voxel of each cell whose value range
+    the transfer function maps above ``min_voxel_opacity`` anywhere, so that sample is at or
+    below it. Returns the advanced run cursors."""
+    f0 = np.float32(0.0)
+    u = _find(link, lv, p) if view.skip_opaque else p
+    if view.skip_opaque:
+        counters[C_PIXELS_SKIPPED] += u - p
+    done = 0
+    while u <= q:
+        i0 = u + di
+        r0, h00, c00, t00 = _post_tap(enc, r0, r0e, i0)
+        r1, h01, c01, t01 = _post_tap(enc, r1, r1e, i0)
+        r0, h10, c10, t10 = _post_tap(enc, r0, r0e, i0 + 1)
+        r1, h11, c11, t11 = _post_tap(enc, r1, r1e, i0 + 1)
+        if ((h00 or w00 == f0) and (h10 or w10 == f0) and (h01 or w01 == f0)
+                and (h11 or w11 == f0) and img[v, u, 3] < view.max_opacity):
+            sr, sg, sb, sa = post_sample(view, w00, w10, w01, w11, c00, c10, c01, c11,
+                                         t00, t10, t01, t11)
+            if sa > f0:
+                done += 1
+                if _blend(img, v, u, sr, sg, sb, sa, view.quant8, view.max_opacity):
+                    counters[C_OPAQUE] += 1
+                    if view.skip_opaque:
+                        link[lv, u] = u + 1
+                        link[lv, link.shape[1] - 1] += 1
+        u += 1
+        if view.skip_opaque and link[lv, u] != u:
+            nxt = _find(link, lv, u)
+            counters[C_PIXELS_SKIPPED] += nxt - u
+            u = nxt
+    counters[C_COMPOSITED] += done
+    counters[C_PROJECTED] += done
+    return r0, r1
+
+
+@njit(cache=True, error_model="numpy", inline="always")
 def _pixel_span(view, s, e, shift_a):
     """Intermediate columns whose bilinear footprint in the slice touches voxels ``[s, e)``."""
     lo = int(math.ceil((s - 1 - shift_a) * view.up))
@@ -774,6 +862,9 @@ def _row_spans(enc, view, w, j0, with_j1, whole, ulo, uhi, img, v, link, lv, cnt
             if unit and not direct:
                 _composite_span_unit(view, lo_, hi_, di, w00, w10, w01, w11, buf, b0, b1,
                                      img, v, link, lv, cnt)
+            elif unit and view.post:
+                d0, d1 = _composite_span_post(enc, view, lo_, hi_, di, w00, w10, w01, w11,
+                                              d0, d0e, d1, d1e, img, v, link, lv, cnt)
             elif unit:
                 d0, d1 = _composite_span_direct(enc, view, lo_, hi_, di, w00, w10, w01, w11,
                                                 d0, d0e, d1, d1e, img, v, link, lv, cnt, line,
@@ -838,8 +929,8 @@ def composite_band(bi, enc, view, img, bufs, links, dirties, counters):
         w11 = fa_u * fb_u
         # upsample 1: once a pixel of the band is opaque, composite straight from the voxel
         # records (no slice buffer); before, decode the slice into the buffer
-        direct = False
-        if unit and view.skip_opaque:
+        direct = unit and view.post == 1  # post-classified: always from the records
+        if unit and view.skip_opaque and not direct:
             for v in range(v0, v1):
                 if link[v - v0, link.shape[1] - 1] > 0:
                     direct = True

@@ -74,7 +74,7 @@ from dataclasses import dataclass
 from typing import Any, Literal
 
 import numpy as np
-from pydantic import Field
+from pydantic import Field, model_validator
 
 from vrbench.capabilities import Capabilities, GradientKind, Projection
 from vrbench.renderer import Renderer, RendererParams, RendererTraits, RenderOutput
@@ -106,12 +106,26 @@ class ShearWarpParams(RendererParams):
         64, ge=8, le=255, description="Shaded scenes: normals are quantised to the cells of a "
         "normal_resolution x normal_resolution octahedral map; the per-view shade table has "
         "that many entries (plus one for a zero gradient).")
+    classification: Literal["pre", "post"] = Field(
+        "pre", description="'pre': every voxel is classified and shaded, the slices "
+        "interpolate the opacity-weighted voxels (VolPack's model). 'post': the slices "
+        "interpolate the data value and classify it (opacity corrected per sample), shaded "
+        "with the interpolated shading terms of the four voxels; upsample 1 only.")
     skip_transparent: bool = Field(
         True, description="Visit only the intermediate pixels touched by non-transparent voxel "
         "runs (does not change the image).")
     skip_opaque: bool = Field(
         True, description="Jump over opaque intermediate pixels through skip links (does not "
         "change the image).")
+
+
+    @model_validator(mode="after")
+    def _post_needs_unit_upsample(self):
+        if self.classification == "post" and self.upsample != 1:
+            raise ValueError(f"classification='post' renders with upsample 1 only, got "
+                             f"upsample={self.upsample}: set upsample = 1 or classification = "
+                             f"'pre'")
+        return self
 
 
 @dataclass
@@ -141,6 +155,8 @@ class AxisEncoding:
     class_alpha: np.ndarray
     class_rgb: np.ndarray
     slice_rows: np.ndarray
+    #: float32: each class' data value (what a post-classified slice interpolates)
+    class_value: np.ndarray = None
 
     @property
     def nbytes(self) -> int:
@@ -200,14 +216,40 @@ class ShearWarpPrepared:
         self.scratch = held
 
 
-def encode_axis(axis: int, data, alpha, normals, lut, min_alpha: float) -> AxisEncoding:
-    """Run-length encode the classified volume for principal axis ``axis`` (0 x, 1 y, 2 z)."""
+def post_classified_mask(values, lut, min_alpha: float) -> np.ndarray:
+    """The voxels a post-classified slice needs, of ``values`` ordered ``(c, b, a)``: every
+    corner of each in-slice cell (2 x 2 voxels) whose value range the lookup table maps above
+    ``min_alpha`` anywhere (conservatively: the table entries from one below the range's
+    lower end to two above its upper end). A sample whose four voxels are not all needed is
+    at or below ``min_alpha``."""
+    v = np.asarray(values, dtype=np.float32)
+    corners = (v[:, :-1, :-1], v[:, :-1, 1:], v[:, 1:, :-1], v[:, 1:, 1:])
+    vmin = np.minimum(np.minimum(corners[0], corners[1]), np.minimum(corners[2], corners[3]))
+    vmax = np.maximum(np.maximum(corners[0], corners[1]), np.maximum(corners[2], corners[3]))
+    m = lut.rgba.shape[0]
+    lo = np.clip(np.floor((vmin - lut.lo) * lut.scale) - 1, 0, m - 1).astype(np.int32)
+    hi = np.clip(np.floor((vmax - lut.lo) * lut.scale) + 2, 0, m - 1).astype(np.int32)
+    count = np.concatenate([[0], np.cumsum(lut.rgba[:, 3] > min_alpha)])
+    active = count[hi + 1] - count[lo] > 0
+    mask = np.zeros(v.shape, dtype=bool)
+    mask[:, :-1, :-1] |= active
+    mask[:, :-1, 1:] |= active
+    mask[:, 1:, :-1] |= active
+    mask[:, 1:, 1:] |= active
+    return mask
+
+
+def encode_axis(axis: int, data, alpha, normals, lut, min_alpha: float,
+                post: bool = False) -> AxisEncoding:
+    """Run-length encode the classified volume for principal axis ``axis`` (0 x, 1 y, 2 z):
+    the voxels above ``min_alpha``, or with ``post`` those of :func:`post_classified_mask`."""
     from vrbench_renderers import _shearwarp_kernels as sk
 
     order = TRANSPOSE[axis]
     at = np.transpose(alpha, order)
     nc, nb, na = at.shape
-    mask = at > min_alpha
+    mask = (post_classified_mask(np.transpose(data, order), lut, min_alpha) if post
+            else at > min_alpha)
     lines = nc * nb
     padded = np.zeros((lines, na + 2), dtype=np.int8)
     padded[:, 1:-1] = mask.reshape(lines, na)
@@ -237,7 +279,7 @@ def encode_axis(axis: int, data, alpha, normals, lut, min_alpha: float) -> AxisE
     slice_rows[any_row, 0] = np.argmax(occupied[any_row], axis=1)
     slice_rows[any_row, 1] = nb - 1 - np.argmax(occupied[any_row, ::-1], axis=1)
     return AxisEncoding(axis, na, nb, nc, run_ptr, runs, run_vox, voxels, class_alpha,
-                        class_rgb, slice_rows)
+                        class_rgb, slice_rows, np.ascontiguousarray(uniq, dtype=np.float32))
 
 
 def principal_axis(forward_index) -> int:
@@ -278,18 +320,22 @@ class ShearWarpRenderer(Renderer):
         if params.precision == "uint8":
             alpha = (np.floor(alpha * 255.0 + 0.5) / 255.0).astype(np.float32)
         min_alpha = np.float32(params.min_voxel_opacity)
+        post = params.classification == "post"
         normals = np.zeros(data.shape, dtype=np.uint16)
         if scenario.shaded:
             span = max(abs(volume.value_range[1] - volume.value_range[0]),
                        float(np.abs(data).max()), 1e-30)
             g2_min = np.float32((1e-12 * span / volume.voxel) ** 2)
             hx, hy, hz = (np.float32(h) for h in volume.spacing)
-            sk.quantised_normals(data, alpha, min_alpha, hx, hy, hz, g2_min,
-                                 int(params.normal_resolution), normals)
-        encodings = [encode_axis(c, data, alpha, normals, lut, float(min_alpha))
+            # post-classified: the transparent voxels next to visible samples are shaded too
+            sk.quantised_normals(data, alpha, np.float32(-1.0) if post else min_alpha, hx, hy,
+                                 hz, g2_min, int(params.normal_resolution), normals)
+        encodings = [encode_axis(c, data, alpha, normals, lut, float(min_alpha), post)
                      for c in range(3)]
-        rows = (np.unique(encodings[2].voxels & 0xFFFF).astype(np.int64) if scenario.shaded
-                else np.zeros(1, dtype=np.int64))
+        # post-classified, the three encodings store different voxels: every one's normals
+        rows = (np.unique(np.concatenate([e.voxels & 0xFFFF for e in encodings]
+                                         if post else [encodings[2].voxels & 0xFFFF]))
+                .astype(np.int64) if scenario.shaded else np.zeros(1, dtype=np.int64))
         row_normals = np.empty((rows.shape[0], 3), dtype=np.float32)
         sk.shade_normals(rows, int(params.normal_resolution), row_normals)
         return ShearWarpPrepared(volume, scenario, params, encodings, lut,
@@ -347,12 +393,19 @@ class ShearWarpRenderer(Renderer):
                        f32(sh.ka * sh.ambient), f32(sh.kd), f32(sh.ks), f32(sh.ns),
                        integer_exponent(float(sh.ns)), ldirs, halves, lcols, shade,
                        float(exponent), corr, enc.class_alpha, enc.class_rgb, classes)
+        post = prm.classification == "post"
+        if post:  # every sample's opacity is corrected: the whole table; classes: values
+            sk.correction_table(CORRECTION_ENTRIES, float(exponent), corr)
+            classes[:, 0] = enc.class_value
+        lut = prepared.lut
 
         band = BAND
         view = sk.View(float(si), float(sj), float(ua), float(vb), 1.0 / up, float(up),
                        int(rdir[c] > 0), band, shade, classes,
                        f32(prm.max_ray_opacity), int(prm.skip_transparent),
-                       int(prm.skip_opaque), int(prm.precision == "uint8"))
+                       int(prm.skip_opaque), int(prm.precision == "uint8"), int(post),
+                       lut.rgba, f32(lut.lo), f32(lut.scale), corr,
+                       f32(prm.min_voxel_opacity))
         kenc = sk.Encoded(na, nb, nc, enc.run_ptr, enc.runs, enc.run_vox, enc.voxels,
                           enc.slice_rows)
         nbands = -(-hi // band)
