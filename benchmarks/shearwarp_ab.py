@@ -18,6 +18,9 @@ the geometric mean of the two B / A ratios::
     python benchmarks/shearwarp_ab.py --a HEAD --b HEAD --first a --scenes fuel   # A/A control
     python benchmarks/shearwarp_ab.py --a HEAD~1 --b worktree --first a --out /tmp/ab_a.json
     python benchmarks/shearwarp_ab.py --a HEAD~1 --b worktree --first b --out /tmp/ab_b.json
+
+``--param-a`` / ``--param-b KEY=VALUE`` set parameters of one side only (the same revision
+twice with ``--param-b classification=post`` times a parameter's cost).
 """
 
 from __future__ import annotations
@@ -77,8 +80,16 @@ def main(argv=None) -> int:
     p.add_argument("--folder", type=Path, default=None,
                    help="where to write the two versions (default: a new temporary folder; "
                         "reuse one to keep numba's cache between runs)")
+    p.add_argument("--param-a", action="append", default=[], metavar="KEY=VALUE",
+                   help="a shearwarp parameter of A (repeatable; values are JSON)")
+    p.add_argument("--param-b", action="append", default=[], metavar="KEY=VALUE",
+                   help="a shearwarp parameter of B (repeatable; values are JSON)")
     p.add_argument("--out", type=Path, default=None)
     args = p.parse_args(argv)
+    from _bench_support import parse_key_values
+
+    overrides = {"a": parse_key_values(args.param_a, "--param-a"),
+                 "b": parse_key_values(args.param_b, "--param-b")}
 
     import numba
 
@@ -99,16 +110,18 @@ def main(argv=None) -> int:
 
     mods = {k: importlib.import_module(names[k]) for k in ("a", "b")}
     load = os.getloadavg()
-    results = {"a": args.a, "b": args.b, "first": args.first, "threads": args.threads,
+    results = {"a": args.a, "b": args.b, "params_a": overrides["a"],
+               "params_b": overrides["b"], "first": args.first, "threads": args.threads,
                "clock": clock.__name__, "loadavg_start": load,
                "scenes": {}}
-    print(f"A = {args.a}, B = {args.b}, load average {load}", flush=True)
+    print(f"A = {args.a} {overrides['a']}, B = {args.b} {overrides['b']}, load average {load}",
+          flush=True)
     for scene in args.scenes:
         sc = load_scenario(REPO / "scenarios" / "paper2000" / f"{scene}.toml")
         vol = load_volume(sc)
         rs = {k: m.ShearWarpRenderer() for k, m in mods.items()}
         order = (args.first, "b" if args.first == "a" else "a")
-        ps = {k: rs[k].prepare(vol, sc, rs[k].make_params({})) for k in order}
+        ps = {k: rs[k].prepare(vol, sc, rs[k].make_params(overrides[k])) for k in order}
         cams = [Camera.looking_at_volume(d, vol.shape, vol.spacing, up=sc.camera.up)
                 for d in random_views(24)[:args.views]]
         t = {"a": [], "b": []}

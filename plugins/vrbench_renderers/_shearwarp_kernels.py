@@ -40,6 +40,17 @@ class Encoded(NamedTuple):
     slice_rows: np.ndarray  # int32 (nc, 2): first and last scanline with runs (-1, -2: none)
 
 
+class PostView(NamedTuple):
+    """Per-view constants of the post-classified compositing (:func:`composite_post`; with a
+    :class:`View` whose ``classes[c, 0]`` is class ``c``'s data value)."""
+
+    lut: np.ndarray        # float32 (M, 4): the lookup table
+    lut_lo: np.float32
+    lut_scale: np.float32
+    corr: np.ndarray       # float32 (N,): the whole opacity-correction table
+    min_opacity: np.float32  # samples at or below this opacity are not composited
+
+
 class View(NamedTuple):
     """Per-view constants of the slice compositing."""
 
@@ -58,12 +69,6 @@ class View(NamedTuple):
     skip_runs: int
     skip_opaque: int
     quant8: int
-    post: int              # 1: post-classified (classes[c, 0] is the class' data value)
-    lut: np.ndarray        # float32 (M, 4): the lookup table (post)
-    lut_lo: np.float32
-    lut_scale: np.float32
-    corr: np.ndarray       # float32 (N,): the whole opacity-correction table (post)
-    min_opacity: np.float32  # post: samples at or below this opacity are not composited
 
 
 # ---------------------------------------------------------------------------------- prepare
@@ -707,24 +712,24 @@ def _post_tap(enc, r, re_, i):
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def post_sample(view, w00, w10, w01, w11, c00, c10, c01, c11, t00, t10, t01, t11):
+def post_sample(view, pv, w00, w10, w01, w11, c00, c10, c01, c11, t00, t10, t01, t11):
     """The post-classified sample of four voxels (classes ``c..``, normal indices ``t..``) with
     bilinear weights ``w..``: the interpolated data value classified through ``view.lut``, its
-    opacity corrected for the slice distance (``view.corr``, linearly interpolated), its colour
+    opacity corrected for the slice distance (``pv.corr``, linearly interpolated), its colour
     times the interpolated shading terms of the four voxels (the colour factor and the
     specular term of their shade-table rows: Gouraud shading). Returns the opacity-weighted
     ``(r, g, b, a)``, ``a = 0`` where the classified opacity is at or below
-    ``view.min_opacity``."""
+    ``pv.min_opacity``. ``view.classes[c, 0]`` is class ``c``'s data value."""
     classes = view.classes
     shade = view.shade
     f0 = np.float32(0.0)
     val = (w00 * classes[c00, 0] + w10 * classes[c10, 0] + w01 * classes[c01, 0]
            + w11 * classes[c11, 0])
-    a, r, g, b = transfer.lookup(view.lut, val, view.lut_lo, view.lut_scale)
-    if a <= view.min_opacity:
+    a, r, g, b = transfer.lookup(pv.lut, val, pv.lut_lo, pv.lut_scale)
+    if a <= pv.min_opacity:
         return f0, f0, f0, f0
-    k, x = _class_cell(a, view.corr.shape[0])
-    ac = view.corr[k] + (x - np.float32(k)) * (view.corr[k + 1] - view.corr[k])
+    k, x = _class_cell(a, pv.corr.shape[0])
+    ac = pv.corr[k] + (x - np.float32(k)) * (pv.corr[k + 1] - pv.corr[k])
     fr = w00 * shade[t00, 0] + w10 * shade[t10, 0] + w01 * shade[t01, 0] + w11 * shade[t11, 0]
     fg = w00 * shade[t00, 1] + w10 * shade[t10, 1] + w01 * shade[t01, 1] + w11 * shade[t11, 1]
     fb = w00 * shade[t00, 2] + w10 * shade[t10, 2] + w01 * shade[t01, 2] + w11 * shade[t11, 2]
@@ -735,8 +740,8 @@ def post_sample(view, w00, w10, w01, w11, c00, c10, c01, c11, t00, t10, t01, t11
 
 
 @njit(cache=True, error_model="numpy", inline="always")
-def _composite_span_post(enc, view, p, q, di, w00, w10, w01, w11, r0, r0e, r1, r1e, img, v,
-                         link, lv, counters):
+def _composite_span_post(enc, view, pv, p, q, di, w00, w10, w01, w11, r0, r0e, r1, r1e, img,
+                         v, link, lv, counters):
     """Composite the slice into the intermediate pixels ``p .. q`` of one row, ``upsample`` 1,
     post-classified (:func:`post_sample`), reading the voxels from the records of the two
     scanlines (runs ``r0 .. r0e - 1`` and ``r1 .. r1e - 1``, as
@@ -757,7 +762,7 @@ def _composite_span_post(enc, view, p, q, di, w00, w10, w01, w11, r0, r0e, r1, r
         r1, h11, c11, t11 = _post_tap(enc, r1, r1e, i0 + 1)
         if ((h00 or w00 == f0) and (h10 or w10 == f0) and (h01 or w01 == f0)
                 and (h11 or w11 == f0) and img[v, u, 3] < view.max_opacity):
-            sr, sg, sb, sa = post_sample(view, w00, w10, w01, w11, c00, c10, c01, c11,
+            sr, sg, sb, sa = post_sample(view, pv, w00, w10, w01, w11, c00, c10, c01, c11,
                                          t00, t10, t01, t11)
             if sa > f0:
                 done += 1
@@ -862,9 +867,6 @@ def _row_spans(enc, view, w, j0, with_j1, whole, ulo, uhi, img, v, link, lv, cnt
             if unit and not direct:
                 _composite_span_unit(view, lo_, hi_, di, w00, w10, w01, w11, buf, b0, b1,
                                      img, v, link, lv, cnt)
-            elif unit and view.post:
-                d0, d1 = _composite_span_post(enc, view, lo_, hi_, di, w00, w10, w01, w11,
-                                              d0, d0e, d1, d1e, img, v, link, lv, cnt)
             elif unit:
                 d0, d1 = _composite_span_direct(enc, view, lo_, hi_, di, w00, w10, w01, w11,
                                                 d0, d0e, d1, d1e, img, v, link, lv, cnt, line,
@@ -929,8 +931,8 @@ def composite_band(bi, enc, view, img, bufs, links, dirties, counters):
         w11 = fa_u * fb_u
         # upsample 1: once a pixel of the band is opaque, composite straight from the voxel
         # records (no slice buffer); before, decode the slice into the buffer
-        direct = unit and view.post == 1  # post-classified: always from the records
-        if unit and view.skip_opaque and not direct:
+        direct = False
+        if unit and view.skip_opaque:
             for v in range(v0, v1):
                 if link[v - v0, link.shape[1] - 1] > 0:
                     direct = True
@@ -999,6 +1001,122 @@ def composite(enc, view, img, bufs, links, dirties, counters, workers):
     for k in prange(workers):
         for bi in range(k, nbands, workers):
             composite_band(np.int64(bi), enc, view, img, bufs, links, dirties, counters)
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def _row_spans_post(enc, view, pv, w, j0, with_j1, whole, ulo, uhi, img, v, link, lv, cnt, di,
+                    w00, w10, w01, w11):
+    """:func:`_row_spans` for the post-classified compositing (``upsample`` 1): pixels
+    ``ulo .. uhi`` where ``whole``, else the pixel spans ``s - 1 - di .. e - 1 - di`` of the
+    runs ``[s, e)`` of scanlines ``j0`` (and ``j0 + 1`` where ``with_j1``), merged where they
+    overlap, each composited by :func:`_composite_span_post`."""
+    s0 = w * enc.nb + j0
+    r0 = 0
+    r0e = 0
+    r1 = 0
+    r1e = 0
+    cur_lo = ulo
+    cur_hi = uhi
+    if not whole:
+        r0 = enc.run_ptr[s0]
+        r0e = enc.run_ptr[s0 + 1]
+        cur_lo = 0
+        cur_hi = -2
+        if with_j1:
+            r1 = enc.run_ptr[s0 + 1]
+            r1e = enc.run_ptr[s0 + 2]
+    d0 = enc.run_ptr[s0]
+    d0e = enc.run_ptr[s0 + 1]
+    d1 = 0
+    d1e = 0
+    if with_j1:
+        d1 = enc.run_ptr[s0 + 1]
+        d1e = enc.run_ptr[s0 + 2]
+    finished = False
+    while not finished:
+        if r0 < r0e or r1 < r1e:
+            if r1 >= r1e or (r0 < r0e and enc.runs[r0, 0] <= enc.runs[r1, 0]):
+                p = enc.runs[r0, 0] - 1 - di
+                q = enc.runs[r0, 1] - 1 - di
+                r0 += 1
+            else:
+                p = enc.runs[r1, 0] - 1 - di
+                q = enc.runs[r1, 1] - 1 - di
+                r1 += 1
+            if p <= cur_hi + 1:
+                cur_hi = max(cur_hi, q)
+                continue
+            lo_ = max(cur_lo, ulo)
+            hi_ = min(cur_hi, uhi)
+            cur_lo = p
+            cur_hi = q
+        else:
+            lo_ = max(cur_lo, ulo)
+            hi_ = min(cur_hi, uhi)
+            finished = True
+        if lo_ <= hi_:
+            d0, d1 = _composite_span_post(enc, view, pv, lo_, hi_, di, w00, w10, w01, w11, d0,
+                                          d0e, d1, d1e, img, v, link, lv, cnt)
+
+
+@njit(cache=True, error_model="numpy")
+def composite_band_post(bi, enc, view, pv, img, links, counters):
+    """:func:`composite_band` post-classified (``upsample`` 1; ``view.classes[c, 0]``: class
+    ``c``'s data value): every slice, front to back, into the intermediate rows of band
+    ``bi``, each sample by :func:`post_sample` straight from the voxel records."""
+    hi_rows, wi = img.shape[0], img.shape[1]
+    v0 = bi * view.band
+    v1 = min(v0 + view.band, hi_rows)
+    link = links[bi]
+    cnt = counters[bi]
+    _start_band(img, link, v0, v1)
+    na, nb, nc = enc.na, enc.nb, enc.nc
+    f1 = np.float32(1.0)
+    for step in range(nc):
+        w = step if view.ascending else nc - 1 - step
+        shift_a = view.ua + view.si * w
+        shift_b = view.vb + view.sj * w
+        if (v1 - 1) + shift_b < 0.0 or v0 + shift_b > nb - 1:
+            continue
+        # pixel (u, v) reads voxels (u + di (+1), v + dj (+1)), constant weights
+        di = int(math.floor(shift_a))
+        dj = int(math.floor(shift_b))
+        jhi_all = min(v1 + dj, nb - 1)
+        jlo = max(max(v0 + dj, 0), enc.slice_rows[w, 0])
+        jhi = min(jhi_all, enc.slice_rows[w, 1])
+        if jlo > jhi:
+            continue
+        fa_u = np.float32(shift_a - di)
+        fb_u = np.float32(shift_b - dj)
+        w00 = (f1 - fa_u) * (f1 - fb_u)
+        w10 = fa_u * (f1 - fb_u)
+        w01 = (f1 - fa_u) * fb_u
+        w11 = fa_u * fb_u
+        ulo = max(-di, 0)
+        uhi = min(na - 1 - di - (1 if fa_u > 0.0 else 0), wi - 1)
+        for v in range(v0, v1):
+            j0 = v + dj
+            if j0 < 0 or j0 > nb - 1 or (j0 == nb - 1 and fb_u > 0.0):
+                continue
+            if view.skip_runs and (j0 + 1 < jlo or j0 > jhi):
+                continue  # neither contributing scanline has a run
+            with_j1 = j0 + 1 <= jhi_all and fb_u > 0.0
+            if view.skip_runs:
+                s0 = w * nb + j0
+                if enc.run_ptr[s0 + (2 if with_j1 else 1)] == enc.run_ptr[s0]:
+                    continue  # neither scanline has a run
+            _row_spans_post(enc, view, pv, w, j0, with_j1, not view.skip_runs, ulo, uhi, img,
+                            v, link, v - v0, cnt, di, w00, w10, w01, w11)
+
+
+@njit(cache=True, parallel=True)
+def composite_post(enc, view, pv, img, links, counters, workers):
+    """:func:`composite` post-classified (:func:`composite_band_post`; no slice buffers):
+    ``workers`` work items, each taking every ``workers``-th band."""
+    nbands = links.shape[0]
+    for k in prange(workers):
+        for bi in range(k, nbands, workers):
+            composite_band_post(np.int64(bi), enc, view, pv, img, links, counters)
 
 
 # ---------------------------------------------------------------------------------- warp

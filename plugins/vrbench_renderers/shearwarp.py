@@ -403,9 +403,7 @@ class ShearWarpRenderer(Renderer):
         view = sk.View(float(si), float(sj), float(ua), float(vb), 1.0 / up, float(up),
                        int(rdir[c] > 0), band, shade, classes,
                        f32(prm.max_ray_opacity), int(prm.skip_transparent),
-                       int(prm.skip_opaque), int(prm.precision == "uint8"), int(post),
-                       lut.rgba, f32(lut.lo), f32(lut.scale), corr,
-                       f32(prm.min_voxel_opacity))
+                       int(prm.skip_opaque), int(prm.precision == "uint8"))
         kenc = sk.Encoded(na, nb, nc, enc.run_ptr, enc.runs, enc.run_vox, enc.voxels,
                           enc.slice_rows)
         nbands = -(-hi // band)
@@ -413,9 +411,14 @@ class ShearWarpRenderer(Renderer):
         img, bufs, links, dirties, held = prepared.take_scratch(hi, wi, nbands, band, buf_rows,
                                                                 na)
         counters = np.zeros((nbands, sk.COUNTER_STRIDE), dtype=np.int64)
+        workers = max(min(get_num_threads(), nbands), 1)
         with parallel_chunksize(1):
-            sk.composite(kenc, view, img, bufs, links, dirties, counters,
-                         max(min(get_num_threads(), nbands), 1))
+            if post:
+                sk.composite_post(kenc, view, sk.PostView(lut.rgba, f32(lut.lo), f32(lut.scale),
+                                                          corr, f32(prm.min_voxel_opacity)),
+                                  img, links, counters, workers)
+            else:
+                sk.composite(kenc, view, img, bufs, links, dirties, counters, workers)
 
         coef = self._warp_coefficients(camera, vol, spacing, rdir, c, a_ax, b_ax, ua, vb, up,
                                        width, height, Camera, world_to_index_transform)
