@@ -220,6 +220,21 @@ def test_post_classification_matches_numpy_oracle(shaded, view):
         np.testing.assert_allclose(out.image, pre, atol=2e-5, rtol=0)
 
 
+@pytest.mark.parametrize("opacity", [[[0.1, 0.0], [0.3, 0.7], [0.5, 0.0]],
+                                     [[0.05, 0.0], [0.1, 0.9], [0.2, 0.0], [0.6, 0.0],
+                                      [0.7, 0.5]]])
+def test_post_classification_matches_oracle_with_other_tables(opacity):
+    """Band tables: the voxels left out of the encoding are not only the lowest values, so a
+    sample that read a left-out voxel as class 0 would show."""
+    vol = sphere_shell(11)
+    sc = _scenario(opacity, shaded=True)
+    cam = _camera(vol, (0.3, -0.8, 0.5))
+    out = _render(vol, sc, cam, 18, 14, classification="post")
+    np.testing.assert_allclose(out.image, shearwarp_oracle(vol, sc, cam, 18, 14,
+                                                           classification="post"),
+                               atol=2e-5, rtol=0)
+
+
 def test_post_classification_skipping_does_not_change_the_image():
     vol = sphere_shell(16)
     sc = _scenario([[0.3, 0.0], [0.6, 0.9], [1.0, 1.0]], shaded=True)
@@ -254,6 +269,20 @@ def test_post_classified_mask_keeps_every_cell_that_can_be_visible():
                 values = np.linspace(quad.min(), quad.max(), 2001)
                 if (_lookup(lut, values)[..., 3] > 0.002).any():
                     assert mask[k, j:j + 2, i:i + 2].all(), (k, j, i)
+
+
+@pytest.mark.parametrize("fraction", [0.01, 0.3, 0.7, 0.99, 1.5])
+def test_post_classified_mask_keeps_a_cell_reaching_just_into_the_ramp(fraction):
+    """A cell whose largest value lies a fraction of a table entry above the start of the
+    opacity ramp can be visible (threshold 0): its voxels are stored."""
+    sc = _scenario([[0.0, 0.0], [0.45, 0.0], [0.5, 0.4], [1.0, 0.4]])
+    probe = Volume("range", np.array([[[0.0, 1.0], [0.0, 1.0]]], dtype=np.float32))
+    lut = build_lookup_table(sc.classification, probe)
+    top = 0.45 + fraction / lut.scale
+    vol = np.array([[[0.2, 0.2], [0.2, top]]], dtype=np.float32)
+    assert _lookup(lut, np.array([top]))[0, 3] > 0
+    assert post_classified_mask(vol, lut, 0.0).all()
+    assert not post_classified_mask(vol * 0 + 0.2, lut, 0.0).any()
 
 
 def test_anisotropic_spacing_matches_oracle():
