@@ -51,6 +51,19 @@ Rendering (per view; nothing is re-classified)
     straight from the run-length voxel records of its two scanlines (each sample's four voxels
     shaded on the fly, as VolPack does); otherwise the band decodes (shades, premultiplies) the
     voxel scanlines it needs for each slice into a private buffer first.
+Post-classification (``classification="post"``, ``upsample`` 1 only)
+    Instead of the classified voxels, each slice sample interpolates the data values of its
+    four voxels bilinearly and classifies the result through the lookup table (opacity
+    corrected for the slice distance per sample, from the whole correction table); its colour
+    is multiplied by the bilinearly interpolated shading terms (colour factor, specular) of the
+    four voxels' shade-table rows (Gouraud shading of the quantised voxel normals). Pre-
+    classification interpolates classified opacities, which over-estimates the opacity where
+    the table is convex across a cell (the faint rim above a table's knee) and under-estimates
+    it where it is concave; post-classification has no such bias. The encoding then stores
+    every corner of each in-slice cell whose value range the table maps above
+    ``min_voxel_opacity`` somewhere (:func:`post_classified_mask`, per principal axis), with
+    normals for all of them, and the compositing runs in kernels of its own
+    (:func:`~vrbench_renderers._shearwarp_kernels.composite_post`).
 Precision
     ``float32`` (default). ``uint8`` emulates VolPack's 8-bit arithmetic: voxel opacities and the
     intermediate image are rounded to multiples of 1/255 (the image after every composite).
