@@ -97,6 +97,25 @@ def _phong(colour, normal, camera, sh):
     return np.where(has, colour * diff + spec, colour * amb)
 
 
+def _slice_taps(pixel, upsample, shift, n):
+    """The voxel ``i0`` and weight ``f`` of the taps ``i0``, ``i0 + 1`` that intermediate
+    pixels ``pixel`` read from a slice translated by ``shift`` (position
+    ``pixel / upsample + shift``), and whether the position lies in ``[0, n - 1]``, the slice's
+    voxel-centre extent. The position is split into integer and fraction without rounding
+    their sum: ``pixel / upsample + shift`` in floating point would round a position a few
+    ulps beyond the last voxel centre onto it (a sheared slice whose edge falls on a pixel,
+    e.g. shear 3/8 at slice 8), and take in a sample the renderer, exact there, leaves out."""
+    d = np.floor(shift)
+    q = pixel / upsample
+    whole = np.floor(q)
+    f = (q - whole) + (shift - d)  # exact for upsample 1 (and powers of two)
+    carry = f >= 1.0
+    i0 = (whole + d + carry).astype(np.int64)
+    f = np.where(carry, f - 1.0, f)
+    inside = (i0 >= 0) & ((i0 < n - 1) | ((i0 == n - 1) & (f == 0.0)))
+    return np.where(inside, i0, 0), np.where(inside, f, 0.0), inside
+
+
 def shearwarp_oracle(vol, sc, cam, width, height, *, min_voxel_opacity=0.002,
                      max_ray_opacity=0.99, upsample=1, normal_resolution=64,
                      classification="pre"):
@@ -146,12 +165,10 @@ def shearwarp_oracle(vol, sc, cam, width, height, *, min_voxel_opacity=0.002,
     padded[:, :nb, :na] = vox
     slices = range(nc) if r[c] > 0 else range(nc - 1, -1, -1)
     for w in slices:
-        a = uu / upsample + ua + si * w
-        b = vv / upsample + vb + sj * w
-        ok = (a >= 0) & (a <= na - 1) & (b >= 0) & (b <= nb - 1)
-        a, b = np.where(ok, a, 0.0), np.where(ok, b, 0.0)
-        i0, j0 = np.minimum(a.astype(int), na - 1), np.minimum(b.astype(int), nb - 1)
-        fa, fb = (a - i0)[..., None], (b - j0)[..., None]
+        i0, fa, in_a = _slice_taps(uu, upsample, ua + si * w, na)
+        j0, fb, in_b = _slice_taps(vv, upsample, vb + sj * w, nb)
+        ok = in_a & in_b
+        fa, fb = fa[..., None], fb[..., None]
         field = padded if classification == "pre" else post
         s = ((1 - fa) * (1 - fb) * field[w, j0, i0] + fa * (1 - fb) * field[w, j0, i0 + 1]
              + (1 - fa) * fb * field[w, j0 + 1, i0] + fa * fb * field[w, j0 + 1, i0 + 1])
@@ -292,6 +309,54 @@ def test_anisotropic_spacing_matches_oracle():
     cam = _camera(vol, (0.4, 0.5, -0.6))
     out = _render(vol, sc, cam, 16, 16)
     np.testing.assert_allclose(out.image, shearwarp_oracle(vol, sc, cam, 16, 16), atol=2e-5)
+
+
+# ------------------------------------------------------------- a volume visible to its border
+OPAQUE_BORDER = [[0.0, 0.5], [0.4, 0.0]]
+#: principal axis y, shears -3/8 and -5/8 (to rounding): at slice 8 the last voxel column of
+#: the slice falls on an intermediate pixel, a few ulps outside the slice in float64
+EDGE_TIE_VIEW = (0.3, -0.8, 0.5)
+
+
+def _border_volume():
+    """9 x 12 x 7 voxels of a smooth asymmetric field that :data:`OPAQUE_BORDER` maps to
+    opacity 0.2-0.35 everywhere: the volume's faces are as visible as its inside."""
+    z, y, x = np.mgrid[0:7, 0:12, 0:9].astype(np.float64)
+    data = 0.16 + 0.08 * np.sin(0.7 * x + 0.3) * np.cos(0.5 * y - 0.2) + 0.05 * z / 6
+    return Volume("border", data.astype(np.float32))
+
+
+def _edge_offsets(vol, cam):
+    """Distance of each slice's translation along a and b from the nearest integer."""
+    r = cam.forward / np.asarray(vol.spacing, dtype=np.float64)
+    c = principal_axis(r)
+    a_ax, b_ax = AXES[c]
+    nc = vol.shape[::-1][c]
+    si, sj = r[a_ax] / r[c], r[b_ax] / r[c]
+    w = np.arange(nc)
+    shifts = np.concatenate([min(0.0, -si * (nc - 1)) + si * w, min(0.0, -sj * (nc - 1)) + sj * w])
+    return np.abs(shifts - np.round(shifts))
+
+
+@pytest.mark.parametrize("shaded,classification", [(False, "pre"), (True, "pre"),
+                                                   (False, "post")])
+@pytest.mark.parametrize("view", [EDGE_TIE_VIEW, (0.5, 0.45, -0.74), (0.7, 0.71, 0.1)])
+def test_opaque_border_matches_numpy_oracle(view, shaded, classification):
+    """With the border voxels visible, the slices' edges show: a sample at the last voxel
+    centre of a slice counts, one a rounding error beyond it does not. At EDGE_TIE_VIEW the
+    edge of slice 8 lies within 1e-12 voxel of intermediate pixels (and not on them): the
+    oracle must place the sample exactly as the renderer's shear does, or the whole edge
+    voxel column (an opacity 0.2-0.35 step) appears in one image and not the other."""
+    vol = _border_volume()
+    sc = _scenario(OPAQUE_BORDER, shaded=shaded)
+    cam = _camera(vol, view)
+    off = _edge_offsets(vol, cam)
+    if view == EDGE_TIE_VIEW:
+        assert ((off > 0) & (off < 1e-12)).any()
+    out = _render(vol, sc, cam, 20, 20, classification=classification)
+    ref = shearwarp_oracle(vol, sc, cam, 20, 20, classification=classification)
+    assert ref[..., 3].max() > 0.5
+    np.testing.assert_allclose(out.image, ref, atol=2e-5, rtol=0)
 
 
 # --------------------------------------------------- axis-aligned: a pre-classified raycaster
