@@ -101,18 +101,18 @@ def _slice_taps(pixel, upsample, shift, n):
     """The voxel ``i0`` and weight ``f`` of the taps ``i0``, ``i0 + 1`` that intermediate
     pixels ``pixel`` read from a slice translated by ``shift`` (position
     ``pixel / upsample + shift``), and whether the position lies in ``[0, n - 1]``, the slice's
-    voxel-centre extent. The position is split into integer and fraction without rounding
-    their sum: ``pixel / upsample + shift`` in floating point would round a position a few
-    ulps beyond the last voxel centre onto it (a sheared slice whose edge falls on a pixel,
-    e.g. shear 3/8 at slice 8), and take in a sample the renderer, exact there, leaves out."""
-    d = np.floor(shift)
-    q = pixel / upsample
-    whole = np.floor(q)
-    f = (q - whole) + (shift - d)  # exact for upsample 1 (and powers of two)
-    carry = f >= 1.0
-    i0 = (whole + d + carry).astype(np.int64)
-    f = np.where(carry, f - 1.0, f)
-    inside = (i0 >= 0) & ((i0 < n - 1) | ((i0 == n - 1) & (f == 0.0)))
+    voxel-centre extent. The position is split into integer and fraction, in units of
+    ``1 / upsample``, without rounding (exact for an ``upsample`` that is a power of two):
+    ``pixel / upsample + shift`` in floating point rounds a position a few ulps beyond the last
+    voxel centre onto it (a slice edge that falls on a pixel, e.g. shear -3/8 at slice 8) and
+    takes in a sample that lies outside the slice."""
+    scaled = shift * upsample
+    whole = np.floor(scaled)
+    frac = scaled - whole
+    p = pixel.astype(np.int64) + int(whole)  # the position is (p + frac) / upsample
+    inside = (p >= 0) & ((p < (n - 1) * upsample) | ((p == (n - 1) * upsample) & (frac == 0)))
+    i0 = p // upsample
+    f = (p - i0 * upsample + frac) / upsample
     return np.where(inside, i0, 0), np.where(inside, f, 0.0), inside
 
 
