@@ -338,23 +338,25 @@ def _edge_offsets(vol, cam):
     return np.abs(shifts - np.round(shifts))
 
 
-@pytest.mark.parametrize("shaded,classification", [(False, "pre"), (True, "pre"),
-                                                   (False, "post")])
+@pytest.mark.parametrize("shaded,classification,upsample", [
+    (False, "pre", 1), (True, "pre", 1), (False, "post", 1), (False, "pre", 2)])
 @pytest.mark.parametrize("view", [EDGE_TIE_VIEW, (0.5, 0.45, -0.74), (0.7, 0.71, 0.1)])
-def test_opaque_border_matches_numpy_oracle(view, shaded, classification):
+def test_opaque_border_matches_numpy_oracle(view, shaded, classification, upsample):
     """With the border voxels visible, the slices' edges show: a sample at the last voxel
     centre of a slice counts, one a rounding error beyond it does not. At EDGE_TIE_VIEW the
-    edge of slice 8 lies within 1e-12 voxel of intermediate pixels (and not on them): the
-    oracle must place the sample exactly as the renderer's shear does, or the whole edge
-    voxel column (an opacity 0.2-0.35 step) appears in one image and not the other."""
+    edge of slice 8 lies within 1e-12 voxel of intermediate pixels (and not on them): oracle
+    and renderer (both paths, upsample 1 and above) must place the sample exactly where the
+    shear puts it, or the whole edge voxel column (an opacity 0.2-0.35 step) appears in one
+    image and not in the other."""
     vol = _border_volume()
     sc = _scenario(OPAQUE_BORDER, shaded=shaded)
     cam = _camera(vol, view)
     off = _edge_offsets(vol, cam)
     if view == EDGE_TIE_VIEW:
         assert ((off > 0) & (off < 1e-12)).any()
-    out = _render(vol, sc, cam, 20, 20, classification=classification)
-    ref = shearwarp_oracle(vol, sc, cam, 20, 20, classification=classification)
+    out = _render(vol, sc, cam, 20, 20, classification=classification, upsample=upsample)
+    ref = shearwarp_oracle(vol, sc, cam, 20, 20, classification=classification,
+                           upsample=upsample)
     assert ref[..., 3].max() > 0.5
     np.testing.assert_allclose(out.image, ref, atol=2e-5, rtol=0)
 

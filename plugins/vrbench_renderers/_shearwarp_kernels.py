@@ -949,9 +949,13 @@ def composite_band(bi, enc, view, img, bufs, links, dirties, counters):
         if unit:
             ulo = max(-di, 0)
             uhi = min(na - 1 - di - (1 if fa_u > 0.0 else 0), wi - 1)
-        else:
-            ulo = max(int(math.ceil(-shift_a * view.up)), 0)
-            uhi = min(int(math.floor((na - 1 - shift_a) * view.up)), wi - 1)
+        else:  # exactly the u, v with 0 <= u / up + shift_a <= na - 1 (and b): no rounding
+            sa_up = shift_a * view.up
+            sb_up = shift_b * view.up
+            ulo = max(-int(math.floor(sa_up)), 0)
+            uhi = min((na - 1) * int(view.up) - int(math.ceil(sa_up)), wi - 1)
+            vlo = -int(math.floor(sb_up))
+            vhi = (nb - 1) * int(view.up) - int(math.ceil(sb_up))
         for v in range(v0, v1):
             if unit:
                 j0 = v + dj
@@ -959,9 +963,9 @@ def composite_band(bi, enc, view, img, bufs, links, dirties, counters):
                     continue
                 fb = fb_u
             else:
-                b = v * view.inv_up + shift_b
-                if b < 0.0 or b > nb - 1:
+                if v < vlo or v > vhi:
                     continue
+                b = v * view.inv_up + shift_b
                 j0 = min(int(b), nb - 1)
                 fb = np.float32(b - j0)
             if view.skip_runs and (j0 + 1 < jlo or j0 > jhi):
