@@ -7,7 +7,12 @@ import numba
 import numpy as np
 import pytest
 from naive import gradient_volume, trilinear
-from vrbench_renderers.shearwarp import AXES, ShearWarpRenderer, principal_axis
+from vrbench_renderers.shearwarp import (
+    AXES,
+    ShearWarpRenderer,
+    post_classified_mask,
+    principal_axis,
+)
 
 from vrbench.camera import Camera, bounding_radius, world_to_index_transform
 from vrbench.classification import build_lookup_table, shading_arrays
@@ -92,14 +97,38 @@ def _phong(colour, normal, camera, sh):
     return np.where(has, colour * diff + spec, colour * amb)
 
 
+def _slice_taps(pixel, upsample, shift, n):
+    """The voxel ``i0`` and weight ``f`` of the taps ``i0``, ``i0 + 1`` that intermediate
+    pixels ``pixel`` read from a slice translated by ``shift`` (position
+    ``pixel / upsample + shift``), and whether the position lies in ``[0, n - 1]``, the slice's
+    voxel-centre extent. The position is split into integer and fraction, in units of
+    ``1 / upsample``, without rounding (exact for an ``upsample`` that is a power of two):
+    ``pixel / upsample + shift`` in floating point rounds a position a few ulps beyond the last
+    voxel centre onto it (a slice edge that falls on a pixel, e.g. shear -3/8 at slice 8) and
+    takes in a sample that lies outside the slice."""
+    scaled = shift * upsample
+    whole = np.floor(scaled)
+    frac = scaled - whole
+    p = pixel.astype(np.int64) + int(whole)  # the position is (p + frac) / upsample
+    inside = (p >= 0) & ((p < (n - 1) * upsample) | ((p == (n - 1) * upsample) & (frac == 0)))
+    i0 = p // upsample
+    f = (p - i0 * upsample + frac) / upsample
+    return np.where(inside, i0, 0), np.where(inside, f, 0.0), inside
+
+
 def shearwarp_oracle(vol, sc, cam, width, height, *, min_voxel_opacity=0.002,
-                     max_ray_opacity=0.99, upsample=1, normal_resolution=64):
-    """The shear-warp algorithm of :mod:`vrbench_renderers.shearwarp`, dense, float64."""
+                     max_ray_opacity=0.99, upsample=1, normal_resolution=64,
+                     classification="pre"):
+    """The shear-warp algorithm of :mod:`vrbench_renderers.shearwarp`, dense, float64.
+    ``classification="post"``: each slice sample classifies the bilinearly interpolated value
+    and takes the interpolated shading terms (colour factor, specular) of its four voxels."""
     lut = build_lookup_table(sc.classification, vol)
     data = vol.data.astype(np.float64)
     rgba = _lookup(lut, data)
     alpha = np.where(rgba[..., 3] > min_voxel_opacity, rgba[..., 3], 0.0)
     colour = rgba[..., :3]
+    # the shading terms of each voxel: colour factor and specular term
+    terms = np.concatenate([np.ones(data.shape + (3,)), np.zeros(data.shape + (3,))], -1)
     if sc.shaded:
         g = gradient_volume(vol.data, vol.spacing)
         gn = np.linalg.norm(g, axis=-1)
@@ -108,6 +137,9 @@ def shearwarp_oracle(vol, sc, cam, width, height, *, min_voxel_opacity=0.002,
         normal = np.where((idx > 0)[..., None], _octahedral_normal(np.maximum(idx, 1),
                                                                    normal_resolution), 0.0)
         colour = _phong(colour, normal, cam, shading_arrays(sc, cam))
+        spec = _phong(np.zeros(data.shape + (3,)), normal, cam, shading_arrays(sc, cam))
+        factor = _phong(np.ones(data.shape + (3,)), normal, cam, shading_arrays(sc, cam)) - spec
+        terms = np.concatenate([factor, spec], -1)
     spacing = np.asarray(vol.spacing, dtype=np.float64)
     r = cam.forward / spacing
     c = principal_axis(r)
@@ -120,6 +152,9 @@ def shearwarp_oracle(vol, sc, cam, width, height, *, min_voxel_opacity=0.002,
     order = {0: (2, 0, 1), 1: (1, 0, 2), 2: (0, 1, 2)}[c]
     vox = np.transpose(premult, order + (3,))  # (nc, nb, na, 4)
     nc, nb, na = vox.shape[:3]
+    # post: the value and the six shading terms of each voxel, in the same order
+    post = np.zeros((nc, nb + 1, na + 1, 7))
+    post[:, :nb, :na] = np.transpose(np.concatenate([data[..., None], terms], -1), order + (3,))
     si, sj = r[a_ax] / r[c], r[b_ax] / r[c]
     ua, vb = min(0.0, -si * (nc - 1)), min(0.0, -sj * (nc - 1))
     wi = int(np.floor(((na - 1) + abs(si) * (nc - 1)) * upsample + 1e-9)) + 2
@@ -130,14 +165,18 @@ def shearwarp_oracle(vol, sc, cam, width, height, *, min_voxel_opacity=0.002,
     padded[:, :nb, :na] = vox
     slices = range(nc) if r[c] > 0 else range(nc - 1, -1, -1)
     for w in slices:
-        a = uu / upsample + ua + si * w
-        b = vv / upsample + vb + sj * w
-        ok = (a >= 0) & (a <= na - 1) & (b >= 0) & (b <= nb - 1)
-        a, b = np.where(ok, a, 0.0), np.where(ok, b, 0.0)
-        i0, j0 = np.minimum(a.astype(int), na - 1), np.minimum(b.astype(int), nb - 1)
-        fa, fb = (a - i0)[..., None], (b - j0)[..., None]
-        s = ((1 - fa) * (1 - fb) * padded[w, j0, i0] + fa * (1 - fb) * padded[w, j0, i0 + 1]
-             + (1 - fa) * fb * padded[w, j0 + 1, i0] + fa * fb * padded[w, j0 + 1, i0 + 1])
+        i0, fa, in_a = _slice_taps(uu, upsample, ua + si * w, na)
+        j0, fb, in_b = _slice_taps(vv, upsample, vb + sj * w, nb)
+        ok = in_a & in_b
+        fa, fb = fa[..., None], fb[..., None]
+        field = padded if classification == "pre" else post
+        s = ((1 - fa) * (1 - fb) * field[w, j0, i0] + fa * (1 - fb) * field[w, j0, i0 + 1]
+             + (1 - fa) * fb * field[w, j0 + 1, i0] + fa * fb * field[w, j0 + 1, i0 + 1])
+        if classification == "post":
+            cls = _lookup(lut, s[..., 0])
+            ok = ok & (cls[..., 3] > min_voxel_opacity)
+            sa = (1 - (1 - cls[..., 3]) ** exponent)[..., None]
+            s = np.concatenate([sa * (cls[..., :3] * s[..., 1:4] + s[..., 4:7]), sa], -1)
         s = np.where(ok[..., None], s, 0.0)
         sa = s[..., 3]
         live = (sa > 0) & (img[..., 3] < max_ray_opacity)
@@ -179,6 +218,90 @@ def test_matches_numpy_oracle(shaded, view, upsample):
     np.testing.assert_allclose(out.image, ref, atol=2e-5, rtol=0)
 
 
+@pytest.mark.parametrize("shaded", [False, True])
+@pytest.mark.parametrize("view", [(0.3, -0.8, 0.5), (0.5, 0.45, -0.74), (0, 0, 1)])
+def test_post_classification_matches_numpy_oracle(shaded, view):
+    vol = sphere_shell(11)
+    sc = _scenario(shaded=shaded)
+    cam = _camera(vol, view)
+    out = _render(vol, sc, cam, 18, 14, classification="post")
+    ref = shearwarp_oracle(vol, sc, cam, 18, 14, classification="post")
+    assert ref[..., 3].max() > 0.5
+    np.testing.assert_allclose(out.image, ref, atol=2e-5, rtol=0)
+    # off axis it is not the pre-classified image (SEMI has a kink at 0.3); axis-on the
+    # samples lie on the voxels and the two are the same
+    pre = shearwarp_oracle(vol, sc, cam, 18, 14)
+    if np.count_nonzero(view) > 1:
+        assert np.abs(out.image - pre).max() > 1e-3
+    else:
+        np.testing.assert_allclose(out.image, pre, atol=2e-5, rtol=0)
+
+
+@pytest.mark.parametrize("opacity", [[[0.1, 0.0], [0.3, 0.7], [0.5, 0.0]],
+                                     [[0.05, 0.0], [0.1, 0.9], [0.2, 0.0], [0.6, 0.0],
+                                      [0.7, 0.5]]])
+def test_post_classification_matches_oracle_with_other_tables(opacity):
+    """Band tables: the voxels left out of the encoding are not only the lowest values, so a
+    sample that read a left-out voxel as class 0 would show."""
+    vol = sphere_shell(11)
+    sc = _scenario(opacity, shaded=True)
+    cam = _camera(vol, (0.3, -0.8, 0.5))
+    out = _render(vol, sc, cam, 18, 14, classification="post")
+    np.testing.assert_allclose(out.image, shearwarp_oracle(vol, sc, cam, 18, 14,
+                                                           classification="post"),
+                               atol=2e-5, rtol=0)
+
+
+def test_post_classification_skipping_does_not_change_the_image():
+    vol = sphere_shell(16)
+    sc = _scenario([[0.3, 0.0], [0.6, 0.9], [1.0, 1.0]], shaded=True)
+    cam = _camera(vol, (0.3, -0.8, 0.5))
+    images = [_render(vol, sc, cam, 24, 24, classification="post", skip_transparent=st,
+                      skip_opaque=so, max_ray_opacity=0.9).image
+              for st in (True, False) for so in (True, False)]
+    assert images[0][..., 3].max() > 0.5
+    for im in images[1:]:
+        assert np.array_equal(im, images[0])
+
+
+def test_post_classification_needs_upsample_1():
+    with pytest.raises(ValueError, match="upsample 1 only"):
+        ShearWarpRenderer.make_params({"classification": "post", "upsample": 2})
+
+
+def test_post_classified_mask_keeps_every_cell_that_can_be_visible():
+    """Every in-slice cell some value of whose range the table maps above the threshold has
+    all four corners stored (brute force over the cell's value range)."""
+    rng = np.random.default_rng(3)
+    vol = Volume("noise", rng.uniform(0, 1, (3, 7, 9)).astype(np.float32))
+    sc = _scenario([[0.0, 0.0], [0.45, 0.0], [0.5, 0.4], [0.55, 0.0], [1.0, 0.0]])
+    lut = build_lookup_table(sc.classification, vol)
+    mask = post_classified_mask(vol.data, lut, 0.002)
+    assert 0 < mask.sum() < mask.size
+    v = vol.data.astype(np.float64)
+    for k in range(v.shape[0]):
+        for j in range(v.shape[1] - 1):
+            for i in range(v.shape[2] - 1):
+                quad = v[k, j:j + 2, i:i + 2]
+                values = np.linspace(quad.min(), quad.max(), 2001)
+                if (_lookup(lut, values)[..., 3] > 0.002).any():
+                    assert mask[k, j:j + 2, i:i + 2].all(), (k, j, i)
+
+
+@pytest.mark.parametrize("fraction", [0.01, 0.3, 0.7, 0.99, 1.5])
+def test_post_classified_mask_keeps_a_cell_reaching_just_into_the_ramp(fraction):
+    """A cell whose largest value lies a fraction of a table entry above the start of the
+    opacity ramp can be visible (threshold 0): its voxels are stored."""
+    sc = _scenario([[0.0, 0.0], [0.45, 0.0], [0.5, 0.4], [1.0, 0.4]])
+    probe = Volume("range", np.array([[[0.0, 1.0], [0.0, 1.0]]], dtype=np.float32))
+    lut = build_lookup_table(sc.classification, probe)
+    top = 0.45 + fraction / lut.scale
+    vol = np.array([[[0.2, 0.2], [0.2, top]]], dtype=np.float32)
+    assert _lookup(lut, np.array([top]))[0, 3] > 0
+    assert post_classified_mask(vol, lut, 0.0).all()
+    assert not post_classified_mask(vol * 0 + 0.2, lut, 0.0).any()
+
+
 def test_anisotropic_spacing_matches_oracle():
     base = sphere_shell(12)
     vol = Volume("aniso", np.ascontiguousarray(base.data[:, :, 2:11]), spacing=(1.0, 0.7, 1.6))
@@ -186,6 +309,56 @@ def test_anisotropic_spacing_matches_oracle():
     cam = _camera(vol, (0.4, 0.5, -0.6))
     out = _render(vol, sc, cam, 16, 16)
     np.testing.assert_allclose(out.image, shearwarp_oracle(vol, sc, cam, 16, 16), atol=2e-5)
+
+
+# ------------------------------------------------------------- a volume visible to its border
+OPAQUE_BORDER = [[0.0, 0.5], [0.4, 0.0]]
+#: principal axis y, shears -3/8 and -5/8 (to rounding): at slice 8 the last voxel column of
+#: the slice falls on an intermediate pixel, a few ulps outside the slice in float64
+EDGE_TIE_VIEW = (0.3, -0.8, 0.5)
+
+
+def _border_volume():
+    """9 x 12 x 7 voxels of a smooth asymmetric field that :data:`OPAQUE_BORDER` maps to
+    opacity 0.2-0.35 everywhere: the volume's faces are as visible as its inside."""
+    z, y, x = np.mgrid[0:7, 0:12, 0:9].astype(np.float64)
+    data = 0.16 + 0.08 * np.sin(0.7 * x + 0.3) * np.cos(0.5 * y - 0.2) + 0.05 * z / 6
+    return Volume("border", data.astype(np.float32))
+
+
+def _edge_offsets(vol, cam):
+    """Distance of each slice's translation along a and b from the nearest integer."""
+    r = cam.forward / np.asarray(vol.spacing, dtype=np.float64)
+    c = principal_axis(r)
+    a_ax, b_ax = AXES[c]
+    nc = vol.shape[::-1][c]
+    si, sj = r[a_ax] / r[c], r[b_ax] / r[c]
+    w = np.arange(nc)
+    shifts = np.concatenate([min(0.0, -si * (nc - 1)) + si * w, min(0.0, -sj * (nc - 1)) + sj * w])
+    return np.abs(shifts - np.round(shifts))
+
+
+@pytest.mark.parametrize("shaded,classification,upsample", [
+    (False, "pre", 1), (True, "pre", 1), (False, "post", 1), (False, "pre", 2)])
+@pytest.mark.parametrize("view", [EDGE_TIE_VIEW, (0.5, 0.45, -0.74), (0.7, 0.71, 0.1)])
+def test_opaque_border_matches_numpy_oracle(view, shaded, classification, upsample):
+    """With the border voxels visible, the slices' edges show: a sample at the last voxel
+    centre of a slice counts, one a rounding error beyond it does not. At EDGE_TIE_VIEW the
+    edge of slice 8 lies within 1e-12 voxel of intermediate pixels (and not on them): oracle
+    and renderer (both paths, upsample 1 and above) must place the sample exactly where the
+    shear puts it, or the whole edge voxel column (an opacity 0.2-0.35 step) appears in one
+    image and not in the other."""
+    vol = _border_volume()
+    sc = _scenario(OPAQUE_BORDER, shaded=shaded)
+    cam = _camera(vol, view)
+    off = _edge_offsets(vol, cam)
+    if view == EDGE_TIE_VIEW:
+        assert ((off > 0) & (off < 1e-12)).any()
+    out = _render(vol, sc, cam, 20, 20, classification=classification, upsample=upsample)
+    ref = shearwarp_oracle(vol, sc, cam, 20, 20, classification=classification,
+                           upsample=upsample)
+    assert ref[..., 3].max() > 0.5
+    np.testing.assert_allclose(out.image, ref, atol=2e-5, rtol=0)
 
 
 # --------------------------------------------------- axis-aligned: a pre-classified raycaster
