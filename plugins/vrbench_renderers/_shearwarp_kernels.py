@@ -803,6 +803,15 @@ def _start_band(img, link, v0, v1):
         link[v - v0, link.shape[1] - 1] = 0
 
 
+@njit(cache=True, error_model="numpy", inline="always")
+def _slice_weights(fa, fb):
+    """The four bilinear weights (float32) of a slice whose samples all lie at fraction
+    ``fa``, ``fb`` of their cell (upsample 1): of voxels ``(i, j)``, ``(i + 1, j)``,
+    ``(i, j + 1)``, ``(i + 1, j + 1)``."""
+    f1 = np.float32(1.0)
+    return (f1 - fa) * (f1 - fb), fa * (f1 - fb), (f1 - fa) * fb, fa * fb
+
+
 @njit(cache=True, error_model="numpy")
 def composite_band(bi, enc, view, img, bufs, links, dirties, counters):
     """Composite every slice, front to back, into the intermediate rows of band ``bi`` (the
@@ -829,7 +838,6 @@ def composite_band(bi, enc, view, img, bufs, links, dirties, counters):
     for i in range(na + 1):
         stamp[i] = -2  # no row's key - 1 (keys are >= 0)
     unit = view.up == 1.0
-    f1 = np.float32(1.0)
     for step in range(nc):
         w = step if view.ascending else nc - 1 - step
         shift_a = view.ua + view.si * w
@@ -853,10 +861,7 @@ def composite_band(bi, enc, view, img, bufs, links, dirties, counters):
             continue
         fa_u = np.float32(shift_a - di)
         fb_u = np.float32(shift_b - dj)
-        w00 = (f1 - fa_u) * (f1 - fb_u)
-        w10 = fa_u * (f1 - fb_u)
-        w01 = (f1 - fa_u) * fb_u
-        w11 = fa_u * fb_u
+        w00, w10, w01, w11 = _slice_weights(fa_u, fb_u)
         # upsample 1: once a pixel of the band is opaque, composite straight from the voxel
         # records (no slice buffer); before, decode the slice into the buffer
         direct = False
@@ -1008,10 +1013,12 @@ def composite(enc, view, img, bufs, links, dirties, counters, workers):
 @njit(cache=True, error_model="numpy", inline="always")
 def _row_spans_post(enc, view, pv, w, j0, with_j1, whole, ulo, uhi, img, v, link, lv, cnt, di,
                     w00, w10, w01, w11):
-    """:func:`_row_spans` for the post-classified compositing (``upsample`` 1): pixels
+    """The spans of one intermediate row, post-classified (``upsample`` 1): pixels
     ``ulo .. uhi`` where ``whole``, else the pixel spans ``s - 1 - di .. e - 1 - di`` of the
     runs ``[s, e)`` of scanlines ``j0`` (and ``j0 + 1`` where ``with_j1``), merged where they
-    overlap, each composited by :func:`_composite_span_post`."""
+    overlap, each composited by :func:`_composite_span_post`. The same merge as the one written
+    out in :func:`composite_band`, kept apart because a shared loop with a post branch made the
+    pre-classified path slower."""
     s0 = w * enc.nb + j0
     r0 = 0
     r0e = 0
@@ -1073,7 +1080,6 @@ def composite_band_post(bi, enc, view, pv, img, links, counters):
     cnt = counters[bi]
     _start_band(img, link, v0, v1)
     na, nb, nc = enc.na, enc.nb, enc.nc
-    f1 = np.float32(1.0)
     for step in range(nc):
         w = step if view.ascending else nc - 1 - step
         shift_a = view.ua + view.si * w
@@ -1090,10 +1096,7 @@ def composite_band_post(bi, enc, view, pv, img, links, counters):
             continue
         fa_u = np.float32(shift_a - di)
         fb_u = np.float32(shift_b - dj)
-        w00 = (f1 - fa_u) * (f1 - fb_u)
-        w10 = fa_u * (f1 - fb_u)
-        w01 = (f1 - fa_u) * fb_u
-        w11 = fa_u * fb_u
+        w00, w10, w01, w11 = _slice_weights(fa_u, fb_u)
         ulo = max(-di, 0)
         uhi = min(na - 1 - di - (1 if fa_u > 0.0 else 0), wi - 1)
         for v in range(v0, v1):

@@ -169,7 +169,7 @@ class AxisEncoding:
     class_rgb: np.ndarray
     slice_rows: np.ndarray
     #: float32: each class' data value (what a post-classified slice interpolates)
-    class_value: np.ndarray = None
+    class_value: np.ndarray
 
     @property
     def nbytes(self) -> int:
